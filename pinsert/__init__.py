@@ -1,0 +1,1 @@
+"""pinsert core."""

@@ -1,0 +1,148 @@
+"""The base class of every skill: a py_trees behaviour with typed ports and parameters.
+
+A skill is a :class:`py_trees.ports.BehaviourWithPorts` that also declares typed
+*parameters* (fixed when the tree is built, from YAML) and reaches the cell only through the
+HAL, handed to it in :meth:`Skill.setup`.
+
+Lifecycle (py_trees): ``__init__`` only configures (a tree can be built, validated and drawn
+with no cell present); ``setup(cell=...)`` connects once; ``initialise()`` resets each time
+the skill starts; ``update()`` is quick and never blocks; ``terminate(new_status)`` cleans
+up and, when ``new_status`` is INVALID (pre-empted), stops every motion the skill started.
+
+Example::
+
+    class Wait(Skill):
+        \"\"\"Succeed after a number of seconds on the cell's clock.\"\"\"
+
+        PARAMETERS = {"seconds": Param(float, 1.0, "how long to wait")}
+        INPUT_PORTS = {}
+        OUTPUT_PORTS = {}
+
+        def initialise(self) -> None:
+            self._until = self.clock.now() + self.params["seconds"]
+
+        def update(self) -> Status:
+            return Status.SUCCESS if self.clock.now() >= self._until else Status.RUNNING
+"""
+
+from __future__ import annotations
+
+import inspect
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, ClassVar
+
+from py_trees.common import Status
+from py_trees.ports import BehaviourWithPorts, PortInformation
+
+from pinsert.clock import Clock
+from pinsert.errors import ConfigError
+
+__all__ = ["REQUIRED", "Param", "PortInformation", "Skill", "Status"]
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+REQUIRED: Any = _Required()
+"""Marks a parameter that has no default and must be given in the tree."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """Declaration of one skill parameter.
+
+    Args:
+        type: The Python type of the value (``float`` also accepts integers).
+        default: The default, or :data:`REQUIRED`.
+        doc: One line for ``pinsert skills``.
+        choices: Allowed values, when the parameter is an enumeration.
+        min: Smallest allowed value (numbers).
+        max: Largest allowed value (numbers).
+    """
+
+    type: type
+    default: Any = REQUIRED
+    doc: str = ""
+    choices: tuple[Any, ...] | None = None
+    min: float | None = None
+    max: float | None = None
+
+    @property
+    def required(self) -> bool:
+        """Whether the tree must give this parameter."""
+        return self.default is REQUIRED
+
+    def check(self, name: str, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's type, or raise ConfigError (no location)."""
+        t = self.type
+        if t is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, bool) and t is not bool:
+            raise ConfigError(f"parameter '{name}' must be {t.__name__}, got a boolean")
+        if not isinstance(value, t):
+            raise ConfigError(f"parameter '{name}' must be {t.__name__}, got {type(value).__name__} {value!r}")
+        if self.choices is not None and value not in self.choices:
+            raise ConfigError(f"parameter '{name}' must be one of {list(self.choices)}, got {value!r}")
+        if self.min is not None and value < self.min:
+            raise ConfigError(f"parameter '{name}' must be >= {self.min}, got {value!r}")
+        if self.max is not None and value > self.max:
+            raise ConfigError(f"parameter '{name}' must be <= {self.max}, got {value!r}")
+        return value
+
+
+class Skill(BehaviourWithPorts):
+    """Base of every pinsert skill (see the module docstring)."""
+
+    PARAMETERS: ClassVar[dict[str, Param]] = {}
+
+    def __init__(self, name: str = "", **params: Any) -> None:
+        super().__init__(name=name or type(self).__name__)
+        self.params: Mapping[str, Any] = MappingProxyType(self.check_params(params))
+        self.cell: Any = None
+        self.clock: Clock | None = None
+        self.log = logging.getLogger(f"pinsert.skills.{type(self).__name__}")
+
+    @classmethod
+    def check_params(cls, params: Mapping[str, Any]) -> dict[str, Any]:
+        """Validate ``params`` against :attr:`PARAMETERS`; return them with defaults filled in."""
+        out: dict[str, Any] = {}
+        for key in params:
+            if key not in cls.PARAMETERS:
+                known = ", ".join(sorted(cls.PARAMETERS)) or "none"
+                raise ConfigError(f"unknown parameter '{key}' of {cls.__name__} (it takes: {known})")
+        for key, decl in cls.PARAMETERS.items():
+            if key in params:
+                out[key] = decl.check(key, params[key])
+            elif decl.required:
+                raise ConfigError(f"missing required parameter '{key}' of {cls.__name__}")
+            else:
+                out[key] = decl.default
+        return out
+
+    @classmethod
+    def summary(cls) -> str:
+        """The first line of the class docstring."""
+        doc = inspect.getdoc(cls) or ""
+        return doc.strip().splitlines()[0] if doc.strip() else ""
+
+    def setup(self, **kwargs: Any) -> None:
+        """Receive the cell (``cell=``) and clock (``clock=``, default the cell's)."""
+        self.cell = kwargs.get("cell", self.cell)
+        clock = kwargs.get("clock")
+        if clock is None and self.cell is not None:
+            clock = getattr(self.cell, "clock", None)
+        self.clock = clock
+
+    def now(self) -> float:
+        """The cell clock's time."""
+        assert self.clock is not None, f"{self.name}: setup(cell=...) was not called"
+        return self.clock.now()
+
+    def update(self) -> Status:
+        """Subclasses implement the tick."""
+        raise NotImplementedError

@@ -1,0 +1,229 @@
+"""YAML reading with source locations, and small typed accessors that fail with them.
+
+Every configuration file of pinsert (trees, cells, connectors, jobs) is read here, with a
+safe loader: nothing in a file can import or run code. Mappings and sequences come back as
+:class:`LocDict` and :class:`LocList`, which remember where each key and item stood, so any
+later check can report ``FILE:LINE:COL: message``.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from pinsert.errors import ConfigError, Location
+
+T = TypeVar("T")
+
+
+class LocDict(dict[str, Any]):
+    """A mapping read from YAML that knows where it and each of its entries stand."""
+
+    loc: Location
+    key_locs: dict[str, Location]
+    value_locs: dict[str, Location]
+
+    def where(self, key: str | None = None, *, value: bool = True) -> Location:
+        """Location of ``key``'s value (or the key itself), else of the mapping."""
+        if key is None:
+            return self.loc
+        table = self.value_locs if value else self.key_locs
+        return table.get(key, self.loc)
+
+
+class LocList(list[Any]):
+    """A sequence read from YAML that knows where it and each item stand."""
+
+    loc: Location
+    item_locs: list[Location]
+
+    def where(self, index: int | None = None) -> Location:
+        """Location of item ``index``, else of the sequence."""
+        if index is None or index >= len(self.item_locs):
+            return self.loc
+        return self.item_locs[index]
+
+
+def _loc(path: str, node: yaml.Node) -> Location:
+    mark = node.start_mark
+    return Location(path, mark.line + 1, mark.column + 1)
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that builds LocDict/LocList; duplicate keys are errors."""
+
+    source = "<string>"
+
+
+def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LocDict:
+    loader.flatten_mapping(node)
+    out = LocDict()
+    out.loc = _loc(loader.source, node)
+    out.key_locs = {}
+    out.value_locs = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if not isinstance(key, str | int | float | bool):
+            raise ConfigError("mapping keys must be plain scalars", _loc(loader.source, key_node))
+        skey = str(key)
+        if skey in out:
+            first = out.key_locs[skey]
+            raise ConfigError(
+                f"duplicate key '{skey}' (first at line {first.line})", _loc(loader.source, key_node)
+            )
+        out[skey] = loader.construct_object(value_node, deep=True)
+        out.key_locs[skey] = _loc(loader.source, key_node)
+        out.value_locs[skey] = _loc(loader.source, value_node)
+    return out
+
+
+def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LocList:
+    out = LocList(loader.construct_object(child, deep=True) for child in node.value)
+    out.loc = _loc(loader.source, node)
+    out.item_locs = [_loc(loader.source, child) for child in node.value]
+    return out
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)  # type: ignore[arg-type]
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)  # type: ignore[arg-type]
+
+
+def loads(text: str, source: str = "<string>") -> Any:
+    """Parse YAML text; raise :class:`ConfigError` with the location on any syntax error."""
+    loader = _Loader(text)
+    loader.source = source
+    try:
+        return loader.get_single_data()
+    except ConfigError:
+        raise
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        loc = Location(source, mark.line + 1, mark.column + 1) if mark else Location(source)
+        problem = exc.problem or "malformed YAML"
+        context = f" ({exc.context})" if exc.context else ""
+        raise ConfigError(f"malformed YAML: {problem}{context}", loc) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML: {exc}", Location(source)) from None
+    finally:
+        loader.dispose()
+
+
+def load(path: str | Path) -> Any:
+    """Read and parse a YAML file (see :func:`loads`)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"no such file: {p}", Location(str(p))) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read {p}: {exc}", Location(str(p))) from None
+    return loads(text, str(p))
+
+
+def load_mapping(path: str | Path) -> LocDict:
+    """Read a YAML file whose top level must be a mapping."""
+    data = load(path)
+    if not isinstance(data, LocDict):
+        where = data.loc if isinstance(data, LocList) else Location(str(path), 1, 1)
+        raise ConfigError(f"expected a mapping at the top of the file, got {_kind(data)}", where)
+    return data
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "nothing"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a mapping"
+    return type(value).__name__
+
+
+def kind(value: Any) -> str:
+    """Describe a YAML value's kind for messages ("a string", "a list", ...)."""
+    return _kind(value)
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """Return ``" (did you mean 'x'?)"`` for the closest choice, or ``""``."""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+_NUMBER = (int, float)
+
+
+def get(
+    d: LocDict,
+    key: str,
+    expected: type[T] | tuple[type, ...],
+    default: Any = ...,
+    *,
+    what: str = "",
+) -> T:
+    """Read ``d[key]`` checking its type; a missing or mistyped value is a ConfigError.
+
+    ``float`` accepts integers too; ``bool`` is never taken for a number.
+    """
+    label = what or key
+    if key not in d:
+        if default is ...:
+            raise ConfigError(f"missing '{label}'", d.where())
+        return default  # type: ignore[no-any-return]
+    value = d[key]
+    types = expected if isinstance(expected, tuple) else (expected,)
+    if float in types and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)  # type: ignore[return-value]
+    ok = isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
+    if not ok:
+        names = " or ".join(_type_name(t) for t in types)
+        raise ConfigError(f"'{label}' must be {names}, got {_kind(value)}", d.where(key))
+    return value  # type: ignore[no-any-return]
+
+
+def _type_name(t: type) -> str:
+    return {
+        float: "a number",
+        int: "an integer",
+        str: "a string",
+        bool: "a boolean",
+        list: "a list",
+        dict: "a mapping",
+        LocDict: "a mapping",
+        LocList: "a list",
+    }.get(t, t.__name__)
+
+
+def get_vector(d: LocDict, key: str, n: int, default: Any = ...) -> tuple[float, ...]:
+    """Read a list of ``n`` numbers."""
+    if key not in d and default is not ...:
+        return tuple(default)
+    value = get(d, key, list, default)
+    if len(value) != n or not all(isinstance(v, _NUMBER) and not isinstance(v, bool) for v in value):
+        raise ConfigError(f"'{key}' must be a list of {n} numbers, got {value!r}", d.where(key))
+    return tuple(float(v) for v in value)
+
+
+def check_keys(d: LocDict, allowed: Iterable[str], what: str = "") -> None:
+    """Raise ConfigError for the first key of ``d`` not in ``allowed`` (with did-you-mean)."""
+    allowed = list(allowed)
+    for key in d:
+        if key not in allowed:
+            where = f" in {what}" if what else ""
+            raise ConfigError(
+                f"unknown key '{key}'{where}{did_you_mean(key, allowed)}; expected one of: "
+                + ", ".join(sorted(allowed)),
+                d.where(key, value=False),
+            )

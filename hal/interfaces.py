@@ -103,7 +103,7 @@ class Axis(Device):
     def state(self) -> MotionState:
         """Return what the axis is doing."""
 
-    def reset(self) -> None:  # noqa: B027 - optional hook
+    def reset(self) -> None:
         """Clear a fault so that the axis may move again."""
 
 
@@ -331,7 +331,7 @@ class Camera(Device):
     def exposure(self) -> float:
         """The relative exposure in use."""
 
-    def set_gain(self, gain: float) -> None:  # noqa: B027 - optional on real cameras
+    def set_gain(self, gain: float) -> None:
         """Relative sensor gain (1.0 nominal), where the device offers it."""
 
 
@@ -427,7 +427,7 @@ class Cell:
         for stop in (self.robot.stop, self.wrist.stop, self.platform.axis.stop):
             try:
                 stop()
-            except Exception:  # noqa: BLE001 - a stop must try every device
+            except Exception:
                 continue
 
     def close(self) -> None:
@@ -442,7 +442,7 @@ class Cell:
             for dev in reversed(devices):
                 try:
                     dev.close()
-                except Exception:  # noqa: BLE001 - close the others regardless
+                except Exception:
                     continue
 
     def __enter__(self) -> Cell:

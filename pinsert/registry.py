@@ -127,3 +127,15 @@ def _describe(obj: Any) -> str:
     module = getattr(obj, "__module__", "?")
     qualname = getattr(obj, "__qualname__", type(obj).__name__)
     return f"{module}:{qualname}"
+
+
+def _builtin_skills() -> dict[str, str]:
+    from pinsert.skills import BUILTIN_SKILLS
+
+    return BUILTIN_SKILLS
+
+
+SKILLS: Registry[Any] = Registry("skill", group="pinsert.skills")
+"""Every skill a tree may name: the built-ins of :mod:`pinsert.skills` plus entry points."""
+for _name, _target in _builtin_skills().items():
+    SKILLS.add(_name, _target)

@@ -95,6 +95,24 @@ class Param:
         return value
 
 
+class _SkillLog:
+    """A skill's ``logging.Logger`` that is also callable as py_trees' ``PortsMixin.log``.
+
+    ``self.log.info(...)`` logs through :mod:`logging`; ``self.log(level, msg)`` (what
+    ``PortsMixin.log_debug`` and friends call) still works, instead of being shadowed.
+    """
+
+    def __init__(self, skill: BehaviourWithPorts, logger: logging.Logger) -> None:
+        self._skill = skill
+        self._logger = logger
+
+    def __call__(self, level: Any, msg: str, return_only: bool = False, print_name: bool = True) -> str:
+        return BehaviourWithPorts.log(self._skill, level, msg, return_only=return_only, print_name=print_name)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._logger, name)
+
+
 class Skill(BehaviourWithPorts):
     """Base of every pinsert skill (see the module docstring)."""
 
@@ -105,7 +123,7 @@ class Skill(BehaviourWithPorts):
         self.params: Mapping[str, Any] = MappingProxyType(self.check_params(params))
         self.cell: Any = None
         self.clock: Clock | None = None
-        self.log = logging.getLogger(f"pinsert.skills.{type(self).__name__}")
+        self.log: Any = _SkillLog(self, logging.getLogger(f"pinsert.skills.{type(self).__name__}"))
 
     @classmethod
     def check_params(cls, params: Mapping[str, Any]) -> dict[str, Any]:

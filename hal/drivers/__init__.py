@@ -1,0 +1,1 @@
+"""Real device drivers: GRBL motion controllers, CAN force sensors, OpenCV cameras."""

@@ -1,0 +1,1 @@
+"""Protocol emulators of the cell's real devices (GRBL over a pty, fingertip force over CAN)."""

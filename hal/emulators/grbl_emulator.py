@@ -1,0 +1,670 @@
+"""A GRBL 1.1 controller emulated behind a real pseudo-terminal.
+
+The emulator is written to GRBL 1.1's documented serial interface (``interface.md``,
+``commands.md``, ``jogging.md``), not to pinsert's driver: a 128-byte serial RX buffer that
+overflows (drops bytes) when a host sends too much, a 15-block planner, one line parsed per
+millisecond, real-time commands picked off the stream as they arrive (``?``, ``!``, ``~``,
+0x18, 0x85), the start-up banner, ``$$``/``$N=V`` settings, ``$X``, ``$H``, ``$I``, ``$G``,
+``$J=`` jogs, ``G0``/``G1``/``G4`` motion, spindle and coolant M-codes (synchronised with the
+planner, as GRBL does), status reports per ``$10``, and alarms (soft limits, injected hard
+limits, reset during motion) with ``[MSG:Reset to continue]`` where GRBL demands a reset.
+
+The emulator runs on the wall clock in its own thread (1 ms steps). It moves its own axes
+(trapezoidal moves at the ``$110``/``$120`` rates and accelerations); a simulated world can
+read :attr:`GrblEmulator.mpos` and drive :meth:`GrblEmulator.set_pins` (probe, limit or door
+inputs) through a :class:`MachineIO` hook.
+
+Example::
+
+    with GrblEmulator() as emu:
+        port = serial.serial_for_url(emu.port, baudrate=115200)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import re
+import select
+import threading
+import time
+import tty
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+log = logging.getLogger(__name__)
+
+VERSION = "1.1h"
+BANNER = f"Grbl {VERSION} ['$' for help]"
+RX_BUFFER_SIZE = 128
+PLANNER_BLOCKS = 15
+AXES = "XYZ"
+
+DEFAULT_SETTINGS: dict[int, float] = {
+    0: 10, 1: 25, 2: 0, 3: 0, 4: 0, 5: 0, 6: 0, 10: 1, 11: 0.010, 12: 0.002, 13: 0,
+    20: 0, 21: 0, 22: 0, 23: 0, 24: 25.0, 25: 500.0, 26: 250, 27: 1.0, 30: 1000, 31: 0, 32: 0,
+    100: 250.0, 101: 250.0, 102: 250.0,
+    110: 12000.0, 111: 12000.0, 112: 12000.0,
+    120: 2000.0, 121: 2000.0, 122: 2000.0,
+    130: 400.0, 131: 400.0, 132: 400.0,
+}  # fmt: skip
+"""GRBL 1.1 settings (rates in units/min, accelerations in units/s^2, travel in units)."""
+
+_WORD = re.compile(r"([A-Z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+
+
+class MachineIO(Protocol):
+    """What the emulated controller is wired to (its own model, or a simulated world)."""
+
+    def inputs(self) -> str:
+        """Active input pins as GRBL letters (``P`` probe, ``X``/``Y``/``Z`` limits, ``D`` door)."""
+        ...
+
+    def outputs(self, spindle: float, flood: bool, mist: bool) -> None:
+        """Called when the spindle speed (0 = off) or a coolant output changes."""
+        ...
+
+
+@dataclass
+class _Block:
+    target: list[float]
+    rate: float  # units/s
+    jog: bool
+    start: list[float] = field(default_factory=list)
+    length: float = 0.0
+    done: float = 0.0  # distance travelled along the block
+    speed: float = 0.0
+
+
+@dataclass
+class _Sync:
+    """A planner-synchronised action (M-code, dwell): runs once the planner is empty."""
+
+    action: Callable[[], None]
+    dwell: float = 0.0
+
+
+class GrblEmulator:
+    """An emulated GRBL 1.1 controller on a pseudo-terminal.
+
+    Args:
+        settings: Overrides of :data:`DEFAULT_SETTINGS` (``{110: 6000.0, 22: 1}``).
+        link: A path to keep pointing at the current pty (survives :meth:`reconnect`).
+        io: The machine the controller is wired to (inputs and outputs), or None.
+        start: Start the emulator thread at once.
+    """
+
+    def __init__(
+        self,
+        settings: dict[int, float] | None = None,
+        *,
+        link: str | None = None,
+        io: MachineIO | None = None,
+        start: bool = True,
+    ) -> None:
+        self.settings = dict(DEFAULT_SETTINGS)
+        self.settings.update(settings or {})
+        self.link = link
+        self.io = io
+        self.mpos = [0.0, 0.0, 0.0]
+        self.wco = [0.0, 0.0, 0.0]
+        self.pins = ""
+        self.spindle = 0.0
+        self.flood = False
+        self.mist = False
+        self.lines_received: list[str] = []
+        self.overflows = 0
+        self.homing_time = 0.3
+        self._manipulator: Callable[[bytes], bytes] | None = None
+        self._lock = threading.RLock()
+        self._rx = bytearray()
+        self._planner: deque[_Block | _Sync] = deque()
+        self._state = "Idle"
+        self._hold = False  # feed hold requested/active
+        self._cancel = False  # jog cancel in progress
+        self._critical = False  # waiting for a reset ([MSG:Reset to continue])
+        self._dwell_until = 0.0
+        self._home_until = 0.0
+        self._pending_sync: _Sync | None = None
+        self._held_line: str | None = None
+        self._modal_g91 = False
+        self._modal_inch = False
+        self._feed = 0.0
+        self._reports = 0
+        self._running = False
+        self._thread: threading.Thread | None = None
+        self._master = -1
+        self._slave = -1
+        self.port = ""
+        self._open_pty()
+        self._boot()
+        if start:
+            self.start()
+
+    # -- pty ---------------------------------------------------------------------------------
+
+    def _open_pty(self) -> None:
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.port = os.ttyname(self._slave)
+        if self.link:
+            tmp = f"{self.link}.tmp"
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            os.symlink(self.port, tmp)
+            os.replace(tmp, self.link)
+        log.debug("GRBL emulator on %s", self.port)
+
+    def _close_pty(self) -> None:
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = -1
+
+    @property
+    def path(self) -> str:
+        """The device path a driver should open (the link when one was given)."""
+        return self.link or self.port
+
+    def disconnect(self) -> None:
+        """Make the port disappear (as a USB cable pulled out): the host's reads fail."""
+        with self._lock:
+            self._close_pty()
+            if self.link:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(self.link)
+
+    def reconnect(self) -> None:
+        """Bring the port back (a new pty; the link points at it) and reset, as a USB re-plug does."""
+        with self._lock:
+            self._close_pty()
+            self._open_pty()
+            self._reset()
+
+    # -- lifecycle ---------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start the emulator thread."""
+        if self._thread is not None:
+            return
+        self._running = True
+        self._thread = threading.Thread(target=self._run, name=f"grbl-emulator {self.port}", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the thread and close the pty. Safe to call twice."""
+        self._running = False
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        with self._lock:
+            self._close_pty()
+            if self.link:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(self.link)
+
+    def __enter__(self) -> GrblEmulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- test and world hooks ----------------------------------------------------------------
+
+    def set_manipulator(self, fn: Callable[[bytes], bytes] | None) -> None:
+        """Pass every outgoing chunk through ``fn`` (split, drop or garble bytes in flight)."""
+        self._manipulator = fn
+
+    def set_pins(self, letters: str) -> None:
+        """Set the active input pins (``"P"``, ``"X"``, ...) when no :class:`MachineIO` is wired."""
+        self.pins = letters
+
+    def push(self, line: str) -> None:
+        """Send an unsolicited line (``[MSG:...]``, garbage) to the host."""
+        with self._lock:
+            self._send(line)
+
+    def trigger_alarm(self, code: int = 1) -> None:
+        """Raise an alarm now (1: hard limit): motion halts at once, GRBL waits for a reset."""
+        with self._lock:
+            self._alarm(code, critical=code in (1, 2))
+
+    @property
+    def state(self) -> str:
+        """The machine state word a status report would show."""
+        return self._state_word()
+
+    # -- output ------------------------------------------------------------------------------
+
+    def _send(self, line: str) -> None:
+        data = (line + "\r\n").encode("ascii", "replace")
+        if self._manipulator is not None:
+            data = self._manipulator(data)
+        if self._master < 0 or not data:
+            return
+        try:
+            os.write(self._master, data)
+        except OSError:
+            log.debug("GRBL emulator: host side gone")
+
+    # -- boot, reset, alarms -----------------------------------------------------------------
+
+    def _boot(self) -> None:
+        self._send("")
+        self._send(BANNER)
+        if self.settings[22]:
+            self._state = "Alarm"
+            self._send("[MSG:'$H'|'$X' to unlock]")
+        else:
+            self._state = "Idle"
+
+    def _moving(self) -> bool:
+        return any(isinstance(b, _Block) for b in self._planner) and self._state in ("Run", "Jog", "Hold", "Home")
+
+    def _reset(self) -> None:
+        was_moving = self._moving() or self._state == "Home"
+        self._planner.clear()
+        self._rx.clear()
+        self._held_line = None
+        self._pending_sync = None
+        self._hold = self._cancel = False
+        self._modal_g91 = self._modal_inch = False
+        self.spindle, self.flood, self.mist = 0.0, False, False
+        self._notify_outputs()
+        if was_moving:
+            self._send("ALARM:3")
+        self._critical = False
+        self._send("")
+        self._send(BANNER)
+        if was_moving or self.settings[22] or self._state == "Alarm":
+            self._state = "Alarm"
+            self._send("[MSG:'$H'|'$X' to unlock]")
+        else:
+            self._state = "Idle"
+
+    def _alarm(self, code: int, *, critical: bool) -> None:
+        self._planner.clear()
+        self._pending_sync = None
+        self._held_line = None
+        self._hold = self._cancel = False
+        self._state = "Alarm"
+        self._send(f"ALARM:{code}")
+        if critical:
+            self._critical = True
+            self._send("[MSG:Reset to continue]")
+
+    def _notify_outputs(self) -> None:
+        if self.io is not None:
+            self.io.outputs(self.spindle, self.flood, self.mist)
+
+    # -- main loop ---------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        last = time.monotonic()
+        while self._running:
+            master = self._master
+            if master >= 0:
+                try:
+                    ready, _, _ = select.select([master], [], [], 0.001)
+                except (OSError, ValueError):
+                    ready = []
+                if ready:
+                    try:
+                        data = os.read(master, 4096)
+                    except OSError:
+                        data = b""
+                    with self._lock:
+                        self._receive(data)
+            else:
+                time.sleep(0.001)
+            now = time.monotonic()
+            with self._lock:
+                self._step(now - last, now)
+                self._parse_one(now)
+            last = now
+
+    def _receive(self, data: bytes) -> None:
+        for byte in data:
+            if byte == ord("?"):
+                self._report()
+            elif byte == ord("!"):
+                self._feed_hold()
+            elif byte == ord("~"):
+                self._cycle_start()
+            elif byte == 0x18:
+                self._reset()
+            elif byte == 0x85:
+                if self._state == "Jog":
+                    self._cancel = True
+            elif byte >= 0x80:
+                continue  # other real-time overrides: accepted, not emulated
+            elif len(self._rx) >= RX_BUFFER_SIZE - 1:
+                self.overflows += 1  # GRBL drops what it has no room for
+            else:
+                self._rx.append(byte)
+
+    def _feed_hold(self) -> None:
+        if self._state == "Jog":
+            self._cancel = True  # a feed hold cancels a jog
+        elif self._state == "Run" or (self._state == "Idle" and self._planner):
+            self._hold = True
+
+    def _cycle_start(self) -> None:
+        if self._hold and self._state == "Hold":
+            self._hold = False
+
+    def _state_word(self) -> str:
+        if self._state == "Hold":
+            return "Hold:0" if self._current_speed() == 0 else "Hold:1"
+        return self._state
+
+    def _current_speed(self) -> float:
+        head = self._planner[0] if self._planner else None
+        return head.speed if isinstance(head, _Block) else 0.0
+
+    def _report(self) -> None:
+        self._reports += 1
+        mask = int(self.settings[10])
+        scale = 1 / 25.4 if self.settings[13] else 1.0
+        if mask & 1:
+            pos = "MPos:" + ",".join(f"{v * scale:.3f}" for v in self.mpos)
+        else:
+            pos = "WPos:" + ",".join(f"{(v - w) * scale:.3f}" for v, w in zip(self.mpos, self.wco, strict=True))
+        parts = [self._state_word(), pos]
+        if mask & 2:
+            blocks = sum(1 for b in self._planner if isinstance(b, _Block))
+            parts.append(f"Bf:{PLANNER_BLOCKS - blocks},{RX_BUFFER_SIZE - 1 - len(self._rx)}")
+        parts.append(f"FS:{self._current_speed() * 60 * scale:.0f},{self.spindle:.0f}")
+        pins = self.io.inputs() if self.io is not None else self.pins
+        if pins:
+            parts.append(f"Pn:{pins}")
+        if self._reports % 10 == 1:
+            if not mask & 1:
+                parts.append("WCO:" + ",".join(f"{w * scale:.3f}" for w in self.wco))
+            else:
+                parts.append("Ov:100,100,100")
+        self._send("<" + "|".join(parts) + ">")
+
+    # -- motion ------------------------------------------------------------------------------
+
+    def _step(self, dt: float, now: float) -> None:
+        if self._state == "Home":
+            if now >= self._home_until:
+                self.mpos = [0.0, 0.0, 0.0]
+                self._state = "Idle"
+                self._send("ok")
+            return
+        if self._state in ("Alarm", "Door", "Sleep", "Check"):
+            return
+        if self._pending_sync is not None:
+            if any(isinstance(b, _Block) for b in self._planner):
+                return
+            if self._dwell_until == 0.0:
+                self._pending_sync.action()
+                self._dwell_until = now + self._pending_sync.dwell
+            if now >= self._dwell_until:
+                self._pending_sync = None
+                self._dwell_until = 0.0
+                self._send("ok")
+            return
+        if not self._planner:
+            if self._state in ("Run", "Jog"):
+                self._state = "Idle"
+            return
+        head = self._planner[0]
+        if isinstance(head, _Sync):  # not reached: syncs are held, never queued
+            self._planner.popleft()
+            return
+        if not head.start:
+            head.start = list(self.mpos)
+            head.length = math.dist(head.start, head.target)
+        if self._state in ("Idle",):
+            self._state = "Jog" if head.jog else "Run"
+        accel = min(self.settings[120 + i] for i in range(3))
+        stopping = self._hold or self._cancel
+        remaining = head.length - head.done
+        if stopping:
+            head.speed = max(0.0, head.speed - accel * dt)
+        else:
+            brake = math.sqrt(max(0.0, 2 * accel * remaining))
+            head.speed = min(head.rate, head.speed + accel * dt, brake if remaining > 1e-9 else 0.0)
+            if remaining > 1e-9 and head.speed < accel * dt:
+                head.speed = min(remaining / max(dt, 1e-6), accel * dt, head.rate)
+        head.done = min(head.length, head.done + head.speed * dt)
+        frac = head.done / head.length if head.length > 0 else 1.0
+        self.mpos = [s + (t - s) * frac for s, t in zip(head.start, head.target, strict=True)]
+        if stopping and head.speed == 0.0:
+            if self._cancel:
+                self._planner.clear()
+                self._cancel = False
+                self._state = "Idle"
+            else:
+                self._state = "Hold"
+            return
+        if self._state == "Hold" and not self._hold:
+            self._state = "Jog" if head.jog else "Run"
+        if head.done >= head.length - 1e-9:
+            self.mpos = list(head.target)
+            self._planner.popleft()
+            if not self._planner:
+                self._state = "Idle"
+            else:
+                nxt = self._planner[0]
+                if isinstance(nxt, _Block):
+                    self._state = "Jog" if nxt.jog else "Run"
+
+    # -- line parsing ------------------------------------------------------------------------
+
+    def _parse_one(self, now: float) -> None:
+        if self._critical or self._state == "Home" or self._pending_sync is not None:
+            return
+        if self._held_line is None:
+            idx = self._rx.find(b"\n")
+            if idx < 0:
+                return
+            raw = bytes(self._rx[:idx])
+            del self._rx[: idx + 1]
+            line = raw.decode("ascii", "replace").replace("\r", "")
+            line = re.sub(r"\(.*?\)", "", line).replace(" ", "").upper()
+            if ";" in line:
+                line = line.split(";", 1)[0]
+            self.lines_received.append(line)
+            self._held_line = line
+        line = self._held_line
+        blocks = sum(1 for b in self._planner if isinstance(b, _Block))
+        if (line.startswith("$J=") or line.startswith("G0") or line.startswith("G1")) and blocks >= PLANNER_BLOCKS:
+            return  # planner full: the line waits, its 'ok' is late
+        self._held_line = None
+        reply = self._execute(line, now)
+        if reply is not None:
+            self._send(reply)
+
+    def _execute(self, line: str, now: float) -> str | None:
+        if not line:
+            return "ok"
+        if line.startswith("$"):
+            return self._system(line, now)
+        if self._state == "Alarm" or self._state == "Jog":
+            return "error:9"
+        return self._gcode(line, jog=False)
+
+    def _system(self, line: str, now: float) -> str | None:
+        if line == "$":
+            self._send("[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]")
+            return "ok"
+        if line == "$$":
+            for key in sorted(self.settings):
+                value = self.settings[key]
+                text = f"{int(value)}" if float(value).is_integer() and key < 100 else f"{value:.3f}"
+                self._send(f"${key}={text}")
+            return "ok"
+        if line == "$I":
+            self._send(f"[VER:{VERSION}.20190830:]")
+            self._send(f"[OPT:V,{PLANNER_BLOCKS},{RX_BUFFER_SIZE}]")
+            return "ok"
+        if line == "$G":
+            motion = "G91" if self._modal_g91 else "G90"
+            units = "G20" if self._modal_inch else "G21"
+            spindle = "M3" if self.spindle else "M5"
+            cool = " ".join(c for c, on in (("M7", self.mist), ("M8", self.flood)) if on) or "M9"
+            feed = f"F{self._feed * 60:.0f} S{self.spindle:.0f}"
+            self._send(f"[GC:G0 G54 G17 {units} {motion} G94 {spindle} {cool} T0 {feed}]")
+            return "ok"
+        if line == "$#":
+            self._send("[G54:" + ",".join(f"{w:.3f}" for w in self.wco) + "]")
+            return "ok"
+        if line == "$X":
+            if self._state == "Alarm":
+                self._state = "Idle"
+                self._send("[MSG:Caution: Unlocked]")
+            return "ok"
+        if line == "$H":
+            if not self.settings[22]:
+                return "error:5"
+            if self._state not in ("Idle", "Alarm"):
+                return "error:8"
+            self._state = "Home"
+            self._home_until = now + self.homing_time
+            return None  # 'ok' when homing completes
+        if line.startswith("$J="):
+            if self._state not in ("Idle", "Jog"):
+                return "error:9" if self._state == "Alarm" else "error:8"
+            return self._gcode(line[3:], jog=True)
+        m = re.fullmatch(r"\$(\d+)=([-+]?\d*\.?\d+)", line)
+        if m:
+            if self._state != "Idle":
+                return "error:8"
+            key = int(m.group(1))
+            if key not in self.settings:
+                return "error:3"
+            self.settings[key] = float(m.group(2))
+            return "ok"
+        return "error:3"
+
+    def _gcode(self, line: str, *, jog: bool) -> str | None:
+        words: list[tuple[str, float]] = []
+        pos = 0
+        for m in _WORD.finditer(line):
+            if m.start() != pos:
+                return "error:1" if not line[pos].isalpha() else "error:2"
+            words.append((m.group(1), float(m.group(2))))
+            pos = m.end()
+        if pos != len(line):
+            return "error:2" if line[pos:pos + 1].isalpha() else "error:1"
+        g91, inch, g53 = self._modal_g91, self._modal_inch, False
+        motion: int | None = None
+        dwell: float | None = None
+        target: dict[int, float] = {}
+        feed: float | None = None
+        mcodes: list[int] = []
+        spindle_s: float | None = None
+        seen: set[str] = set()
+        for letter, value in words:
+            if letter in "XYZFSPN" and letter in seen:
+                return "error:25"
+            seen.add(letter)
+            if letter == "G":
+                code = value
+                if code in (90, 91):
+                    g91 = code == 91
+                elif code in (20, 21):
+                    inch = code == 20
+                elif code == 53:
+                    g53 = True
+                elif code in (0, 1) and not jog:
+                    motion = int(code)
+                elif code == 4 and not jog:
+                    dwell = 0.0
+                elif code in (17, 54, 94) and not jog:
+                    pass
+                else:
+                    return "error:16" if jog else "error:20"
+            elif letter in AXES:
+                target[AXES.index(letter)] = value
+            elif letter == "F":
+                feed = value
+            elif letter == "N":
+                pass
+            elif jog:
+                return "error:16"
+            elif letter == "M":
+                if int(value) not in (2, 3, 4, 5, 7, 8, 9, 30):
+                    return "error:20"
+                mcodes.append(int(value))
+            elif letter == "S":
+                spindle_s = value
+            elif letter == "P":
+                if dwell is None:
+                    return "error:36"
+                dwell = value
+            else:
+                return "error:20"
+        scale = 25.4 if inch else 1.0
+        if not jog:
+            self._modal_g91, self._modal_inch = g91, inch
+        if feed is not None:
+            if feed < 0:
+                return "error:4"
+            if not jog:
+                self._feed = feed * scale / 60
+        if jog and not target:
+            return "error:26"
+        if jog and feed is None:
+            return "error:22"
+        if len([m for m in mcodes if m in (3, 4, 5)]) > 1 or len([m for m in mcodes if m in (7, 8, 9)]) > 1:
+            return "error:21"
+        if target or jog:
+            if motion is None and not jog:
+                motion = 0 if not self._feed else 1
+            dest = list(self.mpos)
+            for i, v in target.items():
+                dest[i] = (self.mpos[i] if g91 else (0.0 if g53 else self.wco[i])) + v * scale
+            if self.settings[20]:
+                for i in range(3):
+                    if not -self.settings[130 + i] <= dest[i] <= 0.0 + 1e-9:
+                        if jog:
+                            return "error:15"
+                        self._alarm(2, critical=True)
+                        return None
+            if jog:
+                rate = feed * scale / 60 if feed else 0.0
+            elif motion == 0:
+                rate = min(self.settings[110 + i] for i in range(3)) / 60
+            else:
+                if not self._feed:
+                    return "error:22"
+                rate = self._feed
+            rate = min(rate, min(self.settings[110 + i] for i in target) / 60)
+            tail = self._planner[-1] if self._planner else None
+            start_from = tail.target if isinstance(tail, _Block) else self.mpos
+            if math.dist(start_from, dest) > 1e-9 and rate > 0:
+                self._planner.append(_Block(dest, rate, jog))
+        if spindle_s is not None and not mcodes:
+            mcodes.append(-1)  # S alone changes the speed of a running spindle
+        if mcodes or dwell is not None:
+            new_s = spindle_s
+
+            def act() -> None:
+                for m in mcodes:
+                    if m in (3, 4):
+                        self.spindle = new_s if new_s is not None else (self.spindle or 1000.0)
+                    elif m == -1 and self.spindle and new_s is not None:
+                        self.spindle = new_s
+                    elif m in (5, 2, 30):
+                        self.spindle = 0.0
+                    elif m == 7:
+                        self.mist = True
+                    elif m == 8:
+                        self.flood = True
+                    elif m == 9:
+                        self.flood = self.mist = False
+                self._notify_outputs()
+
+            self._pending_sync = _Sync(act, dwell or 0.0)
+            return None  # 'ok' once the planner has emptied and the action ran
+        return "ok"

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import itertools
 import logging
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -77,6 +78,7 @@ __all__ = [
 ]
 
 F = TypeVar("F", bound=Callable[..., Any])
+_SEQUENCE = itertools.count()
 _EPS = 1e-9
 
 DEFAULT_POSES = StationPoses(
@@ -103,6 +105,7 @@ class Call:
         kwargs: Keyword arguments as given.
         params: Every argument by parameter name, defaults filled in.
         t: The cell time of the call.
+        seq: A process-wide call counter (orders calls made at the same cell time).
     """
 
     device: str
@@ -111,6 +114,7 @@ class Call:
     kwargs: Mapping[str, Any]
     params: Mapping[str, Any]
     t: float
+    seq: int = field(default_factory=lambda: next(_SEQUENCE))
 
     def __str__(self) -> str:
         parts = [repr(a) for a in self.args] + [f"{k}={v!r}" for k, v in self.kwargs.items()]
@@ -1415,7 +1419,7 @@ class MockCell(Cell):
     def all_calls(self, since: float | None = None) -> list[Call]:
         """Every recorded call of every fake, in time order (commands only, no queries)."""
         calls = [c for d in self.fakes() for c in d.commands() if since is None or c.t >= since - _EPS]
-        return sorted(calls, key=lambda c: c.t)
+        return sorted(calls, key=lambda c: (c.t, c.seq))
 
     def assert_no_motion(self, since: float | None = None) -> None:
         """Assert that no axis was asked to move (since ``since``)."""

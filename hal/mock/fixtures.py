@@ -99,13 +99,14 @@ def tick_until_done(behaviour: Behaviour, cell: Any, *, max_ticks: int = 10_000,
     if max_ticks < 1 or dt < 0:
         raise ValueError(f"need max_ticks >= 1 and dt >= 0, got {max_ticks}, {dt}")
     clock = _clock_of(cell)
+    t0 = clock.now()
     ticks = 0
     for ticks in range(1, max_ticks + 1):
         behaviour.tick_once()
         if behaviour.status != Status.RUNNING:
             break
         if ticks < max_ticks:
-            clock.advance(dt)
+            clock.wait_until(t0 + ticks * dt)  # no drift from summing dt
     return TickResult(behaviour.status, ticks, clock.now())
 
 

@@ -22,9 +22,13 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from pinsert.hal.sim.optics import CameraModel
+from pinsert.hal.sim._render_pin import FINISHES, Patch, render_block, render_cylinder, render_led
+from pinsert.hal.sim._render_static import Materials, StaticGeometry, StaticLayer, render_static
+from pinsert.hal.sim.optics import CameraModel, as_locdict
 
+from pinsert import yamlio
 from pinsert.connector import ConnectorLayout
+from pinsert.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -208,8 +212,55 @@ class Scene:
     noise_seed: int | None = None
 
 
+DEFAULTS: dict[str, Any] = {
+    "supersample": 8,
+    "hole_supersample": 12,
+    "noise": True,
+    "read_noise": 0.8,
+    "shot_noise": 0.01,
+    "black_level": 2.0,
+    "full_scale": 255.0,
+    "vignetting": 0.08,
+    "gradient": [0.0, 0.0],
+    "ambient": 0.5,
+    "body_reflectance": 0.22,
+    "through": 0.95,
+    "hole_dark": 0.015,
+    "panel": 0.5,
+    "background": 0.05,
+    "wire_reflectance": 0.06,
+    "wire_diameter": 1.6,
+    "wire_height": 80.0,
+    "led_gain": 1.0,
+    "led_halo": 0.15,
+    "cache_size": 16,
+}
+"""Rendering options and their defaults (the ``render`` section of the simulated camera).
+
+- ``supersample``: rays per pixel side on the edges of the static layer (inside a surface
+  one ray a pixel suffices); ``hole_supersample`` on the edges of holes, chamfers and the
+  mark (so their grey levels carry sub-pixel positions).
+- ``noise``: sensor noise on/off; ``read_noise`` (grey levels, sigma at gain 1);
+  ``shot_noise`` (variance in grey levels per grey level of signal); ``black_level``
+  (grey-level offset); ``full_scale`` (grey levels for radiance 1 at exposure and gain 1).
+- ``vignetting``: fractional fall-off at the image corners; ``gradient``: default
+  illumination gradient ``[gx, gy]`` (see :attr:`Scene.gradient`).
+- Materials (radiance or reflectance for unit light level): ``ambient`` (share of the front
+  light reaching every surface), ``body_reflectance``, ``through`` (holes under the back
+  light), ``hole_dark``, ``panel`` (the back light panel around the connector),
+  ``background`` (surroundings under the front light), ``wire_reflectance``,
+  ``wire_diameter`` and ``wire_height`` (mm), ``led_gain``, ``led_halo``.
+"""
+
+
 class Renderer:
     """Renders a :class:`Scene` to an 8-bit grey image with the camera's exact optics.
+
+    The static layer (connector, holes, mark, wires) is ray-cast with supersampling and
+    cached by what changes it (pose, wires, front light direction); its combination with the
+    light levels, exposure, gain and gradient is cached too. Each frame then draws only the
+    moving parts (pins, LED, fingertips) inside their boxes, adds sensor noise from a
+    precomputed bank at a seeded offset, and quantises to 8 bits with clipping.
 
     Args:
         camera: The camera model.
@@ -224,20 +275,205 @@ class Renderer:
         rng: np.random.Generator | None = None,
     ) -> None:
         self.camera = camera
-        self.config = dict(config or {})
         self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.options = _parse_options(config)
+        o = self.options
+        self.materials = Materials(
+            ambient=o["ambient"],
+            body=o["body_reflectance"],
+            through=o["through"],
+            hole_dark=o["hole_dark"],
+            panel=o["panel"],
+            background=o["background"],
+            wire=o["wire_reflectance"],
+            wire_radius=o["wire_diameter"] / 2.0,
+            wire_height=o["wire_height"],
+        )
+        h, w = camera.height, camera.width
+        self._npix = h * w
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        self._xn = xx / np.float32(w - 1) - np.float32(0.5)
+        self._yn = yy / np.float32(h - 1) - np.float32(0.5)
+        r2 = (self._xn**2 + self._yn**2) / np.float32(0.5)
+        self._vignette = (np.float32(1.0) - np.float32(o["vignetting"]) * r2).astype(np.float32)
+        bank_rng = np.random.default_rng(0x5EED)
+        self._bank = bank_rng.standard_normal(self._npix * 4 + w, dtype=np.float32)
+        self._static: dict[Any, StaticLayer] = {}
+        self._levels: dict[Any, npt.NDArray[np.float32]] = {}
+        self._shading: dict[Any, npt.NDArray[np.float32]] = {}
 
+    # ------------------------------------------------------------------ caches
+    def _geometry(self, scene: Scene) -> StaticGeometry | None:
+        c = scene.connector
+        if c is None:
+            return None
+        lay = c.layout
+        wires = []
+        for n in sorted(set(scene.wires)):
+            try:
+                h = lay.hole(n)
+            except KeyError:
+                raise ValueError(f"scene has a wire in hole {n}, but connector {lay.name} has no such hole") from None
+            wires.append((h.u, h.v))
+        centre = c.centre_array
+        return StaticGeometry(
+            shape=lay.shape,
+            size=(float(lay.size[0]), float(lay.size[1])),
+            height=float(lay.height),
+            centre=(float(centre[0]), float(centre[1]), float(centre[2])),
+            rotation_deg=float(c.rotation_deg),
+            holes=tuple((h.u, h.v) for h in lay.holes),
+            hole_radius=lay.hole_diameter / 2.0,
+            chamfer=float(lay.chamfer),
+            mark=(lay.mark[0], lay.mark[1], lay.mark_size[0], lay.mark_size[1]),
+            wires=tuple(wires),
+            reflectance=float(c.reflectance),
+            light=tuple(float(v) for v in scene.lights.front_direction),
+        )
+
+    def static_layer(self, scene: Scene) -> StaticLayer:
+        """The (cached) static layer of ``scene``."""
+        g = self._geometry(scene)
+        key = (g, scene.lights.front_direction.tobytes() if g is None else None)
+        layer = self._static.get(key)
+        if layer is None:
+            o = self.options
+            layer = render_static(self.camera, g, self.materials, o["supersample"], o["hole_supersample"])
+            self._remember(self._static, key, layer)
+            log.debug("static layer rendered for %s", g)
+        return layer
+
+    def _shading_map(self, gradient: tuple[float, float]) -> npt.NDArray[np.float32]:
+        gmap = self._shading.get(gradient)
+        if gmap is None:
+            gx, gy = gradient
+            g = np.float32(1.0) + np.float32(gx) * self._xn + np.float32(gy) * self._yn
+            gmap = (np.maximum(g, 0.0) * self._vignette).astype(np.float32)
+            self._remember(self._shading, gradient, gmap)
+        return gmap
+
+    def _remember(self, cache: dict[Any, Any], key: Any, value: Any) -> None:
+        if len(cache) >= self.options["cache_size"]:
+            cache.pop(next(iter(cache)))
+        cache[key] = value
+
+    # ------------------------------------------------------------------ rendering
     def render(self, scene: Scene) -> npt.NDArray[np.uint8]:
-        """Render one frame, ``(H, W)`` uint8."""
-        import cv2
+        """Render one frame, ``(H, W)`` uint8; same scene and generator state give the same bytes."""
+        o = self.options
+        lights = scene.lights
+        front, back = lights.front, lights.back
+        gradient = scene.gradient if scene.gradient is not None else o["gradient"]
+        gradient = (float(gradient[0]), float(gradient[1]))
+        scale = float(o["full_scale"]) * float(scene.exposure) * float(scene.gain)
+        layer = self.static_layer(scene)
+        gmap = self._shading_map(gradient)
+        lkey = (id(layer), front, back, scale, gradient)
+        base = self._levels.get(lkey)
+        if base is None:
+            base = ((np.float32(front) * layer.front + np.float32(back) * layer.back) * gmap * np.float32(scale))
+            base = base.astype(np.float32)
+            self._remember(self._levels, lkey, base)
+        img = base.copy()
+        for group in self._parts(scene, lights):
+            for patch in group:
+                self._composite(img, patch, layer, gmap, front, scale)
+        return self._sensor(img, scene)
 
+    def _parts(self, scene: Scene, lights: Lights) -> list[list[Patch]]:
         cam = self.camera
-        img = np.full((cam.height, cam.width), 30.0, dtype=np.float32)
-        if scene.connector is not None:
-            c = scene.connector
-            lay = c.layout
-            uv = np.array([[h.u, h.v] for h in lay.holes])
-            px = cam.project(c.to_world(uv))
-            for col, row in px:
-                cv2.circle(img, (round(col), round(row)), 4, 250.0 if scene.lights.back > 0 else 10.0, -1)
-        return np.clip(img, 0, 255).astype(np.uint8)
+        light = lights.front_direction
+        amb = float(self.options["ambient"])
+        groups: list[tuple[float, list[Patch]]] = []
+        f = scene.fingertips
+        if f is not None:
+            c = _vec(f.centre)
+            off = f.gap / 2.0 + f.size[0] / 2.0
+            for sign in (-1.0, 1.0):
+                p = render_block(cam, c + np.array([sign * off, 0.0, 0.0]), f.size, f.reflectance, light, amb)
+                if p is not None:
+                    groups.append((float(np.mean(p.depth)), [p]))
+        for pin in (scene.pin, scene.led_pin):
+            if pin is None:
+                continue
+            finish = FINISHES.get(pin.finish)
+            if finish is None:
+                raise ValueError(f"pin finish must be one of {sorted(FINISHES)}, got {pin.finish!r}")
+            tip, axis = _vec(pin.tip), _vec(pin.axis)
+            parts: list[Patch] = []
+            body = render_cylinder(cam, tip, axis, pin.diameter / 2.0, pin.length, finish, light, amb)
+            if body is not None:
+                parts.append(body)
+            if isinstance(pin, LedPinState) and pin.led_on and pin.led_level > 0:
+                led = render_led(cam, tip, axis, pin.led_diameter, pin.led_level * self.options["led_gain"],
+                                 self.options["led_halo"])
+                if led is not None:
+                    parts.append(led)
+            if parts:
+                groups.append((float(cam.depth(tip + 0.5 * pin.length * axis)[0]), parts))
+        groups.sort(key=lambda g: -g[0])
+        return [g[1] for g in groups]
+
+    def _composite(
+        self,
+        img: npt.NDArray[np.float32],
+        patch: Patch,
+        layer: StaticLayer,
+        gmap: npt.NDArray[np.float32],
+        front: float,
+        scale: float,
+    ) -> None:
+        x0, y0, x1, y1 = patch.box
+        sl = (slice(y0, y1), slice(x0, x1))
+        behind = patch.depth >= layer.depth[sl]
+        vis = np.where(behind, patch.alpha * (np.float32(1.0) - layer.cover[sl]), patch.alpha)
+        value = patch.front * np.float32(front * scale) * gmap[sl] + patch.emit * np.float32(scale) * self._vignette[sl]
+        region = img[sl]
+        region += vis * (value - region)
+        if patch.glow is not None:
+            region += patch.glow * np.float32(scale) * self._vignette[sl]
+
+    def _sensor(self, img: npt.NDArray[np.float32], scene: Scene) -> npt.NDArray[np.uint8]:
+        o = self.options
+        h, w = self.camera.height, self.camera.width
+        if o["noise"]:
+            if scene.noise_seed is not None:
+                gen = np.random.default_rng((int(scene.noise_seed), int(scene.frame_number)))
+            else:
+                gen = self.rng
+            off = int(gen.integers(0, self._bank.size - self._npix))
+            gain = float(scene.gain)
+            var = np.maximum(img, 0.0)
+            var *= np.float32(o["shot_noise"] * gain)
+            var += np.float32((o["read_noise"] * gain) ** 2)
+            np.sqrt(var, out=var)
+            var *= self._bank[off : off + self._npix].reshape(h, w)
+            img += var
+        img += np.float32(o["black_level"] + 0.5)
+        np.clip(img, 0.0, 255.0, out=img)
+        return img.astype(np.uint8)
+
+
+def _parse_options(config: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Merge ``config`` over :data:`DEFAULTS`, checking keys and types (ConfigError with location)."""
+    d = as_locdict(config or {}, "<render config>")
+    yamlio.check_keys(d, DEFAULTS, "the render section")
+    out = dict(DEFAULTS)
+    for key, default in DEFAULTS.items():
+        if key not in d:
+            continue
+        if isinstance(default, bool):
+            out[key] = yamlio.get(d, key, bool)
+        elif isinstance(default, int):
+            value = yamlio.get(d, key, int)
+            if value < 1:
+                raise ConfigError(f"'{key}' must be a whole number >= 1, got {value}", d.where(key))
+            out[key] = value
+        elif isinstance(default, list):
+            out[key] = list(yamlio.get_vector(d, key, len(default)))
+        else:
+            number = yamlio.get(d, key, float)
+            if number < 0:
+                raise ConfigError(f"'{key}' must be >= 0, got {number}", d.where(key))
+            out[key] = number
+    return out

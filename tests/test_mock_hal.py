@@ -216,6 +216,16 @@ def test_robot_gross_move_is_coordinated() -> None:
     assert r.state() is MotionState.IDLE
 
 
+def test_robot_gross_move_supersedes_a_jog() -> None:
+    cell = make_mock_cell()
+    cell.robot.y.jog(-10.0)
+    cell.advance(0.105)
+    cell.robot.move_to(Vec3(5.0, 0.0, 0.0))
+    cell.advance(1.0)
+    assert cell.robot.position() == Vec3(5.0, 0.0, 0.0)
+    assert cell.robot.state() is MotionState.IDLE
+
+
 def test_robot_move_is_limited_by_its_slowest_axis() -> None:
     cell = make_mock_cell()
     cell.robot.move_to(Vec3(0.0, 100.0, 0.0))  # y tops out at 50 mm/s

@@ -745,15 +745,14 @@ class MockRobot(MockDevice, Robot):
         here = Robot.position(self)
         delta = [abs(a - b) for a, b in zip(target.as_tuple(), here.as_tuple(), strict=True)]
         length = math.sqrt(sum(d * d for d in delta))
-        if length <= _EPS:
-            return
         path_speed = speed if speed is not None else math.inf
         for axis, d in zip(self.axes, delta, strict=True):
             if d > _EPS:
                 path_speed = min(path_speed, axis.max_speed * length / d)
         for axis, value, d in zip(self.axes, target.as_tuple(), delta, strict=True):
-            if d > _EPS:
-                axis.move_to(value, min(axis.max_speed, path_speed * d / length))
+            # Every axis gets the move (one not travelling holds its place, ending any jog).
+            axis_speed = min(axis.max_speed, path_speed * d / length) if d > _EPS else axis.max_speed
+            axis.move_to(value, max(axis_speed, 1e-6))
 
     @recorded
     def position(self) -> Vec3:

@@ -1,0 +1,344 @@
+"""Harness jobs: a connector and the wires to insert, run by a tree on a cell.
+
+A job file (``configs/jobs/*.yaml``)::
+
+    pinsert_job: 1
+    job: demo                          # the job's name (this key marks a job file)
+    connector: circular13              # a name in configs/connectors/, or a layout file
+    tree: ../../trees/harness.yaml     # optional; relative to this file
+    pin: {type: silver_064, protrusion_mm: [10, 40]}
+    wires:
+      - {wire: W1, hole: 1}
+      - {wire: W2, hole: 7}
+
+:func:`run_job` opens the cell, loads the tree with the job as its inputs, runs it with a
+tick log, shows progress, and writes ``results.json`` and the annotated frames.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pinsert import yamlio
+from pinsert.errors import ConfigError, PinsertError
+from pinsert.journal import Journal, WireEntry
+
+log = logging.getLogger(__name__)
+
+SPEC = 1
+ROOT = Path(__file__).resolve().parent.parent
+"""The project's root (trees/ and configs/ live here in a checkout)."""
+
+
+@dataclass(frozen=True)
+class Wire:
+    """One wire of a job: its name and the hole it goes into."""
+
+    name: str
+    hole: int
+
+
+@dataclass(frozen=True)
+class Job:
+    """A harness job, read from its file."""
+
+    name: str
+    path: Path
+    connector: str
+    tree: Path
+    pin_type: str
+    protrusion_mm: tuple[float, float]
+    wires: tuple[Wire, ...]
+
+    def tree_inputs(self) -> dict[str, Any]:
+        """The values the harness tree receives as its inputs."""
+        return {
+            "connector": self.connector,
+            "wires": [w.hole for w in self.wires],
+            "pin_type": self.pin_type,
+            "pin_length_min": float(self.protrusion_mm[0]),
+            "pin_length_max": float(self.protrusion_mm[1]),
+        }
+
+
+def is_job_file(path: str | Path) -> bool:
+    """Whether ``path`` is a job file (a mapping with a top-level ``job:`` key)."""
+    try:
+        data = yamlio.load(path)
+    except ConfigError:
+        return False
+    return isinstance(data, dict) and "job" in data
+
+
+def load_job(path: str | Path) -> Job:
+    """Read and check a job file.
+
+    Raises:
+        ConfigError: with file:line:col and what was expected.
+    """
+    p = Path(path)
+    d = yamlio.load_mapping(p)
+    yamlio.check_keys(d, ["pinsert_job", "job", "description", "connector", "tree", "pin", "wires"], "a job")
+    spec = yamlio.get(d, "pinsert_job", int)
+    if spec != SPEC:
+        raise ConfigError(f"unsupported job format {spec}; this pinsert reads pinsert_job: {SPEC}",
+                          d.where("pinsert_job"))
+    name = yamlio.get(d, "job", str)
+    connector = yamlio.get(d, "connector", str)
+    local = (p.parent / connector)
+    if connector.endswith((".yaml", ".yml")):
+        if not local.exists():
+            raise ConfigError(f"connector layout file '{connector}' not found (relative to the job)",
+                              d.where("connector"))
+        connector = str(local.resolve())
+    else:
+        from pinsert.skills.procedure import resolve_connector
+
+        try:
+            resolve_connector(connector)
+        except ConfigError as exc:
+            raise ConfigError(exc.message, d.where("connector")) from None
+    tree_rel = yamlio.get(d, "tree", str, "")
+    tree = (p.parent / tree_rel).resolve() if tree_rel else ROOT / "trees" / "harness.yaml"
+    if not tree.exists():
+        raise ConfigError(f"tree file '{tree_rel or tree}' not found", d.where("tree"))
+    pin = yamlio.get(d, "pin", yamlio.LocDict)
+    yamlio.check_keys(pin, ["type", "protrusion_mm"], "pin")
+    protrusion = yamlio.get_vector(pin, "protrusion_mm", 2, (10.0, 40.0))
+    if not 0 < protrusion[0] <= protrusion[1]:
+        raise ConfigError(f"'protrusion_mm' must be [min, max] with 0 < min <= max, got {list(protrusion)}",
+                          pin.where("protrusion_mm"))
+    raw = yamlio.get(d, "wires", list)
+    if not raw:
+        raise ConfigError("a job needs at least one wire", d.where("wires"))
+    from pinsert.skills.procedure import resolve_connector
+
+    layout = resolve_connector(connector)
+    wires: list[Wire] = []
+    seen: set[int] = set()
+    for i, item in enumerate(raw):
+        if not isinstance(item, yamlio.LocDict):
+            raise ConfigError(f"each wire must be a mapping {{wire: NAME, hole: N}}, got {yamlio.kind(item)}",
+                              raw.where(i))
+        yamlio.check_keys(item, ["wire", "hole"], "a wire")
+        hole = yamlio.get(item, "hole", int)
+        if hole not in layout.numbers:
+            raise ConfigError(
+                f"connector {layout.name} has no hole {hole} (holes: {', '.join(map(str, layout.numbers))})",
+                item.where("hole"),
+            )
+        if hole in seen:
+            raise ConfigError(f"hole {hole} is used by two wires", item.where("hole"))
+        seen.add(hole)
+        wires.append(Wire(yamlio.get(item, "wire", str, f"W{i + 1}"), hole))
+    return Job(name, p, connector, tree, yamlio.get(pin, "type", str, "default"),
+               (protrusion[0], protrusion[1]), tuple(wires))
+
+
+class _Progress:
+    """One status line, rewritten at most a few times a second (or plain log lines without a TTY)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total = total
+        self.enabled = enabled
+        self.tty = enabled and sys.stderr.isatty()
+        self._last = 0.0
+        self.done = 0
+        self.inserted = 0
+
+    def wire_end(self, entry: WireEntry) -> None:
+        self.done += 1
+        self.inserted += int(entry.inserted)
+        if self.enabled and not self.tty:
+            state = "inserted" if entry.inserted else f"skipped ({entry.reason})"
+            sys.stderr.write(f"wire {self.done}/{self.total}: hole {entry.hole} {state}\n")
+
+    def tick(self, t: float, current: str) -> None:
+        if not self.tty:
+            return
+        now = time.monotonic()
+        if now - self._last < 0.25:
+            return
+        self._last = now
+        line = f"\r wires {self.done}/{self.total} ({self.inserted} in)  t={t:7.2f}s  {current[:60]:<60}"
+        sys.stderr.write(line)
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+
+
+def _current_skill(root: Any) -> str:
+    """Name and feedback of the deepest running behaviour."""
+    node = root
+    while True:
+        children = getattr(node, "children", None)
+        running = [c for c in children or [] if c.status.value == "RUNNING"]
+        if not running:
+            break
+        node = running[0]
+    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
+
+
+def run_job(
+    job_path: str | Path,
+    cell_path: str | Path | None = None,
+    seed: int = 0,
+    out_dir: str | Path | None = None,
+    *,
+    progress: bool = True,
+    overrides: dict[str, Any] | None = None,
+    max_time_per_wire: float = 120.0,
+    ticklog: bool = True,
+) -> dict[str, Any]:
+    """Run a harness job on a cell; return the results (also written to ``out_dir/results.json``).
+
+    Raises:
+        ConfigError: a bad job, tree or cell file.
+        HalError: a device could not be opened.
+    """
+    from pinsert.hal.cellconfig import open_cell
+    from pinsert.loader import load_tree
+    from pinsert.runner import Runner
+    from pinsert.safety import ForceWatchdog
+    from pinsert.ticklog import TickLog
+
+    job = load_job(job_path)
+    cell_file = Path(cell_path) if cell_path else ROOT / "configs" / "cells" / "sim.yaml"
+    out = Path(out_dir) if out_dir else Path("runs") / f"{job.name}-seed{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    tree = load_tree(job.tree, inputs=job.tree_inputs())
+    wall0 = time.perf_counter()
+    with open_cell(cell_file, seed=seed, overrides=overrides) as cell:
+        oracle = _oracle(cell)
+        ticks = {"n": 0}
+        journal = Journal(cell.clock, out, tick=lambda: ticks["n"])
+        bar = _Progress(len(job.wires), progress)
+        journal.on_wire_end.append(bar.wire_end)
+        if oracle is not None:
+            journal.on_wire_begin.append(lambda e: oracle.begin_insertion())
+            journal.on_wire_end.append(lambda e: e.truth.update(oracle.insertion_truth()))
+        watchdog = ForceWatchdog(cell)
+
+        def count(_: Any) -> None:
+            ticks["n"] += 1
+            if ticks["n"] % 50 == 0:
+                bar.tick(cell.clock.now(), _current_skill(tree.root))
+
+        log_ctx = TickLog(out / "ticks.jsonl") if ticklog else None
+        import py_trees
+
+        py_trees.trees.setup(tree.root, cell=cell, clock=cell.clock, journal=journal)
+        try:
+            runner = Runner(
+                tree.root,
+                cell.clock,
+                float(cell.options.get("tick_hz", 1000.0)),
+                cell=cell,
+                pre_tick=[watchdog],
+                post_tick=[count],
+                max_time=max_time_per_wire * len(job.wires) + 120.0,
+                ticklog=log_ctx,
+                own_cell=False,
+                setup=False,
+            )
+            result = runner.run()
+        finally:
+            bar.close()
+            if log_ctx is not None:
+                log_ctx.close()
+        cell_time = cell.clock.now()
+        peak_truth = oracle.peak_force() if oracle is not None else None
+    wall = time.perf_counter() - wall0
+    results = _results(job, cell_file, seed, journal, wall, cell_time, str(result.status.value), result.reason)
+    if peak_truth is not None:
+        results["summary"]["true_peak_force_n"] = peak_truth
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    return results
+
+
+def _oracle(cell: Any) -> Any:
+    """The simulator's ground truth for the report, when the cell is simulated."""
+    try:
+        from pinsert.hal.sim.oracle import oracle_for
+    except ImportError:
+        return None
+    try:
+        return oracle_for(cell)
+    except (PinsertError, ValueError, TypeError, AttributeError):
+        return None
+
+
+def _results(
+    job: Job,
+    cell_file: Path,
+    seed: int,
+    journal: Journal,
+    wall: float,
+    cell_time: float,
+    status: str,
+    reason: str,
+) -> dict[str, Any]:
+    by_hole = {}
+    for entry in journal.wires:
+        by_hole[entry.hole] = entry  # the last record of a hole wins
+    wires = []
+    for w in job.wires:
+        e = by_hole.get(w.hole)
+        if e is None:
+            wires.append({"wire": w.name, "hole": w.hole, "inserted": False,
+                          "reason": f"not attempted (run ended: {reason or status})",
+                          "lateral_error_mm": None, "peak_force_n": 0.0, "cycle_time_s": 0.0, "ticks": 0})
+            continue
+        lat = e.truth.get("lateral_error_mm")
+        wires.append({
+            "wire": w.name,
+            "hole": w.hole,
+            "inserted": bool(e.inserted),
+            "reason": e.reason if not e.inserted else None,
+            "lateral_error_mm": None if lat is None or not math.isfinite(lat) else float(lat),
+            "peak_force_n": float(e.truth.get("peak_force_n", e.peak_force_n)),
+            "cycle_time_s": float((e.finished_at or cell_time) - e.started_at),
+            "ticks": int((e.end_tick or 0) - e.start_tick),
+        })
+    return {
+        "job": job.name,
+        "cell": str(cell_file),
+        "seed": seed,
+        "wires": wires,
+        "summary": {
+            "inserted": sum(1 for w in wires if w["inserted"]),
+            "total": len(wires),
+            "wall_time_s": wall,
+            "cell_time_s": cell_time,
+            "outcome": status,
+            "reason": reason,
+        },
+    }
+
+
+def format_table(results: dict[str, Any]) -> Any:
+    """A rich Table of the results, one row a wire."""
+    from rich.table import Table
+
+    t = Table(title=f"job {results['job']} (seed {results['seed']})")
+    for col, just in (("wire", "left"), ("hole", "right"), ("result", "left"), ("lateral error mm", "right"),
+                      ("peak N", "right"), ("cycle s", "right"), ("ticks", "right")):
+        t.add_column(col, justify=just)  # type: ignore[arg-type]
+    for w in results["wires"]:
+        lat = "-" if w["lateral_error_mm"] is None else f"{w['lateral_error_mm']:.3f}"
+        res = "inserted" if w["inserted"] else f"skipped: {w['reason']}"
+        t.add_row(w["wire"], str(w["hole"]), res, lat, f"{w['peak_force_n']:.2f}", f"{w['cycle_time_s']:.2f}",
+                  str(w["ticks"]))
+    s = results["summary"]
+    t.caption = (f"{s['inserted']}/{s['total']} inserted; cell time {s['cell_time_s']:.1f} s, "
+                 f"wall time {s['wall_time_s']:.1f} s")
+    return t

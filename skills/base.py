@@ -1,0 +1,147 @@
+"""The base of the procedure's skills: phases, motion ownership, failure handling.
+
+A :class:`CellSkill` is stepped once per tick through :meth:`CellSkill.step`, a small phase
+machine that never blocks. The base class takes care of what every skill of a real cell
+must do the same way:
+
+* a device error (:class:`~pinsert.errors.HalError`) during a tick stops every motion the
+  skill started and fails the skill with the device's message — the tree's recovery
+  branches decide what happens next, and nothing crashes;
+* ``terminate()`` stops every motion the skill started whenever the skill ends without
+  success: pre-empted by a guard or a timeout (INVALID) or failed;
+* a failure's reason goes to the feedback message (the tick log shows it) and to the run's
+  journal, which the job report reads.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pinsert.errors import HalError
+from pinsert.hal.interfaces import Cell, Frame, MotionState
+from pinsert.skill import Skill, Status
+from pinsert.skills.support import FrameGate, MotionOwner
+
+
+class CellSkill(Skill):
+    """A skill that drives the cell (see the module docstring).
+
+    Subclasses implement :meth:`start` (called from ``initialise``) and :meth:`step`
+    (called from ``update``), returning a Status.
+    """
+
+    def __init__(self, name: str = "", **params: Any) -> None:
+        super().__init__(name, **params)
+        self.motion = MotionOwner()
+        self.journal: Any = None
+        self.gate: FrameGate | None = None
+        self.phase = "idle"
+        self._phase_since = 0.0
+        self._deadline = math.inf
+        self.failure_reason = ""
+
+    # -- lifecycle -----------------------------------------------------------------------
+    def setup(self, **kwargs: Any) -> None:
+        """Receive the cell (``cell=``), clock and, in a job, the run's journal (``journal=``)."""
+        super().setup(**kwargs)
+        self.journal = kwargs.get("journal", self.journal)
+        if self.cell is not None:
+            self.gate = FrameGate(self.cell.camera)
+
+    @property
+    def c(self) -> Cell:
+        """The cell (set up)."""
+        assert self.cell is not None, f"{self.name}: setup(cell=...) was not called"
+        return self.cell  # type: ignore[no-any-return]
+
+    def initialise(self) -> None:
+        """Reset and start."""
+        self.motion = MotionOwner()
+        self.failure_reason = ""
+        self._deadline = math.inf
+        self.set_phase("start")
+        try:
+            self.start()
+        except HalError as exc:
+            self.failure_reason = str(exc)
+
+    def update(self) -> Status:
+        """One tick of the phase machine; device errors fail the skill safely."""
+        if self.failure_reason:
+            return self.fail(self.failure_reason)
+        try:
+            if self.now() > self._deadline:
+                return self.fail(f"timed out in phase '{self.phase}'")
+            status = self.step()
+        except HalError as exc:
+            return self.fail(str(exc))
+        if status is Status.RUNNING and not self.feedback_message:
+            self.feedback_message = self.phase
+        return status
+
+    def terminate(self, new_status: Status) -> None:
+        """Stop every motion this skill started unless it succeeded."""
+        if new_status is not Status.SUCCESS:
+            errors = self.motion.stop_all()
+            for err in errors:
+                self.log.warning("%s: while stopping: %s", self.name, err)
+            if new_status is Status.INVALID:
+                self.log.debug("%s pre-empted in phase %s; motion stopped", self.name, self.phase)
+
+    # -- for subclasses ------------------------------------------------------------------
+    def start(self) -> None:
+        """Called when the skill starts (override)."""
+
+    def step(self) -> Status:
+        """Called every tick (override)."""
+        raise NotImplementedError
+
+    def set_phase(self, phase: str, timeout: float | None = None) -> None:
+        """Enter ``phase``; optionally fail if it lasts longer than ``timeout`` seconds."""
+        self.phase = phase
+        self.feedback_message = phase
+        self._phase_since = self.now() if self.clock is not None else 0.0
+        self._deadline = self._phase_since + timeout if timeout is not None else math.inf
+
+    def in_phase_for(self) -> float:
+        """Seconds since the current phase began."""
+        return self.now() - self._phase_since
+
+    def fail(self, reason: str) -> Status:
+        """Stop owned motion, record why, and return FAILURE."""
+        self.motion.stop_all()
+        self.failure_reason = reason
+        self.feedback_message = reason
+        self.log.info("%s failed: %s", self.name, reason)
+        if self.journal is not None:
+            self.journal.note_failure(self.name, reason)
+        return Status.FAILURE
+
+    def fresh_frame(self) -> Frame | None:
+        """The next new frame from the camera (exposed after :meth:`want_frame_after`)."""
+        assert self.gate is not None
+        return self.gate.poll()
+
+    def want_frame_after(self, t: float | None = None) -> None:
+        """Accept only frames exposed from ``t`` (default now) on."""
+        assert self.gate is not None
+        self.gate.require_after(self.now() if t is None else t)
+
+    def axes_idle(self) -> bool:
+        """Whether every axis this skill moved is at rest; raises if one faulted."""
+        bad = self.motion.faulted()
+        if bad is not None:
+            raise HalError(bad.name, "axis faulted")
+        return self.motion.all_idle()
+
+    def robot_idle(self) -> bool:
+        """Whether the robot is at rest (raises HalError if it faulted)."""
+        s = self.c.robot.state()
+        if s is MotionState.FAULT:
+            raise HalError("robot", "faulted")
+        return s is MotionState.IDLE
+
+    def options(self, key: str, default: Any) -> Any:
+        """A value of the cell config's ``options:`` section."""
+        return self.c.options.get(key, default)

@@ -1,0 +1,939 @@
+"""The insertion procedure of the report, one skill per step (BRIEF.md, "The procedure").
+
+Every skill here works in pixels and in the robot's own coordinates. The camera is never
+calibrated: the reference point, the strips and the hole images are pixels; the image
+gains (pixels per millimetre of each axis) are measured by the cell itself during the
+reference teach and refined while servoing; the surface height is taught by touch.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pinsert import geometry, vision
+from pinsert.connector import ConnectorLayout, load_connector
+from pinsert.errors import ConfigError, HalError
+from pinsert.hal.interfaces import FixtureState, Frame, GripperState, MotionState, Vec3
+from pinsert.skill import Param, PortInformation, Status
+from pinsert.skills.base import CellSkill
+from pinsert.skills.support import ImageServo, ServoSettings, ServoState
+from pinsert.skills.types import GraspInfo, ImageGains, Reference, ServoPoint
+
+__all__ = [
+    "AcquirePin",
+    "AdvanceToStrip",
+    "DescendToStrip",
+    "InsertToDetent",
+    "LedTouch",
+    "LocateHoles",
+    "MeasureOrientation",
+    "MoveAboveReference",
+    "PlaceConnector",
+    "ReleasePin",
+    "ReturnPin",
+    "SidestepToHole",
+]
+
+CONNECTOR_DIRS = [Path("configs/connectors")]
+"""Where connector names are looked up (relative to the working directory, then the package's)."""
+
+
+@lru_cache(maxsize=32)
+def resolve_connector(name_or_path: str) -> ConnectorLayout:
+    """Load a connector layout by file path or by name (``configs/connectors/NAME.yaml``)."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return load_connector(p)
+    here = Path(__file__).resolve().parent.parent / "configs" / "connectors"
+    for d in [*CONNECTOR_DIRS, here]:
+        candidate = d / f"{name_or_path}.yaml"
+        if candidate.exists():
+            return load_connector(candidate)
+    raise ConfigError(f"unknown connector '{name_or_path}': no file {name_or_path}.yaml in configs/connectors/")
+
+
+def _port(t: Any, doc: str, required: bool = True, default: Any = None) -> PortInformation:
+    return PortInformation(data_type=t, required=required, description=doc, default_value=default)
+
+
+# --------------------------------------------------------------------------------------
+# 1. place the connector
+# --------------------------------------------------------------------------------------
+class PlaceConnector(CellSkill):
+    """Have the robot place a connector in its fixture and wait until it is seated."""
+
+    PARAMETERS = {"timeout_s": Param(float, 5.0, "how long seating may take, s", min=0.1)}
+    INPUT_PORTS = {"connector": _port(str, "connector type name or layout file")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Ask the stations to load the connector."""
+        self._layout = resolve_connector(self.get_input("connector"))
+        self.c.stations.load_connector(self.get_input("connector"))
+        self.set_phase("loading", self.params["timeout_s"])
+
+    def step(self) -> Status:
+        """SUCCESS when the fixture reports the connector seated."""
+        state = self.c.stations.fixture_state()
+        if state is FixtureState.LOADED:
+            return Status.SUCCESS
+        if state is FixtureState.EMPTY and self.in_phase_for() > 0.5 * self.params["timeout_s"]:
+            return self.fail("the fixture is still empty: no connector was placed")
+        return Status.RUNNING
+
+
+# --------------------------------------------------------------------------------------
+# 2. locate the holes under the back light
+# --------------------------------------------------------------------------------------
+class LocateHoles(CellSkill):
+    """Back light on: find the holes and the registration mark, fit the face's homography."""
+
+    PARAMETERS = {
+        "attempts": Param(int, 3, "frames to try before failing", min=1),
+        "min_found": Param(int, 4, "fewest holes that must be seen to fit the layout", min=2),
+    }
+    INPUT_PORTS = {"connector": _port(str, "connector type name or layout file")}
+    OUTPUT_PORTS = {"holes": _port(vision.HoleAnalysis, "hole images, found and predicted")}
+
+    def start(self) -> None:
+        """Switch the back light on and wait for a frame exposed under it."""
+        self._layout = resolve_connector(self.get_input("connector"))
+        self.c.back_light.set(True)
+        self.want_frame_after()
+        self._tries = 0
+        self._last_reason = ""
+        self.set_phase("waiting for a back-lit frame", 2.0)
+
+    def step(self) -> Status:
+        """Analyse frames until one gives a good fit."""
+        frame = self.fresh_frame()
+        if frame is None:
+            return Status.RUNNING
+        self._tries += 1
+        analysis = vision.analyse_backlit(frame.image, self._layout)
+        enough = analysis.ok and len(analysis.found) >= self.params["min_found"]
+        if enough:
+            self.c.back_light.set(False)
+            self._set_output("holes", analysis)
+            self.feedback_message = (
+                f"{len(analysis.found)} holes found, missing {list(analysis.missing)}, "
+                f"rms {analysis.residual_px:.3f} px"
+            )
+            if self.journal is not None:
+                self.journal.debug_frame("locate_holes", frame.image, holes=analysis)
+            return Status.SUCCESS
+        self._last_reason = analysis.reason or f"only {len(analysis.found)} holes found"
+        if self._tries >= self.params["attempts"]:
+            self.c.back_light.set(False)
+            return self.fail(f"holes not located: {self._last_reason}")
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        """The back light is on only while the holes are analysed."""
+        super().terminate(new_status)
+        if new_status is not Status.SUCCESS and self.cell is not None:
+            try:
+                self.c.back_light.set(False)
+            except HalError as exc:
+                self.log.warning("back light: %s", exc)
+
+
+# --------------------------------------------------------------------------------------
+# pick and place at the stations
+# --------------------------------------------------------------------------------------
+class _StationMove(CellSkill):
+    """Common moves: up to the safe height, across, down to a station, and back up."""
+
+    def _station(self, which: str) -> Vec3:
+        poses = self.c.stations.poses()
+        return poses.led_rest if which == "led" else poses.feeder
+
+    def _plan(self, target: Vec3, gripper_action: str) -> None:
+        poses = self.c.stations.poses()
+        pos = self.c.robot.position()
+        safe = max(poses.safe_height, target.y)
+        self._moves = [
+            Vec3(pos.x, safe, pos.z),
+            Vec3(target.x, safe, target.z),
+            target,
+        ]
+        self._after = [gripper_action, "settle", "up"]
+        self._safe = safe
+        self._target = target
+
+    def _step_moves(self) -> Status | None:
+        """Walk the planned moves; return SUCCESS when done, None while busy."""
+        robot = self.c.robot
+        if robot.state() is MotionState.FAULT:
+            raise HalError("robot", "faulted")
+        if robot.state() is not MotionState.IDLE:
+            return None
+        if self.c.gripper.state() is GripperState.MOVING:
+            return None
+        if self._moves:
+            nxt = self._moves.pop(0)
+            here = robot.position()
+            if max(abs(here.x - nxt.x), abs(here.y - nxt.y), abs(here.z - nxt.z)) > 1e-3:
+                robot.move_to(nxt)
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+            self.set_phase(f"moving to {nxt.x:.1f}, {nxt.y:.1f}, {nxt.z:.1f}", 10.0)
+            return None
+        if self._after:
+            action = self._after.pop(0)
+            if action == "close":
+                self.c.gripper.close_fingers()
+            elif action == "open":
+                self.c.gripper.open()
+            elif action == "up":
+                robot.move_to(Vec3(self._target.x, self._safe, self._target.z))
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+            self.set_phase(action, 5.0)
+            return None
+        return Status.SUCCESS
+
+
+class AcquirePin(_StationMove):
+    """Grasp a pin: the LED pin from its rest, or a production pin from the feeder."""
+
+    PARAMETERS = {
+        "which": Param(str, "production", "which pin", choices=("production", "led")),
+        "platform_speed": Param(float, 360.0, "platform turn speed to its start angle, deg/s", min=1.0),
+    }
+    INPUT_PORTS = {"pin_type": _port(str, "pin type to ask the feeder for", required=False, default="default")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Open the fingers, turn the platform to its start angle and plan the pick."""
+        which = self.params["which"]
+        if which == "production":
+            self.c.stations.present_pin(self.get_input("pin_type"))
+        self.c.gripper.open()
+        self.motion.move_to(self.c.platform.axis, 0.0, self.params["platform_speed"])
+        self.c.wrist.x.move_to(0.0)
+        self.c.wrist.z.move_to(0.0)
+        self.motion.started(self.c.wrist.x)
+        self.motion.started(self.c.wrist.z)
+        self._plan(self._station(which), "close")
+        self.set_phase("preparing", 5.0)
+
+    def step(self) -> Status:
+        """Move, grasp, lift."""
+        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self.params["which"] == "production" and self.phase == "preparing" and not self.c.stations.pin_ready():
+            return Status.RUNNING
+        done = self._step_moves()
+        if done is None:
+            return Status.RUNNING
+        if self.c.gripper.state() is not GripperState.CLOSED:
+            return self.fail("the fingers did not close")
+        self.c.platform.zero()
+        return Status.SUCCESS
+
+
+class ReturnPin(_StationMove):
+    """Put the held pin back: the LED pin on its rest, a production pin into the feeder's reject."""
+
+    PARAMETERS = {"which": Param(str, "led", "which pin", choices=("production", "led"))}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Turn the pin back to its fed orientation and plan the move to the station."""
+        self.motion.move_to(self.c.platform.axis, 0.0)
+        self._plan(self._station(self.params["which"]), "open")
+        self.set_phase("preparing", 5.0)
+
+    def step(self) -> Status:
+        """Move, release, lift."""
+        if self.c.platform.axis.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        done = self._step_moves()
+        return Status.RUNNING if done is None else Status.SUCCESS
+
+
+# --------------------------------------------------------------------------------------
+# 5. measure the grasp with the beams, turn the pin vertical
+# --------------------------------------------------------------------------------------
+class MeasureOrientation(CellSkill):
+    """Turn the platform through the beams, compute the pin's grasp angle and offset, turn it vertical."""
+
+    PARAMETERS = {
+        "which": Param(str, "production", "which pin is held", choices=("production", "led")),
+        "turn_deg": Param(float, 180.0, "how far to turn counter-clockwise", min=10.0, max=180.0),
+        "speed": Param(float, 180.0, "turn speed, deg/s", min=1.0),
+    }
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS = {"grasp": _port(GraspInfo, "the pin's grasp angle and offset")}
+
+    def start(self) -> None:
+        """Arm the beams and start the turn."""
+        platform = self.c.platform
+        self._start_angle = platform.axis.position()
+        platform.arm_beams()
+        self.motion.move_to(platform.axis, self._start_angle + self.params["turn_deg"], self.params["speed"])
+        self.set_phase("turning through the beams", 10.0)
+
+    def step(self) -> Status:
+        """Wait for the turn, solve for the grasp, then turn vertical."""
+        axis = self.c.platform.axis
+        if axis.state() is MotionState.FAULT:
+            return self.fail("platform faulted")
+        if axis.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self.phase == "turning through the beams":
+            ev = self.c.platform.beam_events()
+            if ev.beam1 is None or ev.beam2 is None:
+                return self.fail(
+                    "a beam was never interrupted: no pin in the fingers, or it lies outside the beams' range"
+                )
+            try:
+                g = geometry.grasp_from_beams(ev.beam1 - self._start_angle, ev.beam2 - self._start_angle,
+                                              self.c.platform.radius)
+            except geometry.GeometryError as exc:
+                return self.fail(f"grasp not measurable: {exc}")
+            vertical = geometry.vertical_angle(g)
+            self._grasp = GraspInfo(g.theta_deg, g.offset_mm, vertical, self.params["which"])
+            self.motion.move_to(axis, self._start_angle + vertical, self.params["speed"])
+            self.set_phase("turning vertical", 10.0)
+            return Status.RUNNING
+        self._set_output("grasp", self._grasp)
+        self.feedback_message = f"theta {self._grasp.theta_deg:+.2f} deg, offset {self._grasp.offset_mm:+.3f} mm"
+        return Status.SUCCESS
+
+
+# --------------------------------------------------------------------------------------
+# 3. the LED-pin touch: reference point 1 and the image gains
+# --------------------------------------------------------------------------------------
+def _led_point(frame: Frame, use: str) -> tuple[float, float] | None:
+    blob = vision.find_led(frame.image)
+    if blob is None:
+        return None
+    return tuple(blob.bottom if use == "bottom" else blob.centroid)  # type: ignore[return-value]
+
+
+class LedTouch(CellSkill):
+    """Lower the LED pin onto the connector face until the fingertips feel it: reference point 1.
+
+    The LED's image at contact is reference point 1, at surface height; strip 1 lies
+    ``strip_offset_px`` above it. While the LED pin is over the face, the skill also moves
+    it a known distance on each axis and watches its image move, so the cell knows its own
+    image gains (pixels per millimetre of each axis) without any calibration.
+    """
+
+    PARAMETERS = {
+        "approach_speed": Param(float, 10.0, "descent speed until near the face, mm/s", min=0.1),
+        "touch_speed": Param(float, 2.0, "descent speed near the face, mm/s", min=0.05),
+        "contact_force": Param(float, 0.25, "total fingertip force that means contact, N", min=0.01),
+        "max_force": Param(float, 3.0, "force at which the touch is aborted, N", min=0.1),
+        "clearance": Param(float, 4.0, "start this far above the highest possible face, mm", min=0.5),
+        "strip_offset_px": Param(float, 30.0, "strip 1 lies this many px above the reference", min=4.0),
+        "probe_mm": Param(float, 2.0, "distance of the gain-measuring moves, mm", min=0.2),
+        "reference_point": Param(str, "bottom", "which point of the LED blob is the reference",
+                                 choices=("bottom", "centroid")),
+    }
+    INPUT_PORTS = {
+        "connector": _port(str, "connector type name or layout file"),
+        "grasp": _port(GraspInfo, "the LED pin's measured grasp"),
+    }
+    OUTPUT_PORTS = {"reference": _port(Reference, "the self-taught reference point and image gains")}
+
+    def start(self) -> None:
+        """Move above the touch point."""
+        layout = resolve_connector(self.get_input("connector"))
+        grasp: GraspInfo = self.get_input("grasp")
+        poses = self.c.stations.poses()
+        self._axis_x = poses.fixture.x + layout.reference_touch[0]
+        self._axis_z = poses.fixture.z + layout.reference_touch[1]
+        led_len = float(self.options("led_protrusion_mm", 20.0))
+        height_tol = float(self.options("surface_height_tolerance_mm", 2.0))
+        self._start_y = poses.fixture.y + height_tol + led_len + self.params["clearance"]
+        self._lowest_y = poses.fixture.y - 2 * height_tol + led_len - 3.0
+        self._target = Vec3(self._axis_x, self._start_y, self._axis_z - grasp.offset_mm)
+        robot = self.c.robot
+        here = robot.position()
+        self._plan = [Vec3(here.x, max(here.y, self._start_y), here.z), self._target]
+        for f in self.c.forces:
+            f.tare()
+        self.set_phase("moving above the touch point", 10.0)
+        self._probe: list[tuple[str, float, float]] = []
+
+    def _force(self) -> float:
+        return float(sum(f.latest().force for f in self.c.forces))
+
+    def step(self) -> Status:
+        """Approach, touch, look, then measure the gains."""
+        robot = self.c.robot
+        phase = self.phase
+        if phase == "moving above the touch point":
+            if not self.robot_idle():
+                return Status.RUNNING
+            if self._plan:
+                nxt = self._plan.pop(0)
+                robot.move_to(nxt)
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+                return Status.RUNNING
+            self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
+            self.set_phase("touching", 30.0)
+            return Status.RUNNING
+        if phase == "touching":
+            force = self._force()
+            if force >= self.params["contact_force"]:
+                robot.y.stop()
+                self.set_phase("stopping on contact", 2.0)
+                return Status.RUNNING
+            if robot.y.state() is MotionState.IDLE:
+                return self.fail("the LED pin never touched the face within its travel (connector missing?)")
+            return Status.RUNNING
+        if phase == "stopping on contact":
+            if self._force() > self.params["max_force"]:
+                return self.fail(f"contact force {self._force():.2f} N above {self.params['max_force']} N")
+            if robot.y.state() is not MotionState.IDLE:
+                return Status.RUNNING
+            self._contact_y = robot.y.position()
+            self.want_frame_after()
+            self.set_phase("looking at the LED", 2.0)
+            return Status.RUNNING
+        if phase == "looking at the LED":
+            frame = self.fresh_frame()
+            if frame is None:
+                return Status.RUNNING
+            point = _led_point(frame, self.params["reference_point"])
+            if point is None:
+                return self.fail("the LED is not visible in the image")
+            self._ref_image = point
+            if self.journal is not None:
+                self.journal.debug_frame("led_touch", frame.image, reference=point)
+            # lift a little off the face before probing the gains
+            self._probe_plan = [
+                ("up", robot.y, self._contact_y + 1.0),
+                ("y", robot.y, self._contact_y + 1.0 + self.params["probe_mm"]),
+                ("x", self.c.wrist.x, self.c.wrist.x.position() + self.params["probe_mm"]),
+                ("z", self.c.wrist.z, self.c.wrist.z.position() - self.params["probe_mm"]),
+            ]
+            self._probe_base: tuple[float, float] | None = None
+            self.set_phase("probing gains", 20.0)
+            self._probe_state = "move"
+            return Status.RUNNING
+        if phase == "probing gains":
+            return self._step_probe()
+        if phase == "returning":
+            if not (self.robot_idle() and self.c.wrist.state() is MotionState.IDLE):
+                return Status.RUNNING
+            self._set_output("reference", self._reference)
+            return Status.SUCCESS
+        return self.fail(f"unknown phase {phase}")
+
+    def _step_probe(self) -> Status:
+        if self._probe_state == "move":
+            if not self._probe_plan:
+                return self._finish_probe()
+            label, axis, target = self._probe_plan[0]
+            self.motion.move_to(axis, target, 5.0)
+            self._probe_state = "wait"
+            return Status.RUNNING
+        label, axis, target = self._probe_plan[0]
+        if axis.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self._probe_state == "wait":
+            self.want_frame_after()
+            self._probe_state = "look"
+            return Status.RUNNING
+        frame = self.fresh_frame()
+        if frame is None:
+            return Status.RUNNING
+        point = _led_point(frame, "centroid")
+        if point is None:
+            return self.fail(f"the LED left the image while probing {label}")
+        self._probe.append((label, point[0], point[1]))
+        self._probe_plan.pop(0)
+        self._probe_state = "move"
+        return Status.RUNNING
+
+    def _finish_probe(self) -> Status:
+        pts = {label: (x, y) for label, x, y in self._probe}
+        d = self.params["probe_mm"]
+        down = (pts["y"][1] - pts["up"][1]) / -d  # rows gained per mm down (y went up by d)
+        right = (pts["x"][0] - pts["y"][0]) / d
+        forward = (pts["z"][1] - pts["x"][1]) / d
+        forward_col = (pts["z"][0] - pts["x"][0]) / d
+        if not (down > 0 and right > 0 and forward > 0):
+            return self.fail(
+                f"image gains have unexpected signs (down {down:.2f}, right {right:.2f}, "
+                f"forward {forward:.2f} px/mm): is the camera where the cell config says?"
+            )
+        gains = ImageGains(down, forward, right, forward_col)
+        self._reference = Reference(
+            image=(float(self._ref_image[0]), float(self._ref_image[1])),
+            axis_x=self._axis_x,
+            axis_z=self._axis_z,
+            contact_y=self._contact_y,
+            strip_offset_px=self.params["strip_offset_px"],
+            gains=gains,
+            taught_at=self.now(),
+        )
+        self.feedback_message = (
+            f"reference at ({self._ref_image[0]:.2f}, {self._ref_image[1]:.2f}) px; gains "
+            f"down {down:.3f}, forward {forward:.3f}, right {right:.3f} px/mm"
+        )
+        poses = self.c.stations.poses()
+        robot = self.c.robot
+        self.motion.move_to(self.c.wrist.x, 0.0)
+        self.motion.move_to(self.c.wrist.z, 0.0)
+        self.motion.move_to(robot.y, max(poses.safe_height, robot.y.position()))
+        self.set_phase("returning", 10.0)
+        return Status.RUNNING
+
+
+# --------------------------------------------------------------------------------------
+# 6. above the reference, high enough for the longest pin
+# --------------------------------------------------------------------------------------
+class MoveAboveReference(CellSkill):
+    """Bring the pin's axis above reference point 1, high enough that the longest pin's tip clears strip 1."""
+
+    PARAMETERS = {
+        "margin_mm": Param(float, 3.0, "extra height above strip 1 for the longest pin, mm", min=0.0),
+    }
+    INPUT_PORTS = {
+        "reference": _port(Reference, "the taught reference"),
+        "grasp": _port(GraspInfo, "the production pin's measured grasp"),
+        "pin_length_max": _port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+    }
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Plan: wrist to zero, up, across, down to the start height."""
+        ref: Reference = self.get_input("reference")
+        grasp: GraspInfo = self.get_input("grasp")
+        led_len = float(self.options("led_protrusion_mm", 20.0))
+        strip_h = ref.strip_offset_px / ref.gains.down_px_per_mm
+        surface_y = ref.contact_y - led_len  # robot y that puts a tip of zero protrusion on the face
+        y = surface_y + self.get_input("pin_length_max") + strip_h + self.params["margin_mm"]
+        target = Vec3(ref.axis_x, y, ref.axis_z - grasp.offset_mm)
+        here = self.c.robot.position()
+        safe = max(self.c.stations.poses().safe_height, y, here.y)
+        self._plan = [Vec3(here.x, safe, here.z), Vec3(target.x, safe, target.z), target]
+        self.motion.move_to(self.c.wrist.x, 0.0)
+        self.motion.move_to(self.c.wrist.z, 0.0)
+        self.set_phase("moving above the reference", 10.0)
+
+    def step(self) -> Status:
+        """Walk the plan."""
+        if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self._plan:
+            nxt = self._plan.pop(0)
+            robot = self.c.robot
+            here = robot.position()
+            if max(abs(here.x - nxt.x), abs(here.y - nxt.y), abs(here.z - nxt.z)) > 1e-4:
+                robot.move_to(nxt)
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+            return Status.RUNNING
+        return Status.SUCCESS
+
+
+# --------------------------------------------------------------------------------------
+# servo skills (steps 7-9)
+# --------------------------------------------------------------------------------------
+def _tip_row(frame: Frame, column: float, half_width: float, max_row: float) -> float | None:
+    h, w = frame.image.shape
+    roi = (max(0, int(column - half_width)), 0, min(w, int(column + half_width) + 1), min(h, int(max_row) + 1))
+    if roi[2] - roi[0] < 3 or roi[3] < 3:
+        return None
+    obs = vision.find_pin(frame.image, roi=roi)
+    if obs is None:
+        return None
+    return float(obs.tip[1])
+
+
+class _ServoSkill(CellSkill):
+    """Runs one :class:`ImageServo` and reports where it ended."""
+
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def servo_settings(self, fast: float, creep: float, seek: float = 0.0, max_travel: float = 50.0) -> ServoSettings:
+        p = self.params
+        return ServoSettings(
+            fast_speed=fast,
+            creep_speed=creep,
+            creep_px=p["creep_px"],
+            seek_speed=seek,
+            tolerance_px=p["tolerance_px"],
+            max_travel=max_travel,
+        )
+
+    def run_servo(self) -> Status:
+        """Step the servo; SUCCESS/FAILURE when it ends."""
+        frame = self.fresh_frame()
+        state = self.servo.step(self.now(), frame)
+        if state is ServoState.DONE:
+            return self.finished()
+        if state is ServoState.FAILED:
+            return self.fail(self.servo_failure(self.servo.reason))
+        self.feedback_message = (
+            f"{state.value}: value {self.servo.last_value if self.servo.last_value is None else round(self.servo.last_value, 2)}"
+            f" -> target {self.servo.target:.2f} px"
+        )
+        return Status.RUNNING
+
+    def servo_failure(self, reason: str) -> str:
+        return reason
+
+    def finished(self) -> Status:
+        raise NotImplementedError
+
+    def end_point(self, tip: tuple[float, float], target: tuple[float, float], residual: float) -> ServoPoint:
+        return ServoPoint(
+            robot_y=self.c.robot.y.position(),
+            wrist_x=self.c.wrist.x.position(),
+            wrist_z=self.c.wrist.z.position(),
+            tip=tip,
+            target=target,
+            residual_px=residual,
+        )
+
+
+_SERVO_PARAMS = {
+    "creep_px": Param(float, 6.0, "creep within this many px of the target", min=0.0),
+    "tolerance_px": Param(float, 0.12, "done when the residual at rest is within this, px", min=0.01),
+    "window_px": Param(float, 40.0, "half-width of the image column band searched for the pin, px", min=5.0),
+}
+
+
+class DescendToStrip(_ServoSkill):
+    """Servo down (-yw) until the pin's tip sits on strip 1, a known height above the face."""
+
+    PARAMETERS = {
+        "seek_speed": Param(float, 12.0, "descent speed while the tip is not yet in view, mm/s", min=0.1),
+        "fast_speed": Param(float, 12.0, "approach speed once the tip is seen, mm/s", min=0.1),
+        "creep_speed": Param(float, 1.0, "speed in the last pixels, mm/s", min=0.01),
+        **_SERVO_PARAMS,
+    }
+    INPUT_PORTS = {
+        "reference": _port(Reference, "the taught reference"),
+        "pin_length_min": _port(float, "shortest pin protrusion the job allows, mm", required=False, default=10.0),
+        "pin_length_max": _port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+    }
+    OUTPUT_PORTS = {"strip1": _port(ServoPoint, "where the tip reached strip 1")}
+
+    def start(self) -> None:
+        """Start seeking downward."""
+        ref: Reference = self.get_input("reference")
+        self._ref = ref
+        travel = self.get_input("pin_length_max") - self.get_input("pin_length_min") + 8.0
+        target = ref.strip1_row
+        col = ref.image[0]
+
+        def measure(frame: Frame) -> float | None:
+            return _tip_row(frame, col, self.params["window_px"], target + 25)
+
+        self.servo = ImageServo(
+            self.c.robot.y,
+            gain=-ref.gains.down_px_per_mm,
+            measure=measure,
+            target=target,
+            settings=self.servo_settings(self.params["fast_speed"], self.params["creep_speed"],
+                                         self.params["seek_speed"], travel),
+            owner=self.motion,
+            seek_direction=-1.0,
+        )
+        self.want_frame_after()
+        self.set_phase("descending to strip 1", 20.0)
+
+    def step(self) -> Status:
+        """Servo."""
+        return self.run_servo()
+
+    def servo_failure(self, reason: str) -> str:
+        return f"the tip never settled on strip 1: {reason}"
+
+    def finished(self) -> Status:
+        ref = self._ref
+        tip = (ref.image[0], float(self.servo.last_value or math.nan))
+        self._set_output("strip1", self.end_point(tip, (ref.image[0], ref.strip1_row), self.servo.residual))
+        self.feedback_message = f"tip on strip 1 (residual {self.servo.residual:+.3f} px)"
+        return Status.SUCCESS
+
+
+def _hole_image(holes: vision.HoleAnalysis, hole: int) -> tuple[float, float]:
+    if hole in holes.found:
+        return holes.found[hole]
+    if hole in holes.predicted:
+        return holes.predicted[hole]
+    raise KeyError(hole)
+
+
+def _strip2_row(ref: Reference, holes: vision.HoleAnalysis, hole: int) -> float:
+    """Row of the tip that puts it at the hole's zw (strip 2), corrected for perspective."""
+    x, y = _hole_image(holes, hole)
+    offset = geometry.strip_offset(holes.homography, ref.image, (x, y), ref.strip_offset_px)
+    return y - offset
+
+
+class AdvanceToStrip(_ServoSkill):
+    """Servo forward (-zw) until the tip sits on strip 2 above the target hole: the tip then has the hole's zw."""
+
+    PARAMETERS = {
+        "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
+        "creep_speed": Param(float, 1.0, "wrist speed in the last pixels, mm/s", min=0.01),
+        **_SERVO_PARAMS,
+    }
+    INPUT_PORTS = {
+        "reference": _port(Reference, "the taught reference"),
+        "holes": _port(vision.HoleAnalysis, "hole images"),
+        "hole": _port(int, "the target hole's number"),
+    }
+    OUTPUT_PORTS = {"strip2": _port(ServoPoint, "where the tip reached strip 2")}
+
+    def start(self) -> None:
+        """Start the forward servo."""
+        ref: Reference = self.get_input("reference")
+        holes: vision.HoleAnalysis = self.get_input("holes")
+        hole = self.get_input("hole")
+        try:
+            self._hole_xy = _hole_image(holes, hole)
+        except KeyError:
+            self.failure_reason = f"hole {hole} is not in the connector's layout"
+            return
+        self._target = _strip2_row(ref, holes, hole)
+        self._ref = ref
+        # the pin's column drifts a little as it comes forward; follow it from the last frame
+        self._col = ref.image[0]
+
+        def measure(frame: Frame) -> float | None:
+            h, w = frame.image.shape
+            half = self.params["window_px"]
+            roi = (max(0, int(self._col - half)), 0, min(w, int(self._col + half) + 1),
+                   min(h, int(self._target + 25) + 1))
+            obs = vision.find_pin(frame.image, roi=roi)
+            if obs is None:
+                return None
+            self._col = float(obs.tip[0])
+            return float(obs.tip[1])
+
+        self.servo = ImageServo(
+            self.c.wrist.z,
+            gain=-ref.gains.forward_px_per_mm,
+            measure=measure,
+            target=self._target,
+            settings=self.servo_settings(self.params["fast_speed"], self.params["creep_speed"], 0.0, 40.0),
+            owner=self.motion,
+        )
+        self.want_frame_after()
+        self.set_phase(f"advancing to strip 2 of hole {hole}", 20.0)
+
+    def step(self) -> Status:
+        """Servo."""
+        return self.run_servo()
+
+    def servo_failure(self, reason: str) -> str:
+        return f"the tip never settled on strip 2: {reason}"
+
+    def finished(self) -> Status:
+        tip = (self._col, float(self.servo.last_value or math.nan))
+        self._set_output("strip2", self.end_point(tip, (math.nan, self._target), self.servo.residual))
+        self.feedback_message = f"tip on strip 2 (residual {self.servo.residual:+.3f} px)"
+        return Status.SUCCESS
+
+
+class SidestepToHole(_ServoSkill):
+    """Servo sideways (xw) until the pin's x centroid in strip 2 lines up with the hole's image x."""
+
+    PARAMETERS = {
+        "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
+        "creep_speed": Param(float, 1.0, "wrist speed in the last pixels, mm/s", min=0.01),
+        "band_px": Param(float, 4.0, "height of the strip in which the x centroid is measured, px", min=1.0),
+        **_SERVO_PARAMS,
+    }
+    INPUT_PORTS = {
+        "reference": _port(Reference, "the taught reference"),
+        "holes": _port(vision.HoleAnalysis, "hole images"),
+        "hole": _port(int, "the target hole's number"),
+        "strip2": _port(ServoPoint, "where the tip reached strip 2"),
+    }
+    OUTPUT_PORTS = {"aligned": _port(ServoPoint, "where the pin ended, over the hole")}
+
+    def start(self) -> None:
+        """Start the sideways servo."""
+        ref: Reference = self.get_input("reference")
+        holes: vision.HoleAnalysis = self.get_input("holes")
+        hole = self.get_input("hole")
+        strip2: ServoPoint = self.get_input("strip2")
+        try:
+            hx, hy = _hole_image(holes, hole)
+        except KeyError:
+            self.failure_reason = f"hole {hole} is not in the connector's layout"
+            return
+        tip_row = strip2.tip[1]
+        self._target = hx + geometry.strip_x_correction(holes.homography, (hx, hy), tip_row)
+        band = self.params["band_px"]
+        width = self.c.camera.resolution[0]
+        self._strip = vision.Strip(y=tip_row - band - 1.0, height=band, x0=0.0, x1=float(width - 1))
+        self._tip_row = tip_row
+
+        def measure(frame: Frame) -> float | None:
+            reading = vision.measure_strip(frame.image, self._strip)
+            return None if reading.x_centroid is None else float(reading.x_centroid)
+
+        self.servo = ImageServo(
+            self.c.wrist.x,
+            gain=ref.gains.right_px_per_mm,
+            measure=measure,
+            target=self._target,
+            settings=self.servo_settings(self.params["fast_speed"], self.params["creep_speed"], 0.0, 30.0),
+            owner=self.motion,
+        )
+        self.want_frame_after()
+        self.set_phase(f"sidestepping to hole {hole}", 20.0)
+
+    def step(self) -> Status:
+        """Servo."""
+        return self.run_servo()
+
+    def servo_failure(self, reason: str) -> str:
+        return f"the pin never lined up with the hole: {reason}"
+
+    def finished(self) -> Status:
+        tip = (float(self.servo.last_value or math.nan), self._tip_row)
+        self._set_output("aligned", self.end_point(tip, (self._target, math.nan), self.servo.residual))
+        self.feedback_message = f"over the hole (residual {self.servo.residual:+.3f} px)"
+        if self.journal is not None:
+            frame = self.c.camera.latest()
+            self.journal.debug_frame("aligned", frame.image, tip=tip, strips=[self._strip])
+        return Status.SUCCESS
+
+
+# --------------------------------------------------------------------------------------
+# 10. insert to the detent
+# --------------------------------------------------------------------------------------
+class InsertToDetent(CellSkill):
+    """Servo down until the insertion detent is felt; stop well below the cell's force limit."""
+
+    PARAMETERS = {
+        "approach_speed": Param(float, 15.0, "speed down to just above the face, mm/s", min=0.1),
+        "insert_speed": Param(float, 4.0, "speed from just above the face on, mm/s", min=0.05),
+        "clearance_mm": Param(float, 0.8, "slow down this far above the face (height from strip 1), mm", min=0.0),
+        "detent_min_n": Param(float, 1.5, "smallest peak that counts as a detent, N", min=0.1),
+        "drop_fraction": Param(float, 0.3, "relative drop after the peak that means the detent, 0-1",
+                               min=0.05, max=0.95),
+        "stop_force_n": Param(float, 7.0, "stop and fail at this total force (below the cell limit), N", min=0.5),
+        "max_depth_mm": Param(float, 12.0, "fail if no detent within this depth below the face, mm", min=0.5),
+    }
+    INPUT_PORTS = {
+        "reference": _port(Reference, "the taught reference"),
+    }
+    OUTPUT_PORTS = {
+        "peak_force": _port(float, "peak insertion force, N"),
+        "detent_depth": _port(float, "depth below the face at which the detent was felt, mm"),
+    }
+
+    def start(self) -> None:
+        """Tare the sensors and start the approach."""
+        ref: Reference = self.get_input("reference")
+        limit = float(self.options("force_limit_n", 10.0))
+        if self.params["stop_force_n"] >= limit:
+            self.failure_reason = (
+                f"stop_force_n {self.params['stop_force_n']} N must be below the cell's force limit {limit} N"
+            )
+            return
+        for f in self.c.forces:
+            f.tare()
+        y0 = self.c.robot.y.position()
+        height = ref.strip_offset_px / ref.gains.down_px_per_mm  # the tip's height above the face, mm
+        self._face_y = y0 - height
+        self._slow_y = self._face_y + self.params["clearance_mm"]
+        self._deepest_y = self._face_y - self.params["max_depth_mm"]
+        self._peak = 0.0
+        self._peak_y = math.nan
+        self._last_t = self.now()
+        self.motion.move_to(self.c.robot.y, self._slow_y, self.params["approach_speed"])
+        self.set_phase("approaching the face", 10.0)
+
+    def _forces_since(self) -> float:
+        """Largest total force in the samples since the last tick (both sensors)."""
+        now = self.now()
+        window = max(now - self._last_t, 0.0) + 1e-3
+        self._last_t = now
+        f1, f2 = self.c.forces[0], self.c.forces[1]
+        h1 = f1.history(window)
+        h2 = f2.history(window)
+        if len(h1) == 0 or len(h2) == 0:
+            return float(f1.latest().force + f2.latest().force)
+        n = min(len(h1), len(h2))
+        total = h1[-n:, 1] + h2[-n:, 1]
+        return float(np.max(total))
+
+    def step(self) -> Status:
+        """Watch the force every tick."""
+        robot_y = self.c.robot.y
+        force = self._forces_since()
+        current = float(sum(f.latest().force for f in self.c.forces))
+        if force > self._peak:
+            self._peak = force
+            self._peak_y = robot_y.position()
+        if force >= self.params["stop_force_n"]:
+            robot_y.stop()
+            self._set_output("peak_force", self._peak)
+            return self.fail(f"force {force:.2f} N reached without a detent: the pin met the face, not the hole")
+        if self.phase == "approaching the face":
+            if robot_y.state() is MotionState.IDLE:
+                self.motion.move_to(robot_y, self._deepest_y, self.params["insert_speed"])
+                self.set_phase("inserting", 20.0)
+            return Status.RUNNING
+        if self.phase == "inserting":
+            if self._peak >= self.params["detent_min_n"] and current <= (1 - self.params["drop_fraction"]) * self._peak:
+                robot_y.stop()
+                self.set_phase("stopping at the detent", 2.0)
+                return Status.RUNNING
+            if robot_y.state() is MotionState.IDLE:
+                self._set_output("peak_force", self._peak)
+                return self.fail(f"no detent within {self.params['max_depth_mm']} mm (peak {self._peak:.2f} N)")
+            return Status.RUNNING
+        if self.phase == "stopping at the detent":
+            if robot_y.state() is not MotionState.IDLE:
+                return Status.RUNNING
+            self._set_output("peak_force", self._peak)
+            self._set_output("detent_depth", self._face_y - self._peak_y)
+            self.feedback_message = f"detent at {self._face_y - self._peak_y:.2f} mm, peak {self._peak:.2f} N"
+            if self.journal is not None:
+                self.journal.note_peak(self._peak)
+            return Status.SUCCESS
+        return self.fail(f"unknown phase {self.phase}")
+
+
+class ReleasePin(CellSkill):
+    """Open the fingers, leaving the pin in its hole, and lift to the safe height."""
+
+    PARAMETERS = {"lift_speed": Param(float, 50.0, "lift speed, mm/s", min=0.1)}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Open."""
+        self.c.gripper.open()
+        self.set_phase("opening", 3.0)
+
+    def step(self) -> Status:
+        """Open, then lift."""
+        if self.phase == "opening":
+            state = self.c.gripper.state()
+            if state is GripperState.MOVING:
+                return Status.RUNNING
+            if state is not GripperState.OPEN:
+                return self.fail("the fingers did not open")
+            safe = self.c.stations.poses().safe_height
+            self.motion.move_to(self.c.robot.y, max(safe, self.c.robot.y.position()), self.params["lift_speed"])
+            self.set_phase("lifting", 5.0)
+            return Status.RUNNING
+        if not self.robot_idle():
+            return Status.RUNNING
+        return Status.SUCCESS

@@ -1,0 +1,188 @@
+"""Recovery and bookkeeping skills: retract, lighting, checks, and the per-wire record.
+
+Recovery *policies* live in the trees (YAML): these skills are the moves and checks the
+recovery branches are made of.
+"""
+
+from __future__ import annotations
+
+from pinsert import vision
+from pinsert.skill import Param, PortInformation, Status
+from pinsert.skills.base import CellSkill
+from pinsert.skills.procedure import resolve_connector
+
+__all__ = ["AdjustLighting", "BeginWire", "CheckDetentDepth", "CheckLighting", "RecordInserted", "Retract",
+           "SkipHole"]
+
+
+def _port(t: type, doc: str, required: bool = True, default: object = None) -> PortInformation:
+    return PortInformation(data_type=t, required=required, description=doc, default_value=default)
+
+
+class Retract(CellSkill):
+    """Stop the wrist and lift the robot straight up to the safe height (recovery)."""
+
+    PARAMETERS = {
+        "speed": Param(float, 30.0, "lift speed, mm/s", min=0.1),
+        "extra_mm": Param(float, 0.0, "lift this much above the safe height, mm", min=0.0),
+    }
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Stop every axis; the lift starts once they are at rest."""
+        self.c.wrist.stop()
+        self.c.robot.stop()
+        safe = self.c.stations.poses().safe_height + self.params["extra_mm"]
+        self._target = max(safe, self.c.robot.y.position())
+        self.set_phase("waiting for rest", 5.0)
+
+    def step(self) -> Status:
+        """Lift once everything is at rest."""
+        robot = self.c.robot
+        if not self.robot_idle() or self.c.wrist.state().value != "idle":
+            return Status.RUNNING
+        if self.phase == "waiting for rest":
+            self._target = max(self._target, robot.y.position())
+            self.motion.move_to(robot.y, self._target, self.params["speed"])
+            self.set_phase("lifting", 10.0)
+            return Status.RUNNING
+        return Status.SUCCESS
+
+
+class CheckLighting(CellSkill):
+    """Condition: is the pin bright enough against its background to servo on?"""
+
+    PARAMETERS = {"min_contrast": Param(float, 0.0, "override the vision's contrast threshold (0: its own)",
+                                        min=0.0)}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Wait for a frame exposed now."""
+        self.want_frame_after()
+        self.set_phase("looking", 2.0)
+
+    def step(self) -> Status:
+        """SUCCESS when the lighting is good enough."""
+        frame = self.fresh_frame()
+        if frame is None:
+            return Status.RUNNING
+        q = vision.lighting_quality(frame.image)
+        ok = q.ok if self.params["min_contrast"] <= 0 else q.contrast >= self.params["min_contrast"]
+        if q.dark:
+            return self.fail("the frame is black: camera or front light failed")
+        if not ok:
+            return self.fail(f"contrast {q.contrast:.3f} too low (suggested gain x{q.suggested_gain:.2f})")
+        self.feedback_message = f"contrast {q.contrast:.3f}"
+        return Status.SUCCESS
+
+
+class AdjustLighting(CellSkill):
+    """Raise the front light or the camera's exposure until the pin stands out (recovery)."""
+
+    PARAMETERS = {
+        "attempts": Param(int, 4, "adjustments before giving up", min=1),
+        "max_exposure": Param(float, 4.0, "largest relative exposure to use", min=1.0),
+    }
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Look at a fresh frame."""
+        self._tries = 0
+        self.want_frame_after()
+        self.set_phase("looking", 3.0)
+
+    def step(self) -> Status:
+        """Measure, adjust, repeat."""
+        frame = self.fresh_frame()
+        if frame is None:
+            return Status.RUNNING
+        q = vision.lighting_quality(frame.image)
+        if q.ok and not q.dark:
+            self.feedback_message = f"lighting ok: contrast {q.contrast:.3f}"
+            return Status.SUCCESS
+        if self._tries >= self.params["attempts"]:
+            return self.fail(f"lighting still poor after {self._tries} adjustments (contrast {q.contrast:.3f})")
+        self._tries += 1
+        light = self.c.front_light
+        gain = max(1.1, min(q.suggested_gain, 4.0)) if not q.dark else 2.0
+        level = light.level()
+        if not light.is_on() or level < 1.0:
+            light.set(True, min(1.0, max(level, 0.05) * gain))
+        else:
+            cam = self.c.camera
+            cam.set_exposure(min(self.params["max_exposure"], cam.exposure() * gain))
+        self.want_frame_after()
+        self.set_phase(f"adjusted ({self._tries})", 3.0)
+        return Status.RUNNING
+
+
+class CheckDetentDepth(CellSkill):
+    """Condition: was the detent felt at the connector's nominal depth? If not, the reference is suspect."""
+
+    PARAMETERS = {"tolerance_mm": Param(float, 1.5, "allowed difference from the layout's detent depth, mm",
+                                        min=0.1)}
+    INPUT_PORTS = {
+        "connector": _port(str, "connector type name or layout file"),
+        "detent_depth": _port(float, "depth at which the detent was felt, mm"),
+    }
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def step(self) -> Status:
+        """Compare."""
+        layout = resolve_connector(self.get_input("connector"))
+        depth = self.get_input("detent_depth")
+        if abs(depth - layout.detent_depth) > self.params["tolerance_mm"]:
+            return self.fail(
+                f"detent felt at {depth:.2f} mm, expected {layout.detent_depth:.2f} mm: the reference is suspect"
+            )
+        return Status.SUCCESS
+
+
+class BeginWire(CellSkill):
+    """Start the record of one wire (for the job report)."""
+
+    PARAMETERS: dict[str, Param] = {}
+    INPUT_PORTS = {"hole": _port(int, "the wire's hole")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def step(self) -> Status:
+        """Open the record."""
+        if self.journal is not None:
+            self.journal.begin_wire(self.get_input("hole"))
+        self.feedback_message = f"wire into hole {self.get_input('hole')}"
+        return Status.SUCCESS
+
+
+class RecordInserted(CellSkill):
+    """Close the wire's record: inserted."""
+
+    PARAMETERS: dict[str, Param] = {}
+    INPUT_PORTS = {"peak_force": _port(float, "peak insertion force, N", required=False, default=0.0)}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def step(self) -> Status:
+        """Record."""
+        if self.journal is not None:
+            self.journal.finish_wire(True, None, self.get_input("peak_force"))
+        return Status.SUCCESS
+
+
+class SkipHole(CellSkill):
+    """Give up on this wire: record the hole as skipped, and why (the last failure seen)."""
+
+    PARAMETERS = {"reason": Param(str, "", "why, if not the last failure recorded")}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def step(self) -> Status:
+        """Record."""
+        reason = self.params["reason"]
+        if self.journal is not None:
+            reason = reason or self.journal.last_failure() or "skipped"
+            self.journal.finish_wire(False, reason, None)
+        self.feedback_message = f"skipped: {reason}"
+        return Status.SUCCESS
+

@@ -97,6 +97,17 @@ def test_stop_takes_effect_after_its_latency() -> None:
     assert a.position() == pytest.approx(1.10)
 
 
+def test_position_at_replays_the_trajectory() -> None:
+    clock = SimClock()
+    a = axis(clock, command_latency=0.0, stop_latency=0.0)
+    a.jog(10.0)
+    clock.advance(0.5)
+    a.move_to(-2.0, speed=5.0)  # back from 5 mm at 5 mm/s: arrives at t = 1.9
+    clock.advance(3.0)
+    expected = {0.0: 0.0, 0.25: 2.5, 0.5: 5.0, 1.0: 2.5, 1.9: -2.0, 3.0: -2.0}
+    assert {t: a.position_at(t) for t in expected} == pytest.approx(expected)
+
+
 def test_stop_when_idle_is_harmless() -> None:
     clock = SimClock()
     a = axis(clock)

@@ -75,6 +75,17 @@ def test_skill_succeeds_and_stops_when_force_rises(mock_cell: MockCell) -> None:
     assert mock_cell.robot.y.position() == pytest.approx(contact - 4.0 * 0.005)  # stop latency
 
 
+def test_force_scripted_from_the_axis_trajectory(mock_cell: MockCell) -> None:
+    y = mock_cell.robot.y
+    surface = -1.5
+    mock_cell.forces[0].script(lambda t: max(0.0, (surface - y.position_at(t)) * 20.0))  # 20 N/mm
+    skill = setup_skill(JogUntilForce(velocity=-5.0), mock_cell, inputs={"threshold": 1.0})
+    assert tick_until_done(skill, mock_cell).status == Status.SUCCESS
+    assert skill.get_last_output("contact_y") == pytest.approx(surface - 0.05, abs=0.006)
+    history = mock_cell.forces[0].history(0.05)
+    assert history[0, 1] == 0.0 and history[-1, 1] >= 1.0  # the rise is in the sensor's history
+
+
 def test_skill_fails_and_stops_when_no_contact(mock_cell: MockCell) -> None:
     skill = setup_skill(JogUntilForce(timeout=0.5), mock_cell, inputs={"threshold": 1.0})
     result = tick_until_done(skill, mock_cell, max_ticks=2000)

@@ -23,6 +23,7 @@ at the time they are asked.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import inspect
 import itertools
@@ -434,6 +435,7 @@ class MockAxis(MockDevice, Axis):
         self._stall_at: float | None = None
         self._stalled = False
         self._watchers: list[Callable[[float, float], None]] = []
+        self._trace: list[tuple[float, float, float]] = [(self._t, self._pos, 0.0)]
 
     # -- interface -----------------------------------------------------------------------
 
@@ -520,6 +522,7 @@ class MockAxis(MockDevice, Axis):
         self._queue.clear()
         self._target = None
         self._vel = 0.0
+        self._mark()
 
     # -- scripting -----------------------------------------------------------------------
 
@@ -529,6 +532,7 @@ class MockAxis(MockDevice, Axis):
         t = self.clock.now() if at is None else at
         if t <= self.clock.now() + _EPS:
             self._apply_fault(message)
+            self._mark()
         else:
             self._fault_at = (t, message)
 
@@ -542,6 +546,7 @@ class MockAxis(MockDevice, Axis):
         t = self.clock.now() if at is None else at
         if t <= self.clock.now() + _EPS:
             self._stalled = True
+            self._mark()
         else:
             self._stall_at = t
 
@@ -559,6 +564,28 @@ class MockAxis(MockDevice, Axis):
         for c in self._queue:
             if c.kind == "move":
                 c.target -= shift
+        self._trace = [(t, p - shift, v) for t, p, v in self._trace]
+        self._mark()
+
+    def position_at(self, t: float) -> float:
+        """The position the axis had at cell time ``t`` (at most now; not recorded).
+
+        For scripts that depend on motion, e.g. a force that rises once the robot is low
+        enough: ``force.script(lambda t: 3.0 if robot.y.position_at(t) < -2.0 else 0.0)``.
+        """
+        self._sync()
+        if t >= self._t:
+            return self._pos
+        i = bisect.bisect_right(self._trace, t, key=lambda e: e[0]) - 1
+        if i < 0:
+            return self._trace[0][1]
+        t0, p0, v0 = self._trace[i]
+        return p0 + v0 * (t - t0)
+
+    def _mark(self) -> None:
+        self._trace.append((self._t, self._pos, 0.0 if self._stalled else self._vel))
+        if len(self._trace) > 20_000:
+            del self._trace[:10_000]
 
     @property
     def target(self) -> float | None:
@@ -665,6 +692,7 @@ class MockAxis(MockDevice, Axis):
                 self._stalled = True
             else:
                 self._execute(self._queue.pop(0))
+            self._mark()
         self._travel(t_end)
 
     def _execute(self, cmd: _Command) -> None:

@@ -253,6 +253,19 @@ def test_robot_refuses_a_target_outside_any_axis_limit_before_moving() -> None:
     cell.robot.x.assert_not_called("move_to")
 
 
+def test_robot_refuses_to_move_with_a_faulted_axis() -> None:
+    cell = make_mock_cell()
+    cell.robot.z.script_fault("overcurrent", at=0.2)
+    cell.advance(0.3)
+    with pytest.raises(DeviceFault, match=r"robot: axis robot.z is in FAULT \(overcurrent\)"):
+        cell.robot.move_to(Vec3(1.0, 1.0, 1.0))
+    assert cell.robot.state() is MotionState.FAULT
+    cell.robot.reset()
+    cell.robot.move_to(Vec3(1.0, 1.0, 1.0))
+    cell.advance(1.0)
+    assert cell.robot.position() == Vec3(1.0, 1.0, 1.0)
+
+
 def test_robot_and_wrist_stop_stop_every_axis() -> None:
     cell = make_mock_cell()
     cell.robot.y.jog(-10.0)

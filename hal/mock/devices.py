@@ -765,6 +765,7 @@ class MockRobot(MockDevice, Robot):
         any axis's limits is refused before any axis moves.
         """
         for axis, value in zip(self.axes, target.as_tuple(), strict=True):
+            axis._sync()
             if axis._fault is not None:
                 raise DeviceFault(self.name, f"axis {axis.name} is in FAULT ({axis._fault}); call reset() first")
             axis.check_target(value)

@@ -1,0 +1,208 @@
+"""The tick runner: ticks a tree at a fixed rate against a clock until it stops.
+
+On a simulated clock (``clock.simulated``) the runner never sleeps: between ticks it calls
+``clock.wait_until(next_tick_time)``, which advances the clock (and steps the simulated cell
+in its listeners), so a run goes as fast as the CPU allows. On the wall clock it sleeps.
+
+Whatever ends the run -- the tree succeeding or failing, a tick or time limit, a pre-tick
+handler asking to stop (a watchdog, an e-stop check), an error from a device, or Ctrl-C --
+the tree is halted so that every RUNNING behaviour's ``terminate(INVALID)`` runs (that is
+where a skill stops its motion), every behaviour's ``shutdown()`` runs, the tick log is
+closed, and then the cell is closed if the runner owns it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from pinsert.clock import Clock
+from pinsert.errors import PinsertError
+from pinsert.ticklog import TickLog
+
+log = logging.getLogger(__name__)
+
+Handler = Callable[["Runner"], None]
+"""A pre- or post-tick handler: called with the runner; may call :meth:`Runner.request_stop`
+or raise a :class:`~pinsert.errors.PinsertError` (e.g. ``SafetyStop``) to end the run."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended.
+
+    Attributes:
+        status: The root's final status: SUCCESS or FAILURE when the tree finished, FAILURE
+            when a handler or device stopped it, RUNNING when a limit stopped it, INVALID when
+            interrupted (Ctrl-C).
+        ticks: How many ticks ran.
+        time: Clock seconds from the first tick to the end.
+        reason: ``"success"``, ``"failure"``, ``"tick limit"``, ``"time limit"``,
+            ``"interrupted"``, or the message of what stopped it.
+    """
+
+    status: Status
+    ticks: int
+    time: float
+    reason: str
+
+    @property
+    def ok(self) -> bool:
+        """Whether the tree succeeded."""
+        return self.status == Status.SUCCESS
+
+
+class Runner:
+    """Tick ``root`` at ``tick_hz`` on ``clock``.
+
+    Args:
+        root: The tree's root behaviour.
+        clock: The clock to tick against (a SimClock is advanced, a WallClock slept on).
+        tick_hz: Ticks per second of clock time.
+        cell: The cell the skills use; passed to every behaviour's ``setup(cell=, clock=)``.
+        pre_tick: Handlers called before each tick.
+        post_tick: Handlers called after each tick.
+        max_ticks: Stop after this many ticks (None: no limit).
+        max_time: Stop once this many clock seconds have passed (None: no limit).
+        ticklog: Where to record every tick (None: no tick log).
+        own_cell: Close ``cell`` when the run ends (default True).
+        setup: Call ``setup(cell=..., clock=...)`` on every behaviour before the first tick.
+    """
+
+    def __init__(
+        self,
+        root: py_trees.behaviour.Behaviour,
+        clock: Clock,
+        tick_hz: float,
+        *,
+        cell: Any = None,
+        pre_tick: Sequence[Handler] = (),
+        post_tick: Sequence[Handler] = (),
+        max_ticks: int | None = None,
+        max_time: float | None = None,
+        ticklog: TickLog | None = None,
+        own_cell: bool = True,
+        setup: bool = True,
+    ) -> None:
+        if tick_hz <= 0:
+            raise ValueError(f"tick_hz must be > 0, got {tick_hz}")
+        self.root = root
+        self.clock = clock
+        self.tick_hz = float(tick_hz)
+        self.cell = cell
+        self.pre_tick = list(pre_tick)
+        self.post_tick = list(post_tick)
+        self.max_ticks = max_ticks
+        self.max_time = max_time
+        self.ticklog = ticklog
+        self.own_cell = own_cell
+        self.do_setup = setup
+        self.ticks = 0
+        self.started = 0.0
+        self._stop_reason: str | None = None
+
+    def request_stop(self, reason: str) -> None:
+        """Ask the run to end (with FAILURE) before the next tick; for handlers."""
+        if self._stop_reason is None:
+            self._stop_reason = reason
+
+    def elapsed(self) -> float:
+        """Clock seconds since the run started."""
+        return self.clock.now() - self.started
+
+    def run(self) -> RunResult:
+        """Set the tree up, tick it until it stops, halt it, and clean up. Returns how it ended.
+
+        Raises:
+            PinsertError: only from ``setup`` (a device missing); errors during ticks end the
+                run with FAILURE and their message as the reason.
+        """
+        result: RunResult | None = None
+        period = 1.0 / self.tick_hz
+        nodes = [self.root]  # filled after setup
+        try:
+            if self.do_setup:
+                py_trees.trees.setup(self.root, cell=self.cell, clock=self.clock)
+            nodes = list(self.root.iterate())
+            self.started = self.clock.now()
+            if self.ticklog is not None:
+                self.ticklog.begin(self.root, t=self.started, tick_hz=self.tick_hz)
+            next_t = self.started
+            status = self.root.status
+            while True:
+                if self._stop_reason is not None:
+                    result = self._result(Status.FAILURE, self._stop_reason)
+                    break
+                if self.max_ticks is not None and self.ticks >= self.max_ticks:
+                    result = self._result(status, "tick limit")
+                    break
+                if self.max_time is not None and self.clock.now() - self.started >= self.max_time - 1e-12:
+                    result = self._result(status, "time limit")
+                    break
+                ticked = False
+                try:
+                    for handler in self.pre_tick:
+                        handler(self)
+                    if self._stop_reason is not None:
+                        continue
+                    self.ticks += 1
+                    ticked = True
+                    if self.ticklog is not None:
+                        visit = self.ticklog.visit
+                        for node in self.root.tick():
+                            visit(node)
+                    else:
+                        for _ in self.root.tick():
+                            pass
+                    for handler in self.post_tick:
+                        handler(self)
+                except PinsertError as exc:
+                    log.error("run stopped at tick %d: %s", self.ticks, exc)
+                    self.request_stop(str(exc))
+                finally:
+                    if self.ticklog is not None and ticked:
+                        self.ticklog.record(self.ticks, self.clock.now())
+                status = self.root.status
+                if status in (Status.SUCCESS, Status.FAILURE) and self._stop_reason is None:
+                    result = self._result(status, "success" if status == Status.SUCCESS else "failure")
+                    break
+                next_t += period
+                now = self.clock.now()
+                if not self.clock.simulated and now > next_t + period:
+                    next_t = now  # overran: do not try to catch up with a burst of ticks
+                self.clock.wait_until(next_t)
+        except KeyboardInterrupt:
+            log.warning("interrupted at tick %d", self.ticks)
+            result = self._result(Status.INVALID, "interrupted")
+        finally:
+            self._halt(nodes)
+            if self.ticklog is not None:
+                self.ticklog.end(result, t=self.clock.now())
+            if self.cell is not None and self.own_cell:
+                try:
+                    self.cell.close()
+                except Exception:
+                    log.exception("closing the cell")
+        assert result is not None
+        return result
+
+    def _result(self, status: Status, reason: str) -> RunResult:
+        return RunResult(status=status, ticks=self.ticks, time=self.clock.now() - self.started, reason=reason)
+
+    def _halt(self, nodes: list[py_trees.behaviour.Behaviour]) -> None:
+        """Stop whatever still runs (terminate(INVALID) on each), then shut every behaviour down."""
+        try:
+            if self.root.status == Status.RUNNING:
+                self.root.stop(Status.INVALID)
+        except Exception:
+            log.exception("halting the tree")
+        for node in nodes:
+            try:
+                node.shutdown()
+            except Exception:
+                log.exception("shutting down %s", node.name)

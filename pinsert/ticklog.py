@@ -1,0 +1,414 @@
+"""The tick log: one JSON line per tick, cheap enough to be on for every run.
+
+A log is a file of JSON lines:
+
+* a header, ``{"pinsert_ticklog": 1, "nodes": [...], ...}``, with the tree's structure:
+  each node's index (``id``, depth first, parents before children), ``name``, py_trees
+  ``type``, pinsert ``kind`` (``sequence``, ``skill:wait``...), ``parent`` index, and where it
+  was written (``loc``, ``FILE:LINE:COL``) when known;
+* one record per tick, ``{"tick": N, "t": seconds, "status": ROOT, "nodes": {id: STATUS},
+  "feedback": {id: text}, "bb": {key: value}, "log": [[LEVEL, LOGGER, TEXT], ...]}``, holding
+  the status of each node visited or changed in that tick, the feedback messages that changed,
+  the blackboard keys written in that tick (large values such as images summarised by shape,
+  dtype, min and max), and the log records emitted under the ``pinsert`` logger;
+* a last record ``{"end": {"status", "ticks", "time", "reason"}}``.
+
+:func:`read` reads one back; :class:`TickLogData` rebuilds the tree's state at any tick.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import enum
+import json
+import logging
+import math
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
+
+import py_trees
+from py_trees.common import Status
+
+from pinsert.errors import ConfigError, Location
+
+if TYPE_CHECKING:
+    from pinsert.loader import NodeInfo
+    from pinsert.runner import RunResult
+
+log = logging.getLogger(__name__)
+
+FORMAT = 1
+"""The tick log format version (``pinsert_ticklog`` in the header)."""
+
+_WRITES = ("WRITE", "INITIALISED")
+_MAX_ITEMS = 16
+_MAX_TEXT = 200
+
+
+def summarise(value: Any, depth: int = 0) -> Any:
+    """A JSON-able, bounded rendering of a blackboard value.
+
+    numpy arrays become ``{"array": [shape], "dtype", "min", "max"}`` (small ones are kept
+    whole), long sequences and mappings are cut after 16 items, dataclasses become mappings,
+    enums their value, anything else its ``repr`` cut to 200 characters.
+    """
+    if value is None or isinstance(value, bool | int | str):
+        return value if not isinstance(value, str) or len(value) <= _MAX_TEXT else value[:_MAX_TEXT] + "..."
+    if isinstance(value, float):
+        return value if math.isfinite(value) else str(value)
+    if isinstance(value, enum.Enum):
+        return summarise(value.value, depth)
+    shape = getattr(value, "shape", None)
+    if shape is not None and hasattr(value, "dtype"):
+        size = int(getattr(value, "size", 0))
+        if size <= _MAX_ITEMS and depth < 3:
+            return summarise(value.tolist(), depth + 1)
+        out: dict[str, Any] = {"array": list(shape), "dtype": str(value.dtype)}
+        if size:
+            try:
+                out["min"] = summarise(value.min().item())
+                out["max"] = summarise(value.max().item())
+            except (TypeError, ValueError):
+                pass
+        return out
+    if depth >= 3:
+        return _text(value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+        return {
+            "type": type(value).__name__,
+            **{k: summarise(v, depth + 1) for k, v in list(fields.items())[:_MAX_ITEMS]},
+        }
+    if isinstance(value, Mapping):
+        items = list(value.items())
+        out = {str(k): summarise(v, depth + 1) for k, v in items[:_MAX_ITEMS]}
+        if len(items) > _MAX_ITEMS:
+            out["..."] = f"{len(items) - _MAX_ITEMS} more"
+        return out
+    if isinstance(value, list | tuple | set | frozenset):
+        seq = list(value)
+        rendered = [summarise(v, depth + 1) for v in seq[:_MAX_ITEMS]]
+        if len(seq) > _MAX_ITEMS:
+            rendered.append(f"... {len(seq) - _MAX_ITEMS} more")
+        return rendered
+    return _text(value)
+
+
+def _text(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= _MAX_TEXT else text[:_MAX_TEXT] + "..."
+
+
+class _Capture(logging.Handler):
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.records: list[list[str]] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            self.records.append([record.levelname, record.name, record.getMessage()])
+        except Exception:  # a malformed message must not break the run
+            self.records.append([record.levelname, record.name, str(record.msg)])
+
+
+def _kind_of(node: py_trees.behaviour.Behaviour) -> str:
+    from pinsert.loader import Guard, Timeout  # here: pinsert.loader imports nothing of this module, but keep it lazy
+
+    if isinstance(node, Guard):
+        return "guard"
+    if isinstance(node, Timeout):
+        return "timeout"
+    if isinstance(node, py_trees.composites.Sequence):
+        return "sequence" if node.memory else "reactive_sequence"
+    if isinstance(node, py_trees.composites.Selector):
+        return "fallback" if node.memory else "reactive_fallback"
+    if isinstance(node, py_trees.composites.Parallel):
+        return "parallel"
+    if isinstance(node, py_trees.decorators.Decorator):
+        return "decorator"
+    return "behaviour"
+
+
+def structure(
+    root: py_trees.behaviour.Behaviour, nodes: Mapping[uuid.UUID, NodeInfo] | None = None
+) -> tuple[list[py_trees.behaviour.Behaviour], list[dict[str, Any]]]:
+    """The tree's nodes depth first (parents first) and their header entries."""
+    order: list[py_trees.behaviour.Behaviour] = []
+    entries: list[dict[str, Any]] = []
+    info = nodes or {}
+
+    def walk(node: py_trees.behaviour.Behaviour, parent: int | None) -> None:
+        index = len(order)
+        order.append(node)
+        meta = info.get(node.id)
+        entry: dict[str, Any] = {
+            "id": index,
+            "name": node.name,
+            "type": type(node).__name__,
+            "kind": meta.kind if meta is not None else _kind_of(node),
+            "parent": parent,
+        }
+        if meta is not None:
+            entry["loc"] = str(meta.location)
+        entries.append(entry)
+        for child in node.children:
+            walk(child, index)
+
+    walk(root, None)
+    return order, entries
+
+
+class TickLog:
+    """Writes a tick log; the runner calls :meth:`begin`, :meth:`visit`, :meth:`record`, :meth:`end`.
+
+    Args:
+        path: The file to write (its folder is created).
+        nodes: What the loader knows of each node (``LoadedTree.nodes``), for kinds and locations.
+        meta: Anything to put in the header (tree file, cell, seed, inputs).
+        level: The lowest level of ``pinsert`` log records to capture.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        nodes: Mapping[uuid.UUID, NodeInfo] | None = None,
+        meta: Mapping[str, Any] | None = None,
+        level: int = logging.INFO,
+    ) -> None:
+        self.path = Path(path)
+        self.nodes_info = nodes
+        self.meta = dict(meta or {})
+        self.level = level
+        self._fh: IO[str] | None = None
+        self._order: list[py_trees.behaviour.Behaviour] = []
+        self._index: dict[uuid.UUID, int] = {}
+        self._last_status: list[Status] = []
+        self._last_feedback: list[str] = []
+        self._visited: list[py_trees.behaviour.Behaviour] = []
+        self._capture = _Capture()
+        self._logger = logging.getLogger("pinsert")
+        self._old_level = logging.NOTSET
+        self._had_stream = False
+        self._root: py_trees.behaviour.Behaviour | None = None
+        self.visit = self._visited.append
+        """Called by the runner with each behaviour the tick visits."""
+
+    def __enter__(self) -> TickLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def begin(self, root: py_trees.behaviour.Behaviour, *, t: float = 0.0, tick_hz: float | None = None) -> None:
+        """Write the header and start capturing blackboard writes and log records."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = self.path.open("w", encoding="utf-8", buffering=1 << 16)
+        self._root = root
+        self._order, entries = structure(root, self.nodes_info)
+        self._index = {n.id: i for i, n in enumerate(self._order)}
+        self._last_status = [n.status for n in self._order]
+        self._last_feedback = [n.feedback_message for n in self._order]
+        header = {
+            "pinsert_ticklog": FORMAT,
+            "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "t0": t,
+            "tick_hz": tick_hz,
+            **{k: summarise(v) for k, v in self.meta.items()},
+            "nodes": entries,
+        }
+        self._write(header)
+        self._had_stream = py_trees.blackboard.Blackboard.activity_stream is not None
+        py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=1 << 30)
+        stream = py_trees.blackboard.Blackboard.activity_stream
+        if stream is not None:
+            stream.maximum_size = max(stream.maximum_size, 1 << 30)
+            stream.clear()
+        self._old_level = self._logger.level
+        if self._logger.getEffectiveLevel() > self.level:
+            self._logger.setLevel(self.level)
+        self._logger.addHandler(self._capture)
+
+    def record(self, tick: int, t: float) -> None:
+        """Write the record of the tick just ticked."""
+        if self._fh is None:
+            return
+        index = self._index
+        changed: dict[int, str] = {}
+        for node in self._visited:
+            i = index.get(node.id)
+            if i is not None:
+                changed[i] = node.status.value
+        self._visited.clear()
+        feedback: dict[int, str] = {}
+        last_status, last_feedback = self._last_status, self._last_feedback
+        for i, node in enumerate(self._order):
+            status = node.status
+            if status is not last_status[i]:
+                last_status[i] = status
+                changed[i] = status.value
+            fb = node.feedback_message
+            if fb != last_feedback[i]:
+                last_feedback[i] = fb
+                feedback[i] = fb
+        rec: dict[str, Any] = {"tick": tick, "t": t, "status": self._order[0].status.value, "nodes": changed}
+        if feedback:
+            rec["feedback"] = feedback
+        stream = py_trees.blackboard.Blackboard.activity_stream
+        if stream is not None and stream.data:
+            writes = {item.key: item.current_value for item in stream.data if item.activity_type in _WRITES}
+            stream.clear()
+            if writes:
+                rec["bb"] = {k: summarise(v) for k, v in writes.items()}
+        if self._capture.records:
+            rec["log"] = self._capture.records
+            self._capture.records = []
+        self._write(rec)
+
+    def end(self, result: RunResult | None, *, t: float = 0.0) -> None:
+        """Write the last record and stop capturing."""
+        if self._fh is None:
+            return
+        end: dict[str, Any] = {"t": t}
+        if result is not None:
+            end.update(status=result.status.value, ticks=result.ticks, time=result.time, reason=result.reason)
+        else:
+            end.update(status=Status.INVALID.value, reason="the run ended with an error")
+        rec: dict[str, Any] = {"end": end}
+        if self._capture.records:
+            rec["log"] = self._capture.records
+            self._capture.records = []
+        self._write(rec)
+        self.close()
+
+    def close(self) -> None:
+        """Stop capturing and close the file. Safe to call twice."""
+        if self._capture in self._logger.handlers:
+            self._logger.removeHandler(self._capture)
+            self._logger.setLevel(self._old_level)
+            if not self._had_stream:
+                py_trees.blackboard.Blackboard.disable_activity_stream()
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def _write(self, rec: dict[str, Any]) -> None:
+        assert self._fh is not None
+        self._fh.write(json.dumps(rec, default=_text, separators=(",", ":")) + "\n")
+
+
+# --------------------------------------------------------------------------------------------
+# Reading
+# --------------------------------------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class TickState:
+    """The tree as it stood after one tick."""
+
+    tick: int
+    t: float
+    status: dict[int, str]
+    feedback: dict[int, str]
+    blackboard: dict[str, Any]
+    visited: set[int]
+    log: list[list[str]]
+
+
+@dataclasses.dataclass
+class TickLogData:
+    """A tick log read back.
+
+    Attributes:
+        path: The file.
+        header: The header record.
+        records: The tick records, in order.
+        end: The last record's ``end`` mapping, or None when the run did not finish writing.
+    """
+
+    path: Path
+    header: dict[str, Any]
+    records: list[dict[str, Any]]
+    end: dict[str, Any] | None
+
+    @property
+    def nodes(self) -> list[dict[str, Any]]:
+        """The header's node entries (index = id)."""
+        return list(self.header.get("nodes", []))
+
+    @property
+    def ticks(self) -> int:
+        """How many ticks were recorded."""
+        return len(self.records)
+
+    def state_at(self, tick: int) -> TickState:
+        """Statuses, feedback and blackboard after tick ``tick`` (1-based; clamped to the log)."""
+        status: dict[int, str] = {n["id"]: Status.INVALID.value for n in self.nodes}
+        feedback: dict[int, str] = {}
+        board: dict[str, Any] = {}
+        current: dict[str, Any] = {"tick": 0, "t": self.header.get("t0", 0.0), "nodes": {}}
+        for rec in self.records:
+            if rec["tick"] > tick:
+                break
+            for k, v in rec.get("nodes", {}).items():
+                status[int(k)] = v
+            for k, v in rec.get("feedback", {}).items():
+                feedback[int(k)] = v
+            board.update(rec.get("bb", {}))
+            current = rec
+        rec = current
+        return TickState(
+            tick=int(rec.get("tick", 0)),
+            t=float(rec.get("t", 0.0)),
+            status=status,
+            feedback=feedback,
+            blackboard=board,
+            visited={int(k) for k in rec.get("nodes", {})},
+            log=list(rec.get("log", [])),
+        )
+
+
+def read(path: str | Path) -> TickLogData:
+    """Read a tick log; a file that is not one is a ConfigError naming the line."""
+    p = Path(path)
+    try:
+        fh = p.open(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"no such tick log: {p}", Location(str(p))) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {p}: {exc}", Location(str(p))) from None
+    header: dict[str, Any] | None = None
+    records: list[dict[str, Any]] = []
+    end: dict[str, Any] | None = None
+    with fh:
+        for n, line in enumerate(fh, start=1):
+            if not line.strip():
+                continue
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError as exc:
+                if n > 1 and not line.endswith("\n"):
+                    log.warning("%s:%d: the last line is cut short (the run was killed?); ignored", p, n)
+                    break
+                raise ConfigError(f"not a tick log line: {exc.msg}", Location(str(p), n, exc.colno)) from None
+            if not isinstance(rec, dict):
+                raise ConfigError("not a tick log line: expected a JSON object", Location(str(p), n, 1))
+            if header is None:
+                if rec.get("pinsert_ticklog") != FORMAT:
+                    raise ConfigError(
+                        f"not a pinsert tick log (its first line has no 'pinsert_ticklog': {FORMAT})",
+                        Location(str(p), n, 1),
+                    )
+                header = rec
+            elif "end" in rec:
+                end = rec["end"]
+            elif "tick" in rec:
+                records.append(rec)
+            else:
+                raise ConfigError("not a tick log line: expected 'tick' or 'end'", Location(str(p), n, 1))
+    if header is None:
+        raise ConfigError("empty tick log", Location(str(p)))
+    return TickLogData(path=p, header=header, records=records, end=end)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
+
 from pinsert.hal.sim.optics import CameraModel
 
 F64 = npt.NDArray[np.float64]
@@ -155,8 +156,13 @@ def render_cylinder(
                  depth.astype(np.float32))
 
 
-def render_led(cam: CameraModel, tip: F64, axis: F64, diameter: float, level: float, halo: float) -> Patch | None:
-    """The LED: a bright disc whose lowest point is the pin's end, with a faint halo."""
+def render_led(
+    cam: CameraModel, tip: F64, axis: F64, diameter: float, level: float, halo: float, dome: float = 0.2
+) -> Patch | None:
+    """The LED: a bright disc whose lowest point is the pin's end, with a faint halo.
+
+    With ``level`` 0 the LED is a dull dome of front-lit radiance ``dome``.
+    """
     r = diameter / 2.0
     centre = tip + r * _unit(axis)
     cpt = cam.to_camera(centre)[0]
@@ -176,8 +182,9 @@ def render_led(cam: CameraModel, tip: F64, axis: F64, diameter: float, level: fl
     emit = np.full(alpha.shape, np.float32(2.0 * level), np.float32)
     # the halo is light, not matter: it adds; the disc itself is opaque
     depth = np.full(alpha.shape, np.float32(cpt[2] - r), np.float32)
-    return Patch(box, np.zeros_like(alpha), emit, alpha.astype(np.float32), depth,
-                 (np.float32(level) * (1 - alpha) * glow).astype(np.float32))
+    front = np.full(alpha.shape, np.float32(dome), np.float32)
+    glow_img = (np.float32(level) * (1 - alpha) * glow).astype(np.float32) if level > 0 else None
+    return Patch(box, front, emit, alpha.astype(np.float32), depth, glow_img)
 
 
 def render_block(

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+
 from pinsert.hal.sim.optics import CameraModel
 
 F64 = npt.NDArray[np.float64]

@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from pinsert.hal.sim._render_pin import FINISHES, Patch, render_block, render_cylinder, render_led
-from pinsert.hal.sim._render_static import Materials, StaticGeometry, StaticLayer, render_static
-from pinsert.hal.sim.optics import CameraModel, as_locdict
 
 from pinsert import yamlio
 from pinsert.connector import ConnectorLayout
 from pinsert.errors import ConfigError
+from pinsert.hal.sim._render_pin import FINISHES, Patch, render_block, render_cylinder, render_led
+from pinsert.hal.sim._render_static import Materials, StaticGeometry, StaticLayer, render_static
+from pinsert.hal.sim.optics import CameraModel, as_locdict
 
 log = logging.getLogger(__name__)
 
@@ -404,9 +404,9 @@ class Renderer:
             body = render_cylinder(cam, tip, axis, pin.diameter / 2.0, pin.length, finish, light, amb)
             if body is not None:
                 parts.append(body)
-            if isinstance(pin, LedPinState) and pin.led_on and pin.led_level > 0:
-                led = render_led(cam, tip, axis, pin.led_diameter, pin.led_level * self.options["led_gain"],
-                                 self.options["led_halo"])
+            if isinstance(pin, LedPinState):
+                level = pin.led_level * self.options["led_gain"] if pin.led_on else 0.0
+                led = render_led(cam, tip, axis, pin.led_diameter, level, self.options["led_halo"])
                 if led is not None:
                     parts.append(led)
             if parts:

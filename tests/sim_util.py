@@ -8,7 +8,7 @@ from typing import Any
 
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.interfaces import Cell, GripperState, MotionState, Vec3
-from pinsert.hal.sim.oracle import Oracle, oracle_for
+from pinsert.hal.sim.oracle import Oracle
 
 SIM_YAML = Path(__file__).resolve().parent.parent / "configs" / "cells" / "sim.yaml"
 

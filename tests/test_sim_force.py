@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sim_util import grasp_led, grasp_pin, hover_over, load, open_sim, run_until, set_grasp
+from sim_util import grasp_led, grasp_pin, hover_over, load, open_sim, run_until
 
 from pinsert.hal.interfaces import GripperState, Vec3
 from pinsert.hal.sim.oracle import oracle_for
@@ -115,7 +115,7 @@ def test_pushing_past_the_grasp_limit_slips_the_pin_and_caps_the_force():
         o = oracle_for(cell)
         load(cell)
         grasp_pin(cell)
-        L0 = o.grasp().length
+        l0 = o.grasp().length
         hover_over(cell, o, hole=1, height=0.5, lateral=(2.0, 0.0))
         cell.robot.y.jog(-5.0)
         cell.clock.advance(0.6)
@@ -123,7 +123,7 @@ def test_pushing_past_the_grasp_limit_slips_the_pin_and_caps_the_force():
         cell.clock.advance(0.05)
         assert o.max_force() == pytest.approx(12.0)
         assert o.grasp().slipped > 1.0
-        assert o.grasp().length < L0 - 1.0
+        assert o.grasp().length < l0 - 1.0
 
 
 def test_opening_in_the_hole_leaves_the_pin_and_its_wire():

@@ -70,7 +70,7 @@ def test_move_from_a_moving_state_reverses_smoothly():
 
 def test_soft_limits_refuse_targets_and_jog_brakes_at_the_limit():
     with open_sim(seed=1) as cell:
-        with pytest.raises(SafetyStop, match="wrist.x"):
+        with pytest.raises(SafetyStop, match=r"wrist.x"):
             cell.wrist.x.move_to(31.0)
         cell.wrist.x.jog(15.0)
         run_until(cell, idle(cell.wrist.x), timeout=5.0)
@@ -134,7 +134,7 @@ def test_stalled_axis_faults_and_refuses_commands_until_reset():
         frozen = cell.wrist.z.position()
         cell.clock.advance(0.1)
         assert cell.wrist.z.position() == frozen
-        with pytest.raises(DeviceFault, match="wrist.z"):
+        with pytest.raises(DeviceFault, match=r"wrist.z"):
             cell.wrist.z.move_to(0.0)
         cell.wrist.z.reset()
         cell.wrist.z.move_to(0.0)

@@ -46,6 +46,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import serial
+
+from pinsert import yamlio
+from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, HalError, SafetyStop
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.drivers.grbl_codes import alarm_meaning, error_meaning
 from pinsert.hal.interfaces import (
@@ -61,9 +64,6 @@ from pinsert.hal.interfaces import (
     Vec3,
     Wrist,
 )
-
-from pinsert import yamlio
-from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, HalError, SafetyStop
 
 log = logging.getLogger(__name__)
 
@@ -150,6 +150,8 @@ class _Line:
     sent_at: float = 0.0
     sync: threading.Event | None = None
     reply: list[str] = field(default_factory=list)
+    epoch: int = 0
+    on_ok: Callable[[], None] | None = None
 
 
 @dataclass
@@ -226,6 +228,8 @@ class GrblController:
         self.alarm: int | None = None
         self.fault: str | None = None
         self.need_reset = False
+        self._epoch = 0  # bumped by reset(): lines queued before it are dropped by the reset
+        self._resetting = False
         self.connected = False
         self._lost_at = 0.0
         self._last_poll = 0.0
@@ -364,6 +368,11 @@ class GrblController:
         if owner.error is not None:
             err, owner.error = owner.error, None
             raise err
+        state = self.status.state if self.status is not None else ""
+        if state in ("Alarm", "Door", "Sleep") and not self._resetting:
+            why = {"Alarm": "locked in Alarm ('$H' homes, '$X' unlocks: call reset())",
+                   "Door": "safety door open", "Sleep": "asleep ($SLP); call reset()"}[state]
+            raise DeviceFault(owner.name, f"controller is {why}")
 
     def faulted(self, owner: _Owner) -> bool:
         """Whether ``owner`` is in FAULT."""
@@ -373,6 +382,7 @@ class GrblController:
             or self.alarm is not None
             or self.fault is not None
             or owner.error is not None
+            or self._resetting
             or state in ("Alarm", "Door", "Sleep")
         )
 
@@ -381,7 +391,7 @@ class GrblController:
         with self._lock:
             if motion is not None:
                 self._motions.append(motion)
-            self._queue.append(_Line(text, owner, motion))
+            self._queue.append(_Line(text, owner, motion, epoch=self._epoch))
 
     def jog_cancel(self) -> None:
         """Write the real-time jog cancel now and drop queued jogs."""
@@ -411,12 +421,18 @@ class GrblController:
         with self._lock:
             if not self.connected:
                 return
+            self._epoch += 1
             if self.need_reset:
                 self._expect_reset = True
                 self._banner.clear()
                 self._write(SOFT_RESET)
                 self.need_reset = False
-            self._queue.append(_Line("$X", None))
+            self._resetting = True
+
+            def unlocked() -> None:
+                self._resetting = False
+
+            self._queue.append(_Line("$X", None, epoch=self._epoch, on_ok=unlocked))
             self.alarm = None
             self.fault = None
             for o in self._owners:
@@ -524,6 +540,8 @@ class GrblController:
                     item.motion.done = True
             elif item.motion is not None:
                 item.motion.acked_at_request = self._requests
+            if item.on_ok is not None:
+                item.on_ok()
             if item.sync is not None:
                 item.sync.set()
         elif line.startswith("<"):
@@ -536,6 +554,8 @@ class GrblController:
         elif line.startswith("ALARM:"):
             code = int(line[6:]) if line[6:].isdigit() else -1
             self.alarm = code
+            if code in (1, 2):  # critical events: GRBL ignores everything until a soft reset
+                self.need_reset = True
             log.error("%s: ALARM:%d (%s)", self.name, code, alarm_meaning(code))
             self._finish_all(cancelled=True)
             for item in list(self._inflight):
@@ -569,8 +589,13 @@ class GrblController:
                 item.reply.append("error:-1")
                 item.sync.set()
         self._inflight.clear()
-        self._queue = deque(x for x in self._queue if x.text == "$X")
-        self._finish_all(cancelled=True)
+        # Lines queued since the reset was asked for survive it; older ones are void.
+        keep = [x for x in self._queue if expected and x.epoch == self._epoch]
+        for x in self._queue:
+            if x not in keep and x.motion is not None:
+                x.motion.done = True
+        self._queue = deque(keep)
+        self._motions = [m for m in self._motions if any(x.motion is m for x in keep)]
         self._cancel_at = None
         if not expected:
             self.fault = "controller reset unexpectedly (power, cable or watchdog); motion was stopped"
@@ -621,8 +646,6 @@ class GrblController:
                             x.reply.append("ok")
                             x.sync.set()
                     self._inflight.clear()
-            if status.state == "Alarm" and self.alarm is None and self._banner.is_set():
-                self.fault = self.fault or "controller is locked in Alarm ('$H' to home or '$X' to unlock: reset())"
         self._motions = [m for m in self._motions if not m.done]
         for listener in self._listeners:
             try:

@@ -119,6 +119,8 @@ class GrblEmulator:
         self.lines_received: list[str] = []
         self.overflows = 0
         self.homing_time = 0.3
+        self.write_chunk = 0
+        """When > 0, replies are written in pieces of this many bytes (lines split across reads)."""
         self._manipulator: Callable[[bytes], bytes] | None = None
         self._lock = threading.RLock()
         self._rx = bytearray()
@@ -248,7 +250,12 @@ class GrblEmulator:
         if self._master < 0 or not data:
             return
         try:
-            os.write(self._master, data)
+            if self.write_chunk > 0:
+                for i in range(0, len(data), self.write_chunk):
+                    os.write(self._master, data[i : i + self.write_chunk])
+                    time.sleep(0.0002)
+            else:
+                os.write(self._master, data)
         except OSError:
             log.debug("GRBL emulator: host side gone")
 

@@ -332,14 +332,15 @@ class Renderer:
         )
 
     def static_layer(self, scene: Scene) -> StaticLayer:
-        """The (cached) static layer of ``scene``."""
-        g = self._geometry(scene)
-        key = (g, scene.lights.front_direction.tobytes() if g is None else None)
-        layer = self._static.get(key)
+        """The (cached) static layer of ``scene``: rebuilt only when its geometry or light direction change."""
+        return self._static_layer(self._geometry(scene))
+
+    def _static_layer(self, g: StaticGeometry | None) -> StaticLayer:
+        layer = self._static.get(g)
         if layer is None:
             o = self.options
             layer = render_static(self.camera, g, self.materials, o["supersample"], o["hole_supersample"])
-            self._remember(self._static, key, layer)
+            self._remember(self._static, g, layer)
             log.debug("static layer rendered for %s", g)
         return layer
 
@@ -366,9 +367,10 @@ class Renderer:
         gradient = scene.gradient if scene.gradient is not None else o["gradient"]
         gradient = (float(gradient[0]), float(gradient[1]))
         scale = float(o["full_scale"]) * float(scene.exposure) * float(scene.gain)
-        layer = self.static_layer(scene)
+        geometry = self._geometry(scene)
+        layer = self._static_layer(geometry)
         gmap = self._shading_map(gradient)
-        lkey = (id(layer), front, back, scale, gradient)
+        lkey = (geometry, front, back, scale, gradient)
         base = self._levels.get(lkey)
         if base is None:
             base = ((np.float32(front) * layer.front + np.float32(back) * layer.back) * gmap * np.float32(scale))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 
+from pinsert.errors import ConfigError
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Device
 from pinsert.hal.sim.devices import (
@@ -24,8 +25,6 @@ from pinsert.hal.sim.devices import (
 )
 from pinsert.hal.sim.params import parse_sim_params
 from pinsert.hal.sim.world import World
-
-from pinsert.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from pinsert.errors import DeviceFault, DeviceTimeout
 from pinsert.hal.interfaces import (
     Axis,
     BeamEvents,
@@ -33,8 +35,6 @@ from pinsert.hal.interfaces import (
 )
 from pinsert.hal.sim.render import Renderer
 from pinsert.hal.sim.world import World
-
-from pinsert.errors import DeviceFault, DeviceTimeout
 
 log = logging.getLogger(__name__)
 

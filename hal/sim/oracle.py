@@ -17,12 +17,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from pinsert.errors import PinsertError
 from pinsert.hal.interfaces import Cell
 from pinsert.hal.sim.faults import Fault
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.world import Grasp, InsertedPin, PlacedConnector, Snapshot, World
-
-from pinsert.errors import PinsertError
 
 __all__ = ["FrameTruth", "GraspTruth", "Oracle", "oracle_for"]
 

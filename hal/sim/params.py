@@ -11,11 +11,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pinsert.hal.interfaces import StationPoses, Vec3
-from pinsert.hal.sim.optics import CONFIG_KEYS, CameraModel
-
 from pinsert import yamlio
 from pinsert.errors import ConfigError, Location
+from pinsert.hal.interfaces import StationPoses, Vec3
+from pinsert.hal.sim.optics import CONFIG_KEYS, CameraModel
 
 __all__ = [
     "AxisParams",
@@ -157,7 +156,8 @@ class SimParams:
     lights: LightParams
     feed_time: float = 0.2
     step: float = 0.001
-    render: dict[str, Any] = field(default_factory=dict)
+    render: Any = None
+    """The ``render`` section (a LocDict) for :class:`~pinsert.hal.sim.render.Renderer`."""
     faults: list[Any] = field(default_factory=list)
     """Raw fault entries (``LocDict``); :mod:`pinsert.hal.sim.faults` parses them."""
 
@@ -399,7 +399,9 @@ def parse_sim_params(
     if step > 0.01:
         raise ConfigError(f"'backends.sim.step' must be at most 0.01 s, got {step}", d.where("step"))
     faults = list(yamlio.get(d, "faults", list, [], what="backends.sim.faults"))
-    render = dict(yamlio.get(d, "render", yamlio.LocDict, {}, what="backends.sim.render"))
+    render = yamlio.get(d, "render", yamlio.LocDict, None, what="backends.sim.render")
+    if render is None:
+        render = to_locdict({}, d.where())
     return SimParams(
         stations=stations,
         connectors_dir=connectors_dir,

@@ -42,6 +42,9 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from pinsert.connector import ConnectorLayout, load_connector
+from pinsert.errors import ConfigError, DeviceFault, HalError, SafetyStop
 from pinsert.hal.interfaces import BeamEvents, FixtureState, GripperState, MotionState
 from pinsert.hal.sim.faults import Fault, parse_fault, parse_faults
 from pinsert.hal.sim.params import AxisParams, SimParams
@@ -60,9 +63,6 @@ from pinsert.hal.sim.render import (
     PinState,
     Scene,
 )
-
-from pinsert.connector import ConnectorLayout, load_connector
-from pinsert.errors import ConfigError, DeviceFault, HalError, SafetyStop
 
 log = logging.getLogger(__name__)
 

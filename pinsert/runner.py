@@ -171,6 +171,9 @@ class Runner:
                 if status in (Status.SUCCESS, Status.FAILURE) and self._stop_reason is None:
                     result = self._result(status, "success" if status == Status.SUCCESS else "failure")
                     break
+                if self.max_ticks is not None and self.ticks >= self.max_ticks and self._stop_reason is None:
+                    result = self._result(status, "tick limit")
+                    break
                 next_t += period
                 now = self.clock.now()
                 if not self.clock.simulated and now > next_t + period:

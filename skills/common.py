@@ -144,8 +144,11 @@ class CheckValue(Skill):
             if isinstance(value, bool) or not isinstance(value, int | float):
                 self.feedback_message = f"{value!r} is not a number"
                 return Status.FAILURE
-            if (lo is not None and value < lo) or (hi is not None and value > hi):
-                self.feedback_message = f"{value!r} outside [{lo}, {hi}]"
+            if lo is not None and value < lo:
+                self.feedback_message = f"{value!r} is below the minimum {lo:g}"
+                return Status.FAILURE
+            if hi is not None and value > hi:
+                self.feedback_message = f"{value!r} is above the maximum {hi:g}"
                 return Status.FAILURE
         self.feedback_message = f"{value!r} ok"
         return Status.SUCCESS

@@ -1,0 +1,159 @@
+"""Runner: tick order, handlers, every kind of stop halts the tree and closes the cell."""
+
+from __future__ import annotations
+
+import py_trees
+import pytest
+from conftest import BREADCRUMBS, Scripted
+from py_trees.common import Status
+
+from pinsert.clock import SimClock, WallClock
+from pinsert.errors import SafetyStop
+from pinsert.runner import Runner
+
+
+class FakeCell:
+    def __init__(self, clock: SimClock) -> None:
+        self.clock = clock
+        self.closed = 0
+
+    def close(self) -> None:
+        self.closed += 1
+
+
+def seq(*children: py_trees.behaviour.Behaviour, memory: bool = True) -> py_trees.composites.Sequence:
+    return py_trees.composites.Sequence(name="Root", memory=memory, children=list(children))
+
+
+def test_tick_order_with_pre_and_post_handlers() -> None:
+    root = seq(Scripted(name="A", script="RS"), Scripted(name="B", script="S"))
+    result = Runner(
+        root,
+        SimClock(),
+        10,
+        pre_tick=[lambda r: BREADCRUMBS.append(f"pre{r.ticks + 1}")],
+        post_tick=[lambda r: BREADCRUMBS.append(f"post{r.ticks}")],
+    ).run()
+    assert result.status == Status.SUCCESS and result.reason == "success" and result.ticks == 2
+    assert BREADCRUMBS == [
+        "pre1",
+        "A.initialise",
+        "A.update->RUNNING",
+        "post1",
+        "pre2",
+        "A.update->SUCCESS",
+        "A.terminate(SUCCESS)",
+        "B.initialise",
+        "B.update->SUCCESS",
+        "B.terminate(SUCCESS)",
+        "post2",
+        "A.shutdown",
+        "B.shutdown",
+    ]
+
+
+def test_tick_limit_halts_the_running_behaviour() -> None:
+    clock = SimClock()
+    result = Runner(seq(Scripted(name="A", script="R")), clock, 100, max_ticks=5).run()
+    assert (result.status, result.reason, result.ticks) == (Status.RUNNING, "tick limit", 5)
+    assert BREADCRUMBS[-2:] == ["A.terminate(INVALID)", "A.shutdown"]
+    assert clock.now() == pytest.approx(0.04)  # ticks at 0, 0.01, ... 0.04
+
+
+def test_time_limit_on_the_simulated_clock(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr("time.sleep", lambda s: pytest.fail("slept on a simulated clock"))
+    clock = SimClock()
+    result = Runner(seq(Scripted(name="A", script="R")), clock, 1000, max_time=2.0).run()
+    assert result.reason == "time limit"
+    assert result.ticks == 2000
+    assert result.time == pytest.approx(2.0)
+    assert "A.terminate(INVALID)" in BREADCRUMBS
+
+
+def test_runner_advances_the_simulated_clock_one_period_a_tick() -> None:
+    clock = SimClock()
+    seen: list[float] = []
+    Runner(seq(Scripted(name="A", script="RRRS")), clock, 50, pre_tick=[lambda r: seen.append(clock.now())]).run()
+    assert seen == pytest.approx([0.0, 0.02, 0.04, 0.06])
+
+
+def test_ctrl_c_halts_the_tree_and_closes_the_cell() -> None:
+    clock = SimClock()
+    cell = FakeCell(clock)
+
+    def interrupt(runner: Runner) -> None:
+        if runner.ticks == 3:
+            raise KeyboardInterrupt
+
+    result = Runner(seq(Scripted(name="A", script="R")), clock, 100, cell=cell, pre_tick=[interrupt]).run()
+    assert (result.status, result.reason, result.ticks) == (Status.INVALID, "interrupted", 3)
+    assert "A.terminate(INVALID)" in BREADCRUMBS
+    assert cell.closed == 1
+
+
+def test_a_handler_can_stop_the_run() -> None:
+    def watchdog(runner: Runner) -> None:
+        if runner.ticks >= 2:
+            runner.request_stop("force limit exceeded")
+
+    result = Runner(seq(Scripted(name="A", script="R")), SimClock(), 100, pre_tick=[watchdog]).run()
+    assert (result.status, result.reason, result.ticks) == (Status.FAILURE, "force limit exceeded", 2)
+    assert "A.terminate(INVALID)" in BREADCRUMBS
+
+
+def test_a_device_error_during_a_tick_ends_the_run_cleanly() -> None:
+    class Breaks(Scripted):
+        def update(self) -> Status:
+            if self._i >= 2:
+                raise SafetyStop("robot", "e-stop pressed")
+            return super().update()
+
+    clock = SimClock()
+    cell = FakeCell(clock)
+    result = Runner(seq(Breaks(name="A", script="R")), clock, 100, cell=cell).run()
+    assert result.status == Status.FAILURE
+    assert result.reason == "robot: e-stop pressed"
+    assert result.ticks == 3
+    assert "A.terminate(INVALID)" in BREADCRUMBS and cell.closed == 1
+
+
+def test_a_bug_in_a_skill_still_halts_and_closes_then_propagates() -> None:
+    class Buggy(Scripted):
+        def update(self) -> Status:
+            if self._i >= 1:
+                raise ZeroDivisionError("oops")
+            return super().update()
+
+    clock = SimClock()
+    cell = FakeCell(clock)
+    with pytest.raises(ZeroDivisionError):
+        Runner(seq(Buggy(name="A", script="R")), clock, 100, cell=cell).run()
+    assert "A.terminate(INVALID)" in BREADCRUMBS and cell.closed == 1
+
+
+def test_the_cell_is_set_up_into_every_skill_and_left_open_when_not_owned() -> None:
+    from conftest import UsesCell
+
+    clock = SimClock()
+    cell = FakeCell(clock)
+    result = Runner(seq(UsesCell(name="U")), clock, 100, cell=cell, own_cell=False).run()
+    assert result.ok
+    assert cell.closed == 0
+
+
+def test_failure_of_the_tree_ends_the_run() -> None:
+    result = Runner(seq(Scripted(name="A", script="RF"), Scripted(name="B")), SimClock(), 100).run()
+    assert (result.status, result.reason, result.ticks) == (Status.FAILURE, "failure", 2)
+    assert "B.initialise" not in BREADCRUMBS
+
+
+def test_wall_clock_runs_are_paced() -> None:
+    clock = WallClock()
+    result = Runner(seq(Scripted(name="A", script="RRS")), clock, 200).run()
+    assert result.ok and result.ticks == 3
+    assert result.time >= 0.0099  # two periods of 5 ms were waited for
+
+
+def test_bad_tick_rate_is_refused() -> None:
+    with pytest.raises(ValueError, match="tick_hz must be > 0"):
+        Runner(seq(Scripted(name="A")), SimClock(), 0)

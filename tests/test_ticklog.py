@@ -80,7 +80,7 @@ def test_state_at_a_tick_and_show(tmp_path: Path) -> None:
     assert state.blackboard == {"/armed": True, "/done": 1}
     text = show.render_tree(data, 30)
     assert "tick 30 at t = 0.2900 s" in text
-    assert "--> Work (wait) [*] -- 0.110 s to go" in text
+    assert "--> Work (wait) [*] -- 0.120 s to go" in text
     assert "-^- Cycles (repeat) [*] -- running [status: 1 success from 3]" in text
     assert "/done  : 1" in text
 

@@ -163,6 +163,36 @@ class Snapshot:
     dropped: bool
 
 
+class _NoiseStream:
+    """Standard normals drawn in fixed blocks, so the sequence never depends on chunking."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self.block = np.empty(0)
+        self.pos = 0
+
+    def one(self) -> float:
+        if self.pos >= self.block.size:
+            self.block = self.rng.standard_normal(4096)
+            self.pos = 0
+        v = float(self.block[self.pos])
+        self.pos += 1
+        return v
+
+    def take(self, n: int) -> npt.NDArray[np.float64]:
+        out = np.empty(n)
+        filled = 0
+        while filled < n:
+            if self.pos >= self.block.size:
+                self.block = self.rng.standard_normal(4096)
+                self.pos = 0
+            k = min(n - filled, self.block.size - self.pos)
+            out[filled : filled + k] = self.block[self.pos : self.pos + k]
+            self.pos += k
+            filled += k
+        return out
+
+
 class ForceChannel:
     """One fingertip gauge's sample stream: a ring buffer of ``(t, raw reading)``.
 
@@ -186,6 +216,7 @@ class ForceChannel:
         self.silent = False
         self._block = np.empty(0)
         self._pos = 0
+        self._extra = _NoiseStream(np.random.default_rng(int(rng.integers(2**62))))
 
     def _normals(self, n: int) -> npt.NDArray[np.float64]:
         # Drawn in fixed blocks so that the noise does not depend on how time is chunked.
@@ -208,7 +239,7 @@ class ForceChannel:
             return
         noise = self._normals(n) * self.noise
         if self.extra_noise > 0:
-            noise = noise + self._normals(n) * self.extra_noise
+            noise = noise + self._extra.take(n) * self.extra_noise
         raw = half_force + self.offset + noise
         if self.stuck is not None:
             raw = np.full(n, self.stuck)
@@ -226,6 +257,27 @@ class ForceChannel:
             self.t[: n - first] = times[first:]
             self.f[: n - first] = raw[first:]
         self.count += n
+
+    def _normal(self) -> float:
+        if self._pos >= self._block.size:
+            self._block = self.rng.standard_normal(4096)
+            self._pos = 0
+        v = float(self._block[self._pos])
+        self._pos += 1
+        return v
+
+    def push_one(self, t: float, half_force: float) -> None:
+        """Record one sample (the runner's 1 kHz tick: no arrays)."""
+        noise = self._normal() * self.noise
+        if self.extra_noise > 0:
+            noise += self._extra.one() * self.extra_noise
+        raw = half_force + self.offset + noise if self.stuck is None else self.stuck
+        if self.silent:
+            return
+        i = self.count % self.t.size
+        self.t[i] = t
+        self.f[i] = raw
+        self.count += 1
 
     def last_raw(self) -> tuple[float, float] | None:
         """The newest ``(t, raw)``, or None."""
@@ -720,6 +772,23 @@ class World:
         if n1 < n0:
             for k in frames:
                 self._snapshot(k, k / fps)
+            return
+        if n1 == n0:
+            ts = n0 * dt
+            for k in frames:
+                if k / fps <= ts:
+                    self._snapshot(k, k / fps)
+            f = 0.0 if self._quiet(t_a, t_b) else self._contact_force(ts)
+            if f != 0.0:
+                self.max_force = max(self.max_force, f)
+                self._force_faults(f, ts)
+            for k in frames:
+                if k / fps > ts:
+                    self._snapshot(k, k / fps)
+            self.true_force = f
+            for ch in self.forces:
+                ch.push_one(ts, f / 2.0)
+            self._n = n1
             return
         times = np.arange(n0, n1 + 1) * dt
         if self._quiet(t_a, t_b):

@@ -146,3 +146,37 @@ def test_frame_truth_projects_the_tip_and_holes():
         col_h, row_h = ft.holes_image[1]
         assert ft.tip_image[0] == pytest.approx(col_h, abs=0.5)
         assert 20 < row_h - ft.tip_image[1] < 40
+
+
+def test_headless_world_for_emulators_steps_and_reads_gauges():
+    from sim_util import SIM_YAML
+
+    from pinsert.hal.sim.world import World
+
+    w = World.from_cell_config(SIM_YAML, seed=3)
+    w.command_move("wrist.x", 5.0)
+    assert w.gauge_reading(1, 0.5) == pytest.approx(0.0, abs=0.3)
+    assert w.t == 0.5
+    x, v, state = w.axis_reading("wrist.x")
+    assert (x, v, state.value) == (5.0, 0.0, "idle")
+    w.command_robot_move((10.0, 50.0, -5.0))
+    w.advance_to(2.0)
+    assert w.platform_centre_at(w.t) == (15.0, 50.0, -5.0)
+
+
+def test_exposure_and_gain_apply_from_the_next_exposed_frame():
+    with open_sim(seed=3) as cell:
+        load(cell)
+        cell.clock.advance(0.1)
+        base = cell.camera.latest().image.mean()
+        cell.camera.set_exposure(2.0)
+        assert cell.camera.exposure() == 2.0
+        cell.clock.advance(0.1)
+        brighter = cell.camera.latest().image.mean()
+        cell.camera.set_exposure(1.0)
+        cell.camera.set_gain(0.5)
+        cell.clock.advance(0.1)
+        darker = cell.camera.latest().image.mean()
+        assert darker < base < brighter
+        cell.camera.set_exposure(1e6)
+        assert cell.camera.exposure() == 20.0  # clamped to what the camera offers

@@ -401,6 +401,28 @@ class World:
         if clock is not None:
             self.attach(clock)
 
+    @classmethod
+    def from_cell_config(
+        cls, path: str | Path, seed: int = 0, overrides: dict[str, Any] | None = None, clock: Any = None
+    ) -> World:
+        """Build a headless world from a cell config's ``backends: sim:`` (for emulators, benchmarks).
+
+        Raises:
+            ConfigError: the config is wrong (file:line).
+        """
+        from pinsert import yamlio
+        from pinsert.hal.cellconfig import read_cell_config
+        from pinsert.hal.sim.params import parse_sim_params, to_locdict
+
+        p = Path(path)
+        config = read_cell_config(p)
+        backends = yamlio.get(config, "backends", yamlio.LocDict, None)
+        section = backends.get("sim") if backends is not None else None
+        if section is None:
+            section = to_locdict({}, config.where())
+        params = parse_sim_params(config, section, p, overrides)
+        return cls(params, seed=seed, clock=clock)
+
     # ------------------------------------------------------------------ time
     def attach(self, clock: Any) -> None:
         """Follow ``clock``: step the physics whenever it advances."""
@@ -815,6 +837,18 @@ class World:
         for ch in self.forces:
             ch.push(times, half)
         self._n = n1
+
+    def gauge_reading(self, sensor: int, t: float | None = None) -> float:
+        """The newest raw reading (N, before any tare) of gauge 1 or 2, stepping to ``t`` first.
+
+        For the CAN force emulator: ``source = lambda t: world.gauge_reading(1, t)``. A gauge that
+        never sampled reads its offset.
+        """
+        if t is not None and t > self.t:
+            self.advance_to(t)
+        ch = self.forces[sensor - 1]
+        last = ch.last_raw()
+        return ch.offset if last is None else last[1]
 
     def _force_faults(self, force: float, t: float) -> None:
         for fault in self.faults:

@@ -67,6 +67,9 @@ class Patch:
     glow: F32 | None = None
 
 
+_SIGNS = np.array([(sx, sy, sz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+
+
 def _box(cam: CameraModel, pts: F64, margin: float) -> tuple[int, int, int, int] | None:
     x0 = max(0, math.floor(float(pts[:, 0].min()) - margin))
     y0 = max(0, math.floor(float(pts[:, 1].min()) - margin))
@@ -199,9 +202,8 @@ def render_block(
         (np.array([-1.0, 0.0, 0.0]), [(-1, -1, -1), (-1, 1, -1), (-1, 1, 1), (-1, -1, 1)]),
         (np.array([1.0, 0.0, 0.0]), [(1, -1, -1), (1, 1, -1), (1, 1, 1), (1, -1, 1)]),
     ]
-    corners = np.array(
-        [centre + np.array([sx * hx, sy * hy, sz * hz]) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-    )
+    halves = np.array([hx, hy, hz])
+    corners = centre + _SIGNS * halves
     cc = cam.to_camera(corners)
     if np.any(cc[:, 2] <= cam.q):
         return None
@@ -217,7 +219,7 @@ def render_block(
         fc = centre + normal * np.array([hx, hy, hz])
         if normal @ (cam.centre - fc) <= 0:
             continue
-        pts = np.array([centre + np.array([sx * hx, sy * hy, sz * hz]) for sx, sy, sz in quad])
+        pts = centre + np.asarray(quad, dtype=float) * halves
         px = cam.project(pts) - np.array([x0, y0])
         mask = np.zeros(front.shape, np.uint8)
         cv2.fillConvexPoly(mask, np.round(px * scale).astype(np.int32), 255, cv2.LINE_AA, shift)

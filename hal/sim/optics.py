@@ -23,6 +23,7 @@ import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -141,32 +142,32 @@ class CameraModel:
         """``(width, height)`` in pixels."""
         return (self.width, self.height)
 
-    @property
+    @cached_property
     def forward(self) -> FloatArray:
         """Unit principal-ray direction ``f``."""
         qr = math.radians(self.elevation_deg)
-        return np.array([0.0, -math.sin(qr), math.cos(qr)])
+        return _frozen(np.array([0.0, -math.sin(qr), math.cos(qr)]))
 
-    @property
+    @cached_property
     def right(self) -> FloatArray:
         """Unit camera right ``r`` (= +xw)."""
-        return np.array([1.0, 0.0, 0.0])
+        return _frozen(np.array([1.0, 0.0, 0.0]))
 
-    @property
+    @cached_property
     def up(self) -> FloatArray:
         """Unit camera up ``u``."""
         qr = math.radians(self.elevation_deg)
-        return np.array([0.0, math.cos(qr), math.sin(qr)])
+        return _frozen(np.array([0.0, math.cos(qr), math.sin(qr)]))
 
-    @property
+    @cached_property
     def centre(self) -> FloatArray:
         """Lens centre ``C`` in world coordinates, mm."""
-        return np.asarray(self.target, dtype=float) - self.p * self.forward
+        return _frozen(np.asarray(self.target, dtype=float) - self.p * self.forward)
 
-    @property
+    @cached_property
     def rotation(self) -> FloatArray:
         """World-to-camera rotation: rows ``r``, ``u``, ``f``."""
-        return np.stack([self.right, self.up, self.forward])
+        return _frozen(np.stack([self.right, self.up, self.forward]))
 
     # ------------------------------------------------------------------ projections
     def to_camera(self, points: npt.ArrayLike) -> FloatArray:
@@ -252,6 +253,11 @@ class CameraModel:
             if exc.location is None:
                 raise ConfigError(exc.message, d.where()) from None
             raise
+
+
+def _frozen(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
 
 
 def _points(points: npt.ArrayLike) -> FloatArray:

@@ -213,7 +213,7 @@ class Scene:
 
 
 DEFAULTS: dict[str, Any] = {
-    "supersample": 8,
+    "supersample": 6,
     "hole_supersample": 12,
     "noise": True,
     "read_noise": 0.8,

@@ -113,7 +113,7 @@ def test_missing_and_unreadable_sources(tmp_path: Path) -> None:
         CvCamera("camera", str(tmp_path / "nothing.avi"), SimClock())
     junk = tmp_path / "junk.avi"
     junk.write_bytes(b"not a video")
-    with pytest.raises(DeviceNotFound, match="junk.avi"):
+    with pytest.raises(DeviceNotFound, match=r"junk\.avi"):
         CvCamera("camera", str(junk), SimClock())
 
 

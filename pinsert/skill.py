@@ -79,7 +79,7 @@ class Param:
 
     def check(self, name: str, value: Any) -> Any:
         """Return ``value`` converted to this parameter's type, or raise ConfigError (no location)."""
-        t = self.type
+        t: Any = self.type
         if t is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if isinstance(value, bool) and t is not bool:

@@ -49,12 +49,20 @@ def test_skills_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(set(s) == {"name", "summary", "parameters", "inputs", "outputs"} for s in skills)
     by_name = {s["name"]: s for s in skills}
     assert by_name["wait"]["parameters"] == [
-        {"name": "seconds", "type": "float", "required": False, "default": 1.0, "doc": "how long to wait, s", "min": 0.0}
+        {
+            "name": "seconds",
+            "type": "float",
+            "required": False,
+            "default": 1.0,
+            "doc": "how long to wait, s",
+            "min": 0.0,
+        }
     ]
     count = by_name["count"]
     assert count["inputs"][0]["name"] == "start" and count["inputs"][0]["required"] is False
-    assert count["outputs"] == [{"name": "count", "direction": "out", "type": "int", "required": True,
-                                 "doc": "the counter"}]
+    assert count["outputs"] == [
+        {"name": "count", "direction": "out", "type": "int", "required": True, "doc": "the counter"}
+    ]
     assert by_name["t_read_text"]["inputs"][0]["type"] == "str"
 
 
@@ -71,8 +79,10 @@ def test_run_demo_tree_without_a_cell(tmp_path: Path, capsys: pytest.CaptureFixt
 
 def test_run_a_failing_tree_exits_1_with_the_summary(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     f = tmp_path / "t.yaml"
-    f.write_text("pinsert_tree: 1\nroot: {sequence: [{skill: wait, params: {seconds: 0.01}}, "
-                 "{skill: fail, name: Stop, params: {message: no pins left}}]}\n")
+    f.write_text(
+        "pinsert_tree: 1\nroot: {sequence: [{skill: wait, params: {seconds: 0.01}}, "
+        "{skill: fail, name: Stop, params: {message: no pins left}}]}\n"
+    )
     assert main(["run", str(f), "--no-cell", "--out", str(tmp_path / "out")]) == 1
     out = capsys.readouterr().out
     assert "FAILURE (failure) after 11 ticks" in out
@@ -108,8 +118,14 @@ def test_show_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
 
 
 def test_help_and_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
-    for cmd in (["--help"], ["run", "--help"], ["validate", "--help"], ["skills", "--help"], ["show", "--help"],
-                ["hal", "check", "--help"]):
+    for cmd in (
+        ["--help"],
+        ["run", "--help"],
+        ["validate", "--help"],
+        ["skills", "--help"],
+        ["show", "--help"],
+        ["hal", "check", "--help"],
+    ):
         assert main(cmd) == 0
     assert main([]) == 2
     assert main(["frobnicate"]) == 2
@@ -125,7 +141,9 @@ def test_hal_check_without_halcheck_says_so(capsys: pytest.CaptureFixture[str]) 
 def test_console_script_module_shows_no_traceback() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "pinsert.cli", "validate", str(FIX / "bad" / "python_tag.yaml")],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert proc.returncode == 2
     assert "python_tag.yaml:2:7: malformed YAML: could not determine a constructor" in proc.stderr

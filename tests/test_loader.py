@@ -116,17 +116,16 @@ def test_bad_inputs_from_the_caller_are_load_errors() -> None:
     with pytest.raises(ConfigError) as info:
         load_tree(demo, inputs={"cycels": 2, "cycle_time": "slow"})
     messages = [e.message for e in info.value.errors]
-    assert "unknown tree input 'cycels' given (did you mean 'cycles'?); this tree declares: cycles, cycle_time" in messages
+    assert (
+        "unknown tree input 'cycels' given (did you mean 'cycles'?); this tree declares: cycles, cycle_time" in messages
+    )
     assert "tree input 'cycle_time' must be float, got a string 'slow'" in messages
     assert all(str(e).startswith(f"{demo}:") for e in info.value.errors)
 
 
 def test_a_required_input_must_be_given_to_load_but_not_to_validate(tmp_path: Path) -> None:
     f = tmp_path / "t.yaml"
-    f.write_text(
-        "pinsert_tree: 1\ninputs:\n  secs: {type: float}\n"
-        "root: {skill: wait, params: {seconds: '{secs}'}}\n"
-    )
+    f.write_text("pinsert_tree: 1\ninputs:\n  secs: {type: float}\nroot: {skill: wait, params: {seconds: '{secs}'}}\n")
     assert validate(f) == []
     with pytest.raises(ConfigError, match=r"t.yaml:3:3: tree input 'secs' \(float\) is required and was not given"):
         load_tree(f)

@@ -48,8 +48,13 @@ def test_every_tick_is_one_json_line_after_a_header(tmp_path: Path) -> None:
     assert data.header["pinsert_ticklog"] == 1
     assert len(data.nodes) == tree.node_count
     assert [r["tick"] for r in data.records] == list(range(1, result.ticks + 1))
-    assert data.end == {"t": pytest.approx(result.time), "status": "SUCCESS", "ticks": result.ticks,
-                        "time": pytest.approx(result.time), "reason": "success"}
+    assert data.end == {
+        "t": pytest.approx(result.time),
+        "status": "SUCCESS",
+        "ticks": result.ticks,
+        "time": pytest.approx(result.time),
+        "reason": "success",
+    }
     root = data.nodes[0]
     assert root["parent"] is None and root["kind"] == "sequence" and root["loc"] == f"{DEMO}:21:7"
     assert all(n["parent"] < n["id"] for n in data.nodes[1:])
@@ -128,7 +133,7 @@ def test_not_a_tick_log_is_a_clear_error(tmp_path: Path) -> None:
 
 
 def test_a_log_cut_short_by_a_kill_still_reads(tmp_path: Path) -> None:
-    _, _, data = run_logged(DEMO, tmp_path / "ticks.jsonl")
+    run_logged(DEMO, tmp_path / "ticks.jsonl")
     text = (tmp_path / "ticks.jsonl").read_text().splitlines(keepends=True)
     cut = tmp_path / "cut.jsonl"
     cut.write_text("".join(text[:11]) + text[11][:20])

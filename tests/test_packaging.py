@@ -1,0 +1,63 @@
+"""Packaging: every package folder is listed in pyproject.toml, and the wheel installs only `pinsert`."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIG = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+
+
+def mapped_packages() -> dict[str, Path]:
+    """Every folder with an __init__.py under the mapped roots, by its installed name."""
+    out: dict[str, Path] = {}
+    for name, folder in CONFIG["package-dir"].items():
+        root = REPO / folder
+        for init in root.rglob("__init__.py"):
+            rel = init.parent.relative_to(root)
+            if any(part.startswith((".", "__")) for part in rel.parts):
+                continue
+            out[".".join((name, *rel.parts)) if rel.parts else name] = init.parent
+    return out
+
+
+def test_every_package_folder_is_listed() -> None:
+    listed = set(CONFIG["packages"])
+    found = mapped_packages()
+    missing = sorted(set(found) - listed)
+    assert not missing, f"add to [tool.setuptools] packages in pyproject.toml: {missing}"
+
+
+def test_every_listed_package_exists() -> None:
+    found = mapped_packages()
+    ghosts = sorted(set(CONFIG["packages"]) - set(found))
+    assert not ghosts, f"listed in pyproject.toml but no folder with __init__.py: {ghosts}"
+
+
+def test_skills_and_hal_live_inside_the_pinsert_namespace() -> None:
+    assert CONFIG["package-dir"] == {"pinsert": "pinsert", "pinsert.skills": "skills", "pinsert.hal": "hal"}
+    assert all(p == "pinsert" or p.startswith("pinsert.") for p in CONFIG["packages"])
+    assert importlib.util.find_spec("pinsert.skills.common") is not None
+    assert importlib.util.find_spec("pinsert.hal.interfaces") is not None
+
+
+@pytest.mark.skipif(importlib.util.find_spec("setuptools") is None, reason="setuptools not installed")
+def test_the_build_installs_nothing_outside_pinsert(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", "import setuptools; setuptools.setup()", "-q", "build_py", "--build-lib", str(tmp_path)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pinsert"]
+    assert (tmp_path / "pinsert" / "skills" / "common.py").exists()
+    assert (tmp_path / "pinsert" / "hal" / "interfaces.py").exists()
+    assert (tmp_path / "pinsert" / "py.typed").exists()

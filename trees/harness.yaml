@@ -5,74 +5,27 @@
 # at their predicted image positions).
 pinsert_tree: 1
 description: Teach once, then insert every wire of the job.
-include: [insert_pin.yaml]
+include: [lib/procedure.yaml]
 inputs:
   connector: {type: str, default: circular13}
   wires: {type: list, default: [1]}
   pin_type: {type: str, default: default}
   pin_length_min: {type: float, default: 10.0}
   pin_length_max: {type: float, default: 40.0}
-main: harness
-subtrees:
-  harness:
-    root:
-      name: Harness
-      sequence:
-        - subtree: teach_reference
-          remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
-        - name: Every wire
-          for_each: {items: "{wires}", item: "{hole}"}
-          child:
-            subtree: wire
-            remap:
-              connector: "{connector}"
-              holes: "{holes}"
-              reference: "{reference}"
-              hole: "{hole}"
-              pin_type: "{pin_type}"
-              pin_length_min: "{pin_length_min}"
-              pin_length_max: "{pin_length_max}"
-
-  wire:
-    ports:
-      connector: {type: str, direction: in}
-      holes: {type: any, direction: inout}
-      reference: {type: any, direction: inout}
-      hole: {type: int, direction: in}
-      pin_type: {type: str, direction: in}
-      pin_length_min: {type: float, direction: in}
-      pin_length_max: {type: float, direction: in}
-    root:
-      name: Wire
-      sequence:
-        - skill: begin_wire
-          ports: {hole: "{hole}"}
-        - name: Insert or skip
-          fallback:
-            - name: Insert
-              sequence:
-                - subtree: insert_pin
-                  remap:
-                    connector: "{connector}"
-                    holes: "{holes}"
-                    reference: "{reference}"
-                    hole: "{hole}"
-                    pin_type: "{pin_type}"
-                    pin_length_min: "{pin_length_min}"
-                    pin_length_max: "{pin_length_max}"
-                    peak_force: "{peak_force}"
-                    detent_depth: "{detent_depth}"
-                - skill: record_inserted
-                  ports: {peak_force: "{peak_force}"}
-            - name: Skip
-              sequence:
-                - skill: retract
-                - skill: return_pin
-                  params: {which: production}
-                - skill: skip_hole
-        - name: Reference still good
-          fallback:
-            - skill: check_detent_depth
-              ports: {connector: "{connector}", detent_depth: "{detent_depth}"}
-            - subtree: teach
-              remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
+root:
+  name: Harness
+  sequence:
+    - subtree: teach_reference
+      remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
+    - name: Every wire
+      for_each: {items: "{wires}", item: "{hole}"}
+      child:
+        subtree: wire
+        remap:
+          connector: "{connector}"
+          holes: "{holes}"
+          reference: "{reference}"
+          hole: "{hole}"
+          pin_type: "{pin_type}"
+          pin_length_min: "{pin_length_min}"
+          pin_length_max: "{pin_length_max}"

@@ -197,16 +197,18 @@ def fit_homography(src_pts: npt.ArrayLike, dst_pts: npt.ArrayLike) -> FloatArray
     if len(s) < 4:
         raise GeometryError(f"a homography needs at least 4 point pairs, got {len(s)}")
     ts, td = _normaliser(s), _normaliser(d)
-    sh = (ts @ np.c_[s, np.ones(len(s))].T).T
-    dh = (td @ np.c_[d, np.ones(len(d))].T).T
+    ones = np.ones((len(s), 1))
+    sh = np.hstack([s, ones]) @ ts.T
+    dh = np.hstack([d, ones]) @ td.T
     n = len(s)
     a = np.zeros((2 * n, 9))
     x, y = sh[:, 0], sh[:, 1]
     u, v = dh[:, 0], dh[:, 1]
-    a[0::2, 0:3] = np.c_[x, y, np.ones(n)]
-    a[0::2, 6:9] = -u[:, None] * np.c_[x, y, np.ones(n)]
-    a[1::2, 3:6] = np.c_[x, y, np.ones(n)]
-    a[1::2, 6:9] = -v[:, None] * np.c_[x, y, np.ones(n)]
+    xy1 = np.column_stack([x, y, np.ones(n)])
+    a[0::2, 0:3] = xy1
+    a[0::2, 6:9] = -u[:, None] * xy1
+    a[1::2, 3:6] = xy1
+    a[1::2, 6:9] = -v[:, None] * xy1
     _, sv, vt = np.linalg.svd(a)
     if sv[-2] < 1e-9 * sv[0]:
         raise GeometryError("the points are degenerate (collinear or repeated): no unique homography")

@@ -1,0 +1,336 @@
+"""Accuracy of pinsert.vision and the strip rule against the simulated camera's ground truth.
+
+    python -m benchmarks.accuracy_vision [--n 500] [--servo 1000] [--empty 10000] [--seed 1] [--json]
+
+Figures (issue 4):
+
+- back-lit frames (random pose within the fixture's uncertainty, light level 25-100 %,
+  gradients up to +-50 % across the frame, sensor noise): hole centroid error p99, fraction
+  of frames with all holes found;
+- the same with 1-4 wires inserted: error of the predicted image positions of the occluded
+  holes (p95);
+- servo descents (silver and gold pins, random speed 2-10 mm/s at the camera's frame rate):
+  strip entry detected within one frame of the true entry (from the projected tip);
+- frames without a pin in the strip: false detections;
+- the strip rule: tip position error at the hole (mm, xw and zw) with the report's rule, the
+  first-order (depth-ratio) and the full correction.
+
+Ground truth is the simulator's exact camera model; the vision code never sees it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pinsert import geometry, vision
+from pinsert.connector import ConnectorLayout, load_connector
+from pinsert.hal.sim.optics import CameraModel
+from pinsert.hal.sim.render import ConnectorState, Fingertips, Lights, PinState, Renderer, Scene
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYOUT = ROOT / "configs" / "connectors" / "circular13.yaml"
+
+
+@dataclass
+class Setup:
+    """The random parts of one frame."""
+
+    connector: ConnectorState
+    level: float
+    gradient: tuple[float, float]
+    wires: tuple[int, ...]
+
+
+def random_setup(rng: np.random.Generator, layout: ConnectorLayout, n_wires: int = 0) -> Setup:
+    """A connector pose within the fixture's uncertainty and random lighting."""
+    centre = (rng.uniform(-1, 1), 12.0 + rng.uniform(-2, 2), rng.uniform(-1, 1))
+    con = ConnectorState(layout, centre=centre, rotation_deg=float(rng.uniform(-15, 15)))
+    wires = tuple(int(v) for v in rng.choice(layout.numbers, size=n_wires, replace=False)) if n_wires else ()
+    gradient = (float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)))
+    return Setup(con, float(rng.uniform(0.25, 1.0)), gradient, wires)
+
+
+def backlit_scene(s: Setup, frame: int) -> Scene:
+    """The back-lit scene of a setup (both lights at the setup's level)."""
+    return Scene(
+        connector=s.connector,
+        wires=s.wires,
+        lights=Lights(front_level=s.level, back_on=True, back_level=s.level),
+        gradient=s.gradient,
+        frame_number=frame,
+        noise_seed=frame,
+    )
+
+
+def truth_holes(cam: CameraModel, con: ConnectorState) -> dict[int, np.ndarray]:
+    """Exact image of every hole centre."""
+    lay = con.layout
+    px = cam.project(con.to_world([[h.u, h.v] for h in lay.holes]))
+    return {h.number: px[i] for i, h in enumerate(lay.holes)}
+
+
+def visible_truth(cam: CameraModel, s: Setup) -> set[int]:
+    """Holes with no wire in them and no wire passing in front (truth, for the statistics only)."""
+    lay = s.connector.layout
+    img = truth_holes(cam, s.connector)
+    out = set()
+    for n in lay.numbers:
+        if n in s.wires:
+            continue
+        clear = True
+        for w in s.wires:
+            wx, wy = img[w]
+            hx, hy = img[n]
+            # a wire rises from its hole: it covers holes above it (smaller row) within its width
+            if hy < wy + 6 and abs(hx - wx) < 9.5 + 6:
+                clear = False
+        if clear:
+            out.add(n)
+    return out
+
+
+def run_backlit(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int, rng: np.random.Generator,
+                wires: bool) -> dict[str, Any]:
+    """Back-lit accuracy figures over ``n`` frames."""
+    errs: list[float] = []
+    pred_errs: list[float] = []
+    all_found = 0
+    failures: list[str] = []
+    wrong_number = 0
+    times: list[float] = []
+    for i in range(n):
+        s = random_setup(rng, layout, int(rng.integers(1, 5)) if wires else 0)
+        img = ren.render(backlit_scene(s, i))
+        t0 = time.perf_counter()
+        a = vision.analyse_backlit(img, layout)
+        times.append(time.perf_counter() - t0)
+        truth = truth_holes(cam, s.connector)
+        if not a.ok:
+            failures.append(a.reason)
+            continue
+        for num, (x, y) in a.found.items():
+            e = float(np.hypot(x - truth[num][0], y - truth[num][1]))
+            errs.append(e)
+            if e > 3.0:
+                wrong_number += 1
+        if not wires and len(a.found) == len(layout.holes):
+            all_found += 1
+        if wires:
+            for num in set(layout.numbers) - set(a.found):
+                p = a.predicted[num]
+                pred_errs.append(float(np.hypot(p[0] - truth[num][0], p[1] - truth[num][1])))
+    e = np.array(errs) if errs else np.array([np.nan])
+    out: dict[str, Any] = {
+        "frames": n,
+        "failed": len(failures),
+        "failure_reasons": sorted(set(failures))[:5],
+        "centroid_err_px_p50": float(np.percentile(e, 50)),
+        "centroid_err_px_p99": float(np.percentile(e, 99)),
+        "centroid_err_px_max": float(e.max()),
+        "misnumbered_holes": wrong_number,
+        "analysis_ms_p50": 1e3 * float(np.median(times)),
+    }
+    if not wires:
+        out["all_holes_found_fraction"] = all_found / n
+    else:
+        pe = np.array(pred_errs) if pred_errs else np.array([np.nan])
+        out["occluded_holes"] = len(pred_errs)
+        out["occluded_pred_err_px_p95"] = float(np.percentile(pe, 95))
+        out["occluded_pred_err_px_max"] = float(pe.max())
+    return out
+
+
+def pin_scene(s: Setup, tip: np.ndarray, finish: str, protrusion: float, frame: int) -> Scene:
+    """A front-lit scene with a vertical pin whose tip is at ``tip``."""
+    return Scene(
+        connector=s.connector,
+        wires=s.wires,
+        pin=PinState(tip=tuple(tip), diameter=0.64, length=protrusion, finish=finish),
+        fingertips=Fingertips(centre=tuple(tip + np.array([0.0, protrusion + 5.0, 0.0]))),
+        lights=Lights(front_level=s.level),
+        gradient=s.gradient,
+        frame_number=frame,
+        noise_seed=10_000_000 + frame,
+    )
+
+
+def run_servo(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
+              rng: np.random.Generator) -> dict[str, Any]:
+    """Simulated descents onto strip 1 (above the reference point); entry frame vs truth."""
+    fps = cam.frame_rate
+    ok = 0
+    late: list[int] = []
+    tip_errs: list[float] = []
+    x_errs: list[float] = []
+    frame_id = 0
+    for _run in range(n):
+        s = random_setup(rng, layout, int(rng.integers(0, 4)))
+        ref = s.connector.to_world([layout.reference_touch])[0]
+        foot = ref + np.array([rng.uniform(-0.3, 0.3), 0.0, rng.uniform(-0.3, 0.3)])
+        ref_img = cam.project([foot])[0]
+        strip = vision.Strip(y=float(ref_img[1] - 30.0), height=4.0, x0=ref_img[0] - 150, x1=ref_img[0] + 150)
+        speed = float(rng.uniform(2.0, 10.0))
+        finish = "gold" if rng.random() < 0.5 else "silver"
+        prot = float(rng.uniform(10, 40))
+        # start 8 frames above the strip's height, at a random phase
+        h_entry = _height_for_row(cam, foot, strip.y)
+        step = speed / fps
+        h = h_entry + step * (8 + rng.random())
+        true_frame = det_frame = None
+        k = 0
+        while k < 20 and (true_frame is None or det_frame is None or k < max(true_frame, det_frame) + 1):
+            tip = foot + np.array([0.0, h, 0.0])
+            trow = float(cam.project([tip])[0][1])
+            img = ren.render(pin_scene(s, tip, finish, prot, frame_id))
+            frame_id += 1
+            r = vision.measure_strip(img, strip)
+            if true_frame is None and trow >= strip.y:
+                true_frame = k
+            if det_frame is None and r.entered:
+                det_frame = k
+            if r.tip_y is not None and abs(trow - strip.y) < 4:
+                tip_errs.append(r.tip_y - trow)
+                if r.x_centroid is not None:
+                    x_errs.append(r.x_centroid - float(cam.project([tip + np.array([0, 2.0, 0])])[0][0]))
+            h -= step
+            k += 1
+        if true_frame is not None and det_frame is not None and abs(det_frame - true_frame) <= 1:
+            ok += 1
+        else:
+            late.append(-99 if det_frame is None or true_frame is None else det_frame - true_frame)
+    te = np.abs(np.array(tip_errs)) if tip_errs else np.array([np.nan])
+    xe = np.abs(np.array(x_errs)) if x_errs else np.array([np.nan])
+    return {
+        "runs": n,
+        "within_one_frame_fraction": ok / max(n, 1),
+        "misses": late[:10],
+        "tip_row_err_px_p50": float(np.percentile(te, 50)),
+        "tip_row_err_px_p99": float(np.percentile(te, 99)),
+        "x_centroid_err_px_p50": float(np.percentile(xe, 50)),
+        "x_centroid_err_px_p99": float(np.percentile(xe, 99)),
+    }
+
+
+def _height_for_row(cam: CameraModel, foot: np.ndarray, row: float) -> float:
+    lo, hi = 0.0, 30.0
+    for _ in range(60):
+        m = 0.5 * (lo + hi)
+        if cam.project([foot + np.array([0.0, m, 0.0])])[0][1] > row:
+            lo = m
+        else:
+            hi = m
+    return 0.5 * (lo + hi)
+
+
+def run_empty(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
+              rng: np.random.Generator) -> dict[str, Any]:
+    """Frames with no pin tip in the strip (no pin, or the pin well above): false detections."""
+    false = 0
+    setups = [random_setup(rng, layout, int(rng.integers(0, 5))) for _ in range(max(n // 200, 1))]
+    for i in range(n):
+        s = setups[i % len(setups)]
+        ref = s.connector.to_world([layout.reference_touch])[0]
+        ref_img = cam.project([ref])[0]
+        y = float(ref_img[1] - rng.uniform(5.0, 120.0))
+        strip = vision.Strip(y=y, height=4.0, x0=10.0, x1=cam.width - 11.0)
+        if i % 2 == 0:
+            scene = Scene(connector=s.connector, wires=s.wires, lights=Lights(front_level=s.level),
+                          gradient=s.gradient, frame_number=i, noise_seed=20_000_000 + i)
+        else:
+            foot = ref + np.array([rng.uniform(-6, 6), 0.0, 0.0])
+            h = _height_for_row(cam, foot, y - vision.MARGIN_ABOVE - 2.0) + float(rng.uniform(0.0, 10.0))
+            scene = pin_scene(s, foot + np.array([0.0, h, 0.0]), "silver" if i % 4 == 1 else "gold",
+                              25.0, 20_000_000 + i)
+        img = ren.render(scene)
+        r = vision.measure_strip(img, strip)
+        if r.entered or r.tip_in:
+            false += 1
+    return {"frames": n, "false_detections": false}
+
+
+def strip_rule_study(cam: CameraModel, layout: ConnectorLayout, n: int, rng: np.random.Generator,
+                     noise_px: float = 0.05) -> dict[str, Any]:
+    """Tip position error at the hole (mm) for the report's rule and the two corrections."""
+    res: dict[str, list[tuple[float, float]]] = {"report_rule": [], "depth_ratio": [], "full": []}
+    for _ in range(n):
+        s = random_setup(rng, layout)
+        con = s.connector
+        uv = np.array([[h.u, h.v] for h in layout.holes])
+        world = con.to_world(uv)
+        px = cam.project(world)
+        hmat = geometry.fit_homography(uv, px + rng.normal(0.0, noise_px, px.shape))
+        ref = con.to_world([layout.reference_touch])[0]
+        h0 = _height_for_row(cam, ref, float(cam.project([ref])[0][1]) - 30.0)
+        for i, hole in enumerate(layout.holes):
+            full = geometry.strip_target(hmat, layout.reference_touch, (hole.u, hole.v), 30.0,
+                                         principal_point=cam.principal_point)
+            first = geometry.strip_offset(hmat, layout.reference_touch, (hole.u, hole.v), 30.0)
+            for name, (dy, dx) in (("report_rule", (30.0, 0.0)), ("depth_ratio", (first, 0.0)),
+                                   ("full", (full.offset_px, full.x_shift_px))):
+                target = px[i] + np.array([dx, -dy])
+                xz = _solve_xz(cam, world[i, 1] + h0, target, world[i, [0, 2]])
+                res[name].append((float(xz[0] - world[i, 0]), float(xz[1] - world[i, 2])))
+    out: dict[str, Any] = {"connectors": n, "hole_noise_px": noise_px}
+    for name, v in res.items():
+        a = np.abs(np.array(v))
+        out[name] = {"xw_mm_max": float(a[:, 0].max()), "xw_mm_rms": float(np.sqrt((a[:, 0] ** 2).mean())),
+                     "zw_mm_max": float(a[:, 1].max()), "zw_mm_rms": float(np.sqrt((a[:, 1] ** 2).mean()))}
+    return out
+
+
+def _solve_xz(cam: CameraModel, y: float, target: np.ndarray, guess: np.ndarray) -> np.ndarray:
+    p = np.array(guess, dtype=float)
+    for _ in range(8):
+        pt = np.array([p[0], y, p[1]])
+        f0 = cam.project([pt])[0] - target
+        jac = np.zeros((2, 2))
+        for k, dv in enumerate(([1e-4, 0, 0], [0, 0, 1e-4])):
+            jac[:, k] = (cam.project([pt + np.array(dv)])[0] - cam.project([pt])[0]) / 1e-4
+        p = p - np.linalg.solve(jac, f0)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=500, help="back-lit frames (each: without and with wires)")
+    ap.add_argument("--servo", type=int, default=1000, help="simulated descents")
+    ap.add_argument("--empty", type=int, default=10000, help="frames without a pin in the strip")
+    ap.add_argument("--study", type=int, default=200, help="connector poses for the strip-rule study")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--json", action="store_true", help="print JSON")
+    args = ap.parse_args(argv)
+    layout = load_connector(LAYOUT)
+    cam = CameraModel()
+    ren = Renderer(cam)
+    rng = np.random.default_rng(args.seed)
+    t0 = time.time()
+    out = {
+        "backlit": run_backlit(cam, ren, layout, args.n, rng, wires=False),
+        "backlit_wires": run_backlit(cam, ren, layout, args.n, rng, wires=True),
+        "servo": run_servo(cam, ren, layout, args.servo, rng),
+        "no_pin": run_empty(cam, ren, layout, args.empty, rng),
+        "strip_rule": strip_rule_study(cam, layout, args.study, rng),
+        "seconds": 0.0,
+    }
+    out["seconds"] = round(time.time() - t0, 1)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for section, vals in out.items():
+            print(f"[{section}]" if isinstance(vals, dict) else f"{section}: {vals}")
+            if isinstance(vals, dict):
+                for k, v in vals.items():
+                    print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,891 @@
+"""Vision of the procedure as pure functions over 8-bit grey frames.
+
+Everything here works in pixels (``x`` = column, ``y`` = row, pixel centres at integers) and
+adapts its thresholds to the frame: no fixed grey level, no camera parameter, no
+millimetres-per-pixel. The connector layout (datasheet mm) is used only through the
+homography of the face plane that :func:`analyse_backlit` fits.
+
+Functions:
+
+- :func:`analyse_backlit`: connector window, hole centroids, registration mark, hole
+  numbering, face homography and the predicted image of every hole.
+- :func:`find_led`: the LED pin's LED blob and its lowest point (the reference point).
+- :func:`measure_strip`: the servo test of one window strip (tip inside, tip row, x
+  centroid); cheap enough to run on every frame.
+- :func:`find_pin`: the pin anywhere in a region: tip, x centroid, lean.
+- :func:`lighting_quality`: is the frame usable, and what exposure change would make it so.
+
+See ``docs/vision.md``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from pinsert.connector import ConnectorLayout
+from pinsert.errors import PinsertError
+from pinsert.geometry import GeometryError, apply_homography, fit_homography
+
+log = logging.getLogger(__name__)
+
+Image = npt.NDArray[np.uint8]
+FloatArray = npt.NDArray[np.float64]
+Point = tuple[float, float]
+
+__all__ = [
+    "HoleAnalysis",
+    "LedBlob",
+    "Lighting",
+    "PinObservation",
+    "Strip",
+    "StripReading",
+    "VisionError",
+    "Window",
+    "analyse_backlit",
+    "find_led",
+    "find_pin",
+    "lighting_quality",
+    "measure_strip",
+]
+
+
+class VisionError(PinsertError, ValueError):
+    """An argument the vision functions cannot work with (not a grey image, empty region)."""
+
+
+def _check_image(image: object) -> Image:
+    if not isinstance(image, np.ndarray):
+        raise VisionError(f"expected a grey image (2-D numpy uint8 array), got {type(image).__name__}")
+    if image.ndim != 2 or image.size == 0:
+        raise VisionError(f"expected a 2-D grey image, got shape {image.shape}")
+    if image.dtype != np.uint8:
+        raise VisionError(f"expected an 8-bit image (uint8), got {image.dtype}")
+    return image
+
+
+# ---------------------------------------------------------------------------------------- windows
+
+
+@dataclass(frozen=True)
+class Window:
+    """An image rectangle ``[x0, x1] x [y0, y1]`` in pixel coordinates (inclusive, float)."""
+
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    @property
+    def width(self) -> float:
+        """``x1 - x0``."""
+        return self.x1 - self.x0
+
+    @property
+    def height(self) -> float:
+        """``y1 - y0``."""
+        return self.y1 - self.y0
+
+    @property
+    def centre(self) -> Point:
+        """The window's centre."""
+        return ((self.x0 + self.x1) / 2.0, (self.y0 + self.y1) / 2.0)
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether ``(x, y)`` lies inside the window."""
+        return self.x0 <= x <= self.x1 and self.y0 <= y <= self.y1
+
+    def grown(self, margin: float) -> Window:
+        """The window enlarged by ``margin`` px on every side."""
+        return Window(self.x0 - margin, self.y0 - margin, self.x1 + margin, self.y1 + margin)
+
+    def clipped(self, width: int, height: int) -> tuple[int, int, int, int]:
+        """Integer slice bounds ``(c0, r0, c1, r1)`` (exclusive ends) inside a ``width x height`` image."""
+        c0 = max(0, math.floor(self.x0))
+        r0 = max(0, math.floor(self.y0))
+        c1 = min(width, math.ceil(self.x1) + 1)
+        r1 = min(height, math.ceil(self.y1) + 1)
+        return c0, r0, c1, r1
+
+
+def _roi(image: Image, roi: Window | None) -> tuple[Image, int, int]:
+    if roi is None:
+        return image, 0, 0
+    h, w = image.shape
+    c0, r0, c1, r1 = roi.clipped(w, h)
+    if c1 - c0 < 2 or r1 - r0 < 2:
+        raise VisionError(f"region {roi} lies outside the {w}x{h} image")
+    return image[r0:r1, c0:c1], c0, r0
+
+
+# ---------------------------------------------------------------------------------------- noise
+
+
+def _noise_sigma(a: npt.NDArray[np.int16]) -> float:
+    """Sensor noise estimate from differences of vertically adjacent pixels.
+
+    Vertical structures (the pin) cancel; horizontal edges inflate the estimate, which only
+    makes detection more conservative.
+    """
+    if a.shape[0] < 2:
+        return 0.0
+    d = np.abs(a[1:, ::3] - a[:-1, ::3])
+    return float(d.mean()) / 1.128
+
+
+# ---------------------------------------------------------------------------------------- back-lit analysis
+
+
+@dataclass(frozen=True)
+class HoleAnalysis:
+    """What a back-lit frame shows of the connector.
+
+    Attributes:
+        ok: Whether the analysis succeeded (``reason`` says why not).
+        reason: Empty when ``ok``; otherwise what went wrong, for a log or a recovery.
+        window: Bounding box of the connector face's image.
+        found: Sub-pixel centroid ``(x, y)`` of every hole that was seen, by hole number.
+        missing: Hole numbers expected but not seen (occluded by wires, dark): reported, not
+            guessed; their positions are in ``predicted``.
+        mark: Centroid of the registration mark, or ``None`` if it was not seen.
+        homography: Layout ``(u, v)`` mm -> image px, 3 x 3 (``None`` when not ``ok``).
+        predicted: Image position of every hole from the homography, by hole number.
+        residual_px: RMS distance of found centroids from their predictions.
+        rotation_deg: Rough rotation of the layout in the image, degrees (diagnostic).
+    """
+
+    ok: bool
+    reason: str = ""
+    window: Window | None = None
+    found: dict[int, Point] = field(default_factory=dict)
+    missing: tuple[int, ...] = ()
+    mark: Point | None = None
+    homography: FloatArray | None = None
+    predicted: dict[int, Point] = field(default_factory=dict)
+    residual_px: float = math.nan
+    rotation_deg: float = math.nan
+
+
+@dataclass(frozen=True)
+class _Blob:
+    x: float
+    y: float
+    mass: float
+    peak: float
+    dark_edge: bool
+
+
+def _blob_centroid(
+    img: Image, x0: int, y0: int, bw: int, bh: int, sigma: float = 0.0, margin: int = 2
+) -> _Blob | None:
+    """Background-subtracted intensity centroid of a bright blob in its grown bounding box."""
+    h, w = img.shape
+    c0, r0 = max(x0 - margin, 0), max(y0 - margin, 0)
+    c1, r1 = min(x0 + bw + margin, w), min(y0 + bh + margin, h)
+    a = img[r0:r1, c0:c1].astype(np.float64)
+    if a.shape[0] < 3 or a.shape[1] < 3:
+        return None
+    border = np.concatenate([a[0], a[-1], a[1:-1, 0], a[1:-1, -1]])
+    bg = float(np.median(border))
+    # Something much darker than the face at the blob's edge: a wire passing in front.
+    dark_edge = int(np.count_nonzero((border < 0.6 * bg) & (border < bg - 4.0 * sigma))) >= 2
+    peak = float(a.max()) - bg
+    if peak <= 0:
+        return None
+    # Weights above half the blob's height: the bright chamfer crescent that the front light
+    # puts on one side of a hole (and any glow) stays below it, a symmetric blob stays unbiased.
+    wts = a - (bg + 0.5 * peak)
+    np.clip(wts, 0.0, None, out=wts)
+    m = float(wts.sum())
+    if m <= 0:
+        return None
+    cx = float(wts.sum(axis=0) @ np.arange(c0, c1)) / m
+    cy = float(wts.sum(axis=1) @ np.arange(r0, r1)) / m
+    area = float(np.clip((a - bg) / peak, 0.0, 1.0).sum())
+    return _Blob(cx, cy, area, peak, dark_edge)
+
+
+def _layout_moments(layout: ConnectorLayout) -> FloatArray:
+    if layout.shape == "circle":
+        r = layout.size[0] / 2.0
+        return np.eye(2) * (r * r / 4.0)
+    wu, dv = layout.size
+    return np.diag([wu * wu / 12.0, dv * dv / 12.0])
+
+
+def _sqrtm(c: FloatArray) -> FloatArray:
+    vals, vecs = np.linalg.eigh(c)
+    vals = np.clip(vals, 1e-12, None)
+    return np.asarray((vecs * np.sqrt(vals)) @ vecs.T)
+
+
+def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window | None = None) -> HoleAnalysis:
+    """Analyse a back-lit frame: connector window, holes, registration mark, numbering.
+
+    The face is the dark region in the bright back-lit surroundings (Otsu threshold, wires
+    removed by a horizontal opening); holes are the bright blobs inside it, located by
+    background-subtracted intensity centroids. The layout is matched to the blobs by a
+    search over the in-plane rotation (the face's image moments give the rest of a first
+    affine guess), the registration mark (the largest bright blob that is not a hole)
+    resolving the layout's symmetry; then a homography is fitted from the matched holes and
+    the matching is repeated with it. Holes whose blob is much fainter than the others
+    (partly covered by a wire) are reported missing and left out of the fit.
+
+    Args:
+        image: Back-lit grey frame.
+        layout: The connector's layout.
+        expected: Where the connector should be (searched with a margin), if known.
+
+    Returns:
+        The analysis (``ok`` False with a ``reason`` when it cannot be done).
+    """
+    img = _check_image(image)
+    off_x = off_y = 0
+    if expected is not None:
+        img, off_x, off_y = _roi(img, expected.grown(10))
+    lo, hi = (float(v) for v in np.percentile(img[::2, ::2], (1, 99.5)))
+    if hi < 20 or hi - lo < 12:
+        return HoleAnalysis(False, f"dark or flat frame (grey levels {lo:.0f}..{hi:.0f})")
+    thr, _ = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    dark = (img < thr).astype(np.uint8)
+    contours, _ = cv2.findContours(dark, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return HoleAnalysis(False, "no connector: no dark face in the back-lit frame")
+    face = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(face) < 400:
+        return HoleAnalysis(False, "no connector: the dark region is too small for a face")
+    fx, fy, fw, fh = cv2.boundingRect(face)
+    mask_window = Window(float(fx + off_x), float(fy + off_y), float(fx + fw - 1 + off_x), float(fy + fh - 1 + off_y))
+    filled = np.zeros_like(dark)
+    cv2.drawContours(filled, [face], -1, 1, thickness=-1)
+    inside = filled > 0
+
+    # Bright blobs inside the face: holes, the mark, fragments of partly covered holes. A
+    # horizontal top-hat (wider than the mark) takes away the face's own level and gradient.
+    k = max(15, fw // 8) | 1
+    tophat = cv2.morphologyEx(img, cv2.MORPH_TOPHAT, np.ones((1, k), np.uint8))
+    sigma = _noise_sigma(img.astype(np.int16))
+    th_vals = tophat[inside]
+    top = float(np.percentile(th_vals, 99.5)) if th_vals.size else 0.0
+    hole_thr = max(0.3 * top, 6.0 * sigma, 3.0)
+    bright = ((tophat > hole_thr) & inside).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=8)
+    blobs: list[_Blob] = []
+    for i in range(1, n):
+        x0, y0, bw, bh, area = (int(v) for v in stats[i])
+        if area < 3:
+            continue
+        b = _blob_centroid(img, x0, y0, bw, bh, sigma)
+        if b is not None:
+            blobs.append(b)
+    if len(blobs) < 3:
+        return HoleAnalysis(False, f"too few bright holes in the face ({len(blobs)})", window=mask_window)
+    pts = np.array([[b.x, b.y] for b in blobs])
+    masses = np.array([b.mass for b in blobs])
+
+    lay_uv = np.array([[h.u, h.v] for h in layout.holes])
+    numbers = layout.numbers
+    mark_uv = np.array(layout.mark, dtype=float)
+    hole_area = math.pi * layout.hole_diameter**2 / 4.0
+    mark_ratio = layout.mark_size[0] * layout.mark_size[1] / hole_area
+
+    # Mark candidate: the blob whose size relative to the median blob is nearest the layout's
+    # mark-to-hole area ratio; blobs far bigger than any feature (lit background seen through
+    # a gap) are dropped.
+    med = float(np.median(masses))
+    rel = masses / max(med, 1e-9)
+    mark_idx: list[int] = []
+    if mark_ratio > 1.4 and len(blobs) > 3:
+        fit = np.abs(np.log(np.maximum(rel, 1e-9) / mark_ratio))
+        cand = int(np.argmin(fit))
+        if fit[cand] < math.log(1.6):
+            mark_idx = [cand]
+    limit = 1.6 * max(mark_ratio, 1.0)
+    hole_idx = np.array([i for i in range(len(blobs)) if i not in mark_idx and rel[i] < limit])
+    if hole_idx.size < 3:
+        return HoleAnalysis(False, f"too few bright holes in the face ({hole_idx.size})", window=mask_window)
+    hp = pts[hole_idx]
+    if len(hp) < 3:
+        return HoleAnalysis(False, f"too few bright holes in the face ({len(hp)})", window=mask_window)
+    nn = np.linalg.norm(hp[:, None] - hp[None], axis=-1)
+    np.fill_diagonal(nn, np.inf)
+    tol = 0.35 * float(np.median(nn.min(axis=1)))
+    # Hypotheses: three neighbouring blobs near the middle <-> a hole and two of its neighbours.
+    j0 = int(np.argmin(np.linalg.norm(hp - np.median(hp, axis=0), axis=1)))
+    order = [int(v) for v in np.argsort(nn[j0]) if np.isfinite(nn[j0, v])]
+    j1 = order[0]
+    j2 = -1
+    e1 = hp[j1] - hp[j0]
+    for j in order[1:]:
+        e2 = hp[j] - hp[j0]
+        if abs(e1[0] * e2[1] - e1[1] * e2[0]) > 0.4 * np.hypot(*e1) * np.hypot(*e2):
+            j2 = j
+            break
+    if j2 < 0:
+        return HoleAnalysis(False, "the bright blobs are collinear: cannot match the layout", window=mask_window)
+    dst = hp[[j0, j1, j2]]
+    lnn = np.linalg.norm(lay_uv[:, None] - lay_uv[None], axis=-1)
+    np.fill_diagonal(lnn, np.inf)
+    trip: list[tuple[int, int, int]] = []
+    for k0 in range(len(lay_uv)):
+        ranked = np.argsort(lnn[k0])
+        near = [int(v) for v in ranked[: min(12, len(lay_uv) - 1)] if lnn[k0, v] <= 2.2 * lnn[k0, ranked[0]]]
+        trip.extend((k0, int(k1), int(k2)) for k1 in near for k2 in near if k1 != k2)
+    tri = np.array(trip)
+    src = np.concatenate([lay_uv[tri], np.ones((len(tri), 3, 1))], axis=2)  # (T, 3, 3)
+    ok_src = np.abs(np.linalg.det(src)) > 1e-9
+    src, tri = src[ok_src], tri[ok_src]
+    aff = np.linalg.solve(src, np.broadcast_to(dst, (len(src), 3, 2)))  # (T, 3, 2): [u v 1] @ aff
+    lin_det = aff[:, 0, 0] * aff[:, 1, 1] - aff[:, 0, 1] * aff[:, 1, 0]
+    lay_h = np.c_[lay_uv, np.ones(len(lay_uv))]
+    pred = np.matmul(lay_h, aff)  # (T, N, 2)
+    # Distance from each predicted hole to the nearest blob: a look-up in a distance map.
+    marker = np.full(img.shape, 255, np.uint8)
+    hh, ww = img.shape
+    marker[np.clip(np.round(hp[:, 1]).astype(int), 0, hh - 1), np.clip(np.round(hp[:, 0]).astype(int), 0, ww - 1)] = 0
+    dist = cv2.distanceTransform(marker, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    xi = np.round(pred[..., 0]).astype(np.int64)
+    yi = np.round(pred[..., 1]).astype(np.int64)
+    inside_img = (xi >= 0) & (xi < ww) & (yi >= 0) & (yi < hh)
+    d = np.where(inside_img, dist[np.clip(yi, 0, hh - 1), np.clip(xi, 0, ww - 1)], np.inf)  # (T, N)
+    n_match = (d < tol).sum(axis=1)
+    cost = np.where(d < tol, d, tol).sum(axis=1)
+    score = n_match * 4.0 - cost / tol - np.where(lin_det < 0, 0.0, 1e4)  # the face is seen from above
+    rot = np.degrees(np.arctan2(-aff[:, 0, 1], aff[:, 0, 0]))  # image direction of the layout's u axis
+    if mark_idx:
+        pm = np.array([mark_uv[0], mark_uv[1], 1.0]) @ aff  # (T, 2)
+        dm = np.linalg.norm(pm - pts[mark_idx[0]], axis=1)
+        score -= np.minimum(dm / tol, 4.0) * 3.0
+    else:
+        score -= np.where(np.abs(rot) <= 25.0, 0.0, 1e3)
+    best = int(np.argmax(score))
+    current = pred[best]
+    pts = hp
+    masses = masses[hole_idx]
+    dark_edges = [blobs[i].dark_edge for i in hole_idx]
+
+    # Iterate: match -> fit -> predict.
+    hmat: FloatArray | None = None
+    matched: dict[int, int] = {}
+    excluded: set[int] = {j for j in range(len(pts)) if dark_edges[j]}
+    partial: set[int] = set()
+    for _ in range(4):
+        matched = {}
+        used: set[int] = set()
+        dd = np.linalg.norm(current[:, None, :] - pts[None, :, :], axis=-1)
+        for k in np.argsort(dd.min(axis=1)):
+            for jj in np.argsort(dd[k])[:3]:
+                j = int(jj)
+                if dd[k, j] < tol and j not in used and j not in excluded:
+                    matched[int(k)] = j
+                    used.add(j)
+                    break
+        # Partly covered holes: faint compared with the others (scaled by local image area).
+        if hmat is not None and len(matched) >= 5:
+            # image area of a layout area element ~ det H / w^3
+            w3 = np.abs(lay_h @ hmat[2]) ** 3
+            rel_m = {k: masses[j] * w3[k] for k, j in matched.items()}
+            ref = float(np.median(list(rel_m.values())))
+            partial = {k for k, r in rel_m.items() if r < 0.8 * ref}
+            for k in partial:
+                matched.pop(k, None)
+        if len(matched) < 4:
+            break
+        ks = sorted(matched)
+        try:
+            hmat = fit_homography(lay_uv[ks], pts[[matched[k] for k in ks]])
+        except GeometryError:
+            break
+        current = apply_homography(hmat, lay_uv)
+        tol = min(tol, max(1.5, 0.25 * tol))
+    if hmat is None or len(matched) < 4:
+        return HoleAnalysis(
+            False, f"too few holes matched to the layout ({len(matched)} of {len(numbers)})", window=mask_window
+        )
+    offset = np.array([off_x, off_y], dtype=float)
+    if off_x or off_y:
+        hmat = np.array([[1.0, 0.0, off_x], [0.0, 1.0, off_y], [0.0, 0.0, 1.0]]) @ hmat
+    predicted_all = apply_homography(hmat, lay_uv)
+    found = {numbers[k]: (float(pts[j, 0] + off_x), float(pts[j, 1] + off_y)) for k, j in sorted(matched.items())}
+    res = np.array([np.hypot(*(np.array(found[numbers[k]]) - predicted_all[k])) for k in matched])
+    missing = tuple(numbers[k] for k in range(len(numbers)) if k not in matched)
+    mark: Point | None = None
+    pm_img = apply_homography(hmat, mark_uv)[0] - offset
+    all_pts = np.array([[b.x, b.y] for b in blobs])
+    for i in mark_idx:
+        if float(np.hypot(*(all_pts[i] - pm_img))) < max(4.0, tol):
+            mark = (float(all_pts[i, 0] + off_x), float(all_pts[i, 1] + off_y))
+    window = _face_window(hmat, layout)
+    rotation = float(rot[best])
+    reason = "" if mark is not None else "registration mark not seen: numbering from the nominal rotation"
+    return HoleAnalysis(
+        ok=True,
+        reason=reason,
+        window=window,
+        found=found,
+        missing=missing,
+        mark=mark,
+        homography=hmat,
+        predicted={numbers[k]: (float(p[0]), float(p[1])) for k, p in enumerate(predicted_all)},
+        residual_px=float(np.sqrt((res**2).mean())),
+        rotation_deg=rotation,
+    )
+
+
+def _face_window(h: FloatArray, layout: ConnectorLayout) -> Window:
+    if layout.shape == "circle":
+        t = np.linspace(0.0, 2.0 * math.pi, 90, endpoint=False)
+        r = layout.size[0] / 2.0
+        outline = np.c_[r * np.cos(t), r * np.sin(t)]
+    else:
+        wu, dv = layout.size[0] / 2.0, layout.size[1] / 2.0
+        outline = np.array([[-wu, -dv], [wu, -dv], [wu, dv], [-wu, dv]])
+    p = apply_homography(h, outline)
+    return Window(float(p[:, 0].min()), float(p[:, 1].min()), float(p[:, 0].max()), float(p[:, 1].max()))
+
+
+# ---------------------------------------------------------------------------------------- LED
+
+
+@dataclass(frozen=True)
+class LedBlob:
+    """The LED pin's LED.
+
+    Attributes:
+        centroid: Area centroid of the blob.
+        bottom: Sub-pixel lowest point of the blob (the reference point): the lowest point
+            of the ellipse with the blob's area moments.
+        area: Blob area, px (coverage-weighted).
+        peak: Brightest grey level in the blob.
+        saturated: Whether the blob's core is saturated.
+    """
+
+    centroid: Point
+    bottom: Point
+    area: float
+    peak: float
+    saturated: bool
+
+
+def find_led(image: Image, *, roi: Window | None = None) -> LedBlob | None:
+    """Find the LED (the brightest compact blob) and its lowest point.
+
+    The threshold sits halfway between the region's median (background) and its peak. The
+    blob's coverage-weighted moments (weights ``(I - background) / (peak - background)``,
+    clipped to [0, 1]) give its centroid and covariance ``S``; its lowest point is that of
+    the ellipse with those moments, ``centroid + 2 S e_y / sqrt(S_yy)``, exact for a uniformly
+    bright ellipse (a saturated LED).
+
+    Returns:
+        The LED, or ``None`` if no blob stands clearly above the background.
+    """
+    img = _check_image(image)
+    sub, ox, oy = _roi(img, roi)
+    bg = float(np.median(sub[::2, ::2]))
+    peak = float(sub.max())
+    a16 = sub.astype(np.int16)
+    sigma = _noise_sigma(a16)
+    if peak - bg < max(8.0 * sigma, 0.25 * max(bg, 8.0), 10.0):
+        return None
+    thr = bg + 0.5 * (peak - bg)
+    mask = (sub >= thr).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n < 2:
+        return None
+    py, px = np.unravel_index(int(np.argmax(sub)), sub.shape)
+    lab = int(labels[py, px]) or 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x0, y0, bw, bh, _ = (int(v) for v in stats[lab])
+    m = 2
+    c0, r0 = max(x0 - m, 0), max(y0 - m, 0)
+    c1, r1 = min(x0 + bw + m, sub.shape[1]), min(y0 + bh + m, sub.shape[0])
+    a = sub[r0:r1, c0:c1].astype(np.float64)
+    wts = np.clip((a - bg) / max(peak - bg, 1e-9), 0.0, 1.0)
+    # Keep only the component (and its blurred rim), not neighbouring bright structures.
+    near = cv2.dilate((labels[r0:r1, c0:c1] == lab).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    wts *= near
+    area = float(wts.sum())
+    if area <= 0:
+        return None
+    ys, xs = np.mgrid[r0:r1, c0:c1]
+    cx = float((wts * xs).sum()) / area
+    cy = float((wts * ys).sum()) / area
+    syy = float((wts * (ys - cy) ** 2).sum()) / area
+    sxy = float((wts * (xs - cx) * (ys - cy)).sum()) / area
+    if syy <= 0:
+        return None
+    bx = cx + 2.0 * sxy / math.sqrt(syy)
+    by = cy + 2.0 * math.sqrt(syy)
+    return LedBlob(
+        centroid=(cx + ox, cy + oy),
+        bottom=(bx + ox, by + oy),
+        area=area,
+        peak=peak,
+        saturated=peak >= 254,
+    )
+
+
+# ---------------------------------------------------------------------------------------- strips
+
+MARGIN_ABOVE = 3
+"""Rows above a strip that :func:`measure_strip` reads (the pin must come from above)."""
+MARGIN_BELOW = 3
+"""Rows below a strip that :func:`measure_strip` reads (to see a tip just past the band)."""
+
+
+@dataclass(frozen=True)
+class Strip:
+    """A window strip: a band of rows ``y <= row < y + height``, columns ``x0..x1``.
+
+    ``y`` is the strip's **top edge** in continuous pixel coordinates (the pin's tip enters
+    the strip when its row reaches ``y``; a pixel row ``r`` covers ``[r - 0.5, r + 0.5]``).
+
+    Attributes:
+        y: Top edge row.
+        height: Band height, px (the report's 4).
+        x0: First column.
+        x1: Last column.
+        side_px: Distance from a pixel to the two background samples of the bar test; pins
+            up to about ``2 * side_px - 2`` px wide respond fully.
+    """
+
+    y: float
+    height: float = 4.0
+    x0: float = 0.0
+    x1: float = math.inf
+    side_px: int = 6
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.y) and self.height > 0 and self.x1 > self.x0 and self.side_px >= 2):
+            raise VisionError(
+                f"a strip needs a finite y, height > 0, x1 > x0 and side_px >= 2, got {self}"
+            )
+
+    @classmethod
+    def around(cls, window: Window, y: float, *, height: float = 4.0, extra: float = 40.0) -> Strip:
+        """A strip at top row ``y``, ``extra`` px wider than ``window`` (half on each side)."""
+        return cls(y=y, height=height, x0=window.x0 - extra / 2.0, x1=window.x1 + extra / 2.0)
+
+    @property
+    def bottom(self) -> float:
+        """``y + height``: the band's lower edge."""
+        return self.y + self.height
+
+
+@dataclass(frozen=True)
+class StripReading:
+    """What a strip sees in one frame.
+
+    Attributes:
+        present: A pin comes into the measured rows from above.
+        tip_in: Its tip lies inside the band (``y <= tip_y < y + height``).
+        entered: Its tip has reached the band's top edge (inside it or past it).
+        tip_y: Sub-pixel row of the tip, when the tip is within the rows read (the band
+            and ``MARGIN_ABOVE``/``MARGIN_BELOW`` rows around it).
+        x_centroid: Pin's x centroid inside the band (or just above it), px.
+        contrast: Pin's brightness above its local background, grey levels.
+        noise: Estimated sensor noise, grey levels (the threshold is a multiple of it).
+    """
+
+    present: bool
+    tip_in: bool = False
+    entered: bool = False
+    tip_y: float | None = None
+    x_centroid: float | None = None
+    contrast: float = 0.0
+    noise: float = 0.0
+
+
+_NO_PIN = StripReading(False)
+
+
+def measure_strip(image: Image, strip: Strip, *, background: float | None = None) -> StripReading:
+    """Test one strip: is the pin's tip in it, where exactly, and the pin's x centroid.
+
+    Reads only the band and a few rows around it. A pixel belongs to a bright bar when it
+    exceeds both background samples ``side_px`` to its left and right (``I - max(L, R)``:
+    zero for an edge or a gradient, the bar's contrast for a bar). The threshold adapts to
+    the frame: a multiple of the noise measured in the same rows, and a fraction of the
+    local background. The pin must come from above (present in the top rows, above the
+    band), and be brighter than the local background level, not just than its two sides.
+    The tip row is sub-pixel: the sum, down the pin's centre columns, of each row's bar
+    strength over the full strength (the covered fraction of each row).
+
+    Args:
+        image: Front-lit grey frame.
+        strip: The strip.
+        background: Optional known background grey level near the pin (else measured).
+
+    Returns:
+        The reading; ``present`` False when no pin is in the measured rows.
+    """
+    h, w = image.shape
+    k = strip.side_px
+    r0 = max(math.floor(strip.y) - MARGIN_ABOVE, 0)
+    r1 = min(math.ceil(strip.y + strip.height) + MARGIN_BELOW, h)
+    c0 = max(math.floor(strip.x0) - k, 0)
+    c1 = min(math.ceil(strip.x1) + k + 1 if math.isfinite(strip.x1) else w, w)
+    if r1 - r0 < 4 or c1 - c0 < 2 * k + 3:
+        return _NO_PIN
+    a = image[r0:r1, c0:c1].astype(np.int16)
+    mid = a[:, k:-k]
+    side_max = np.maximum(a[:, : -2 * k], a[:, 2 * k :])
+    resp = mid - side_max
+    top = resp[0] + resp[1]
+    xp = int(top.argmax())
+    peak = float(top[xp]) * 0.5
+    sigma = _noise_sigma(a)
+    lo = max(xp - 3 * k, 0)
+    hi = xp + 3 * k + 1
+    bg = float(np.median(a[0:2, lo + k : hi + k])) if background is None else float(background)
+    thr = max(6.0 * sigma, 0.08 * bg, 3.0)
+    if peak < thr:
+        return StripReading(False, noise=sigma)
+    level = float(mid[0:2, xp].mean()) - bg
+    if level < thr:
+        return StripReading(False, noise=sigma)
+    # Bar strength down the pin's centre columns (linear background from the two sides).
+    x_lo, x_hi = max(xp - 1, 0), min(xp + 2, mid.shape[1])
+    cols = mid[:, x_lo:x_hi].astype(np.float64)
+    sides = 0.5 * (a[:, x_lo : x_hi - 0].astype(np.float64) + a[:, x_lo + 2 * k : x_hi + 2 * k])
+    s = (cols - sides).sum(axis=1).tolist()
+    full = (s[0] + s[1] + s[2]) / 3.0 if s[2] > 0.5 * s[0] else 0.5 * (s[0] + s[1])
+    if full <= 0 or s[2] < 0.3 * full:
+        return StripReading(False, noise=sigma)
+    n = len(s)
+    run = n
+    for i in range(n):
+        if s[i] < 0.5 * full:
+            run = i
+            break
+    tip_y: float | None
+    if run >= n:
+        tip_y = None
+        entered = True
+        tip_in = False
+    else:
+        acc = 0.0
+        for i in range(min(run + 2, n)):
+            acc += min(max(s[i] / full, 0.0), 1.0)
+        tip_y = r0 - 0.5 + acc
+        entered = tip_y >= strip.y
+        tip_in = strip.y <= tip_y < strip.bottom
+    # x centroid over the band's rows that the pin covers (or the rows just above it).
+    b0 = max(math.ceil(strip.y - 0.5) - r0, 0)
+    b1 = min(math.floor(strip.bottom - 0.5) - r0 + 1, run if tip_y is not None else n)
+    if b1 <= b0:
+        b0, b1 = 0, max(min(run, 2), 1)
+    wlo, whi = max(xp - (k - 1), 0), min(xp + k, mid.shape[1])
+    band = mid[b0:b1, wlo:whi].astype(np.float64)
+    lin = band - 0.5 * (a[b0:b1, wlo:whi].astype(np.float64) + a[b0:b1, wlo + 2 * k : whi + 2 * k])
+    np.clip(lin, 0.0, None, out=lin)
+    colw = lin.sum(axis=0)
+    tot = float(colw.sum())
+    xc = c0 + k + wlo + float((colw * np.arange(colw.size)).sum()) / tot if tot > 0 else None
+    return StripReading(
+        present=True,
+        tip_in=tip_in,
+        entered=entered,
+        tip_y=tip_y,
+        x_centroid=xc,
+        contrast=level,
+        noise=sigma,
+    )
+
+
+# ---------------------------------------------------------------------------------------- pin
+
+
+@dataclass(frozen=True)
+class PinObservation:
+    """The pin as seen in a front-lit frame.
+
+    Attributes:
+        tip: Sub-pixel ``(x, y)`` of the pin's tip (its lowest point along its axis).
+        x_centroid: Mean x of the pin's centre line over the rows seen, px.
+        lean_deg: Lean of the pin's image from the image vertical, degrees (positive: the
+            tip is to the right of the top).
+        contrast: Pin's brightness above the local background, grey levels.
+        width_px: Pin's apparent width, px.
+        length_px: Length of pin seen, px.
+    """
+
+    tip: Point
+    x_centroid: float
+    lean_deg: float
+    contrast: float
+    width_px: float
+    length_px: float
+
+
+def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> PinObservation | None:
+    """Find the pin (a bright, roughly vertical bar) in a region; its tip, centroid and lean.
+
+    Each row's bar response (``I - max(I(x - side), I(x + side))``) gives the pin's column;
+    rows are kept where the response exceeds an adaptive threshold (noise and local
+    background), the longest run of consistent rows is the pin, a line fitted through the
+    rows' centroids gives the lean, and the tip is found sub-pixel along that line from the
+    covered fraction of the rows at the pin's end.
+
+    Returns:
+        The pin, or ``None`` if there is none.
+    """
+    img = _check_image(image)
+    sub, ox, oy = _roi(img, roi)
+    k = side_px
+    if sub.shape[1] < 2 * k + 3 or sub.shape[0] < 4:
+        return None
+    a = sub.astype(np.int16)
+    mid = a[:, k:-k]
+    resp = mid - np.maximum(a[:, : -2 * k], a[:, 2 * k :])
+    sigma = _noise_sigma(a)
+    bg = float(np.median(a[::2, ::2]))
+    thr = max(6.0 * sigma, 0.08 * bg, 3.0)
+    xs = resp.argmax(axis=1)
+    peaks = resp[np.arange(resp.shape[0]), xs]
+    rows = np.nonzero(peaks > thr)[0]
+    if rows.size < 4:
+        return None
+    # Longest run of rows whose column moves by at most 2 px from row to row.
+    best: tuple[int, int] = (0, 0)
+    start = 0
+    for i in range(1, rows.size + 1):
+        if i == rows.size or rows[i] != rows[i - 1] + 1 or abs(int(xs[rows[i]]) - int(xs[rows[i - 1]])) > 2:
+            if i - start > best[1] - best[0]:
+                best = (start, i)
+            start = i
+    run = rows[best[0] : best[1]]
+    if run.size < 4:
+        return None
+    # Sub-pixel centre of each row (linear background from the sides).
+    cx = np.empty(run.size)
+    width = np.empty(run.size)
+    strength = np.empty(run.size)
+    for j, r in enumerate(run.tolist()):
+        x = int(xs[r])
+        lo, hi = max(x - (k - 1), 0), min(x + k, mid.shape[1])
+        seg = mid[r, lo:hi].astype(np.float64) - 0.5 * (a[r, lo:hi].astype(np.float64) + a[r, lo + 2 * k : hi + 2 * k])
+        seg = np.clip(seg, 0.0, None)
+        tot = float(seg.sum())
+        cx[j] = lo + float((seg * np.arange(seg.size)).sum()) / tot if tot > 0 else x
+        pk = float(seg.max())
+        strength[j] = tot
+        width[j] = tot / pk if pk > 0 else 0.0
+    yy = run.astype(np.float64)
+    if run.size >= 3:
+        slope, icpt = np.polyfit(yy, cx, 1)
+    else:
+        slope, icpt = 0.0, float(cx.mean())
+    full = float(np.median(strength[: max(run.size - 3, 1)]))
+    contrast = float(np.median(peaks[run]))
+    # Tip: covered fraction of the last rows of the run and the two rows after it.
+    last = int(run[-1])
+    acc = 0.0
+    r_start = max(last - 3, int(run[0]))
+    for r in range(r_start, min(last + 3, sub.shape[0])):
+        x = round(slope * r + icpt)
+        lo, hi = max(x - (k - 1), 0), min(x + k, mid.shape[1])
+        if hi <= lo:
+            continue
+        seg = mid[r, lo:hi].astype(np.float64) - 0.5 * (a[r, lo:hi].astype(np.float64) + a[r, lo + 2 * k : hi + 2 * k])
+        acc += min(max(float(np.clip(seg, 0.0, None).sum()) / full, 0.0), 1.0) if full > 0 else 0.0
+    tip_row = r_start - 0.5 + acc
+    tip_x = slope * tip_row + icpt
+    return PinObservation(
+        tip=(float(tip_x + k + ox), float(tip_row + oy)),
+        x_centroid=float(cx.mean() + k + ox),
+        lean_deg=float(math.degrees(math.atan(slope))),
+        contrast=contrast,
+        width_px=float(np.median(width)),
+        length_px=float(tip_row - run[0] + 0.5),
+    )
+
+
+# ---------------------------------------------------------------------------------------- lighting
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """How usable a frame's lighting is.
+
+    Attributes:
+        contrast: Feature contrast, grey levels (pin above background; for a back-lit frame,
+            holes above the face).
+        ok: Contrast high enough, not dark, not saturated.
+        suggested_gain: Multiplicative exposure/light change that would bring the contrast to
+            the target without saturating the bright features (1.0 when fine).
+        saturated_fraction: Fraction of pixels at 255.
+        dark: The frame is black (nothing above the sensor floor).
+        level: Mean grey level.
+    """
+
+    contrast: float
+    ok: bool
+    suggested_gain: float
+    saturated_fraction: float
+    dark: bool
+    level: float
+
+
+def lighting_quality(
+    image: Image,
+    *,
+    roi: Window | None = None,
+    backlit: bool = False,
+    target_contrast: float = 80.0,
+    min_contrast: float = 25.0,
+) -> Lighting:
+    """Judge a frame's lighting and suggest an exposure or light change.
+
+    Args:
+        image: Grey frame.
+        roi: Region to judge (default: the whole frame).
+        backlit: Judge holes against the face (a back-lit frame) instead of pin against
+            background.
+        target_contrast: Contrast the suggested gain aims for, grey levels.
+        min_contrast: Below this the frame is not ``ok``.
+
+    Returns:
+        The judgement.
+    """
+    img = _check_image(image)
+    sub, _, _ = _roi(img, roi)
+    sample = sub[::2, ::2]
+    p50, p99, p999 = (float(v) for v in np.percentile(sample, (50, 99, 99.9)))
+    sat = float((sub >= 255).mean())
+    level = float(sample.mean())
+    dark = p999 < 16.0
+    if dark:
+        contrast = 0.0
+        bright = max(p999, 1.0)
+    elif backlit:
+        thr, _ = cv2.threshold(sub, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+        face = sub[sub < thr]
+        light = sub[sub >= thr]
+        contrast = float(np.median(light)) - float(np.median(face)) if face.size and light.size else 0.0
+        bright = float(np.percentile(light, 99)) if light.size else p99
+    else:
+        pin = find_pin(sub)
+        if pin is not None:
+            contrast = pin.contrast
+            bright = max(p999, p50 + contrast)
+        else:
+            contrast = p999 - p50
+            bright = p999
+    if contrast <= 0:
+        gain = 4.0 if not dark else 8.0
+    else:
+        gain = target_contrast / contrast
+    headroom = 250.0 / max(bright, 1.0)
+    gain = float(min(gain, max(headroom, 1.0) if gain > 1 else gain, 8.0))
+    if sat > 0.001 and gain >= 1.0:
+        gain = min(gain, 0.8)
+    gain = max(gain, 0.125)
+    ok = (not dark) and contrast >= min_contrast and sat < 0.02
+    if ok and 0.8 <= target_contrast / max(contrast, 1e-9) <= 1.25:
+        gain = 1.0
+    return Lighting(contrast=contrast, ok=ok, suggested_gain=gain, saturated_fraction=sat, dark=dark, level=level)

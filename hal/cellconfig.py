@@ -143,6 +143,8 @@ class OpenContext:
         seed: The run's seed (simulated backends draw all randomness from it).
         options: The ``backends.<scheme>`` section for this backend (empty mapping if absent).
         overrides: Extra options given by the caller (CLI, trials), per scheme.
+        backends: The cell's backends by scheme (shared, live).
+        all_overrides: Every scheme's overrides.
     """
 
     path: Path
@@ -151,6 +153,11 @@ class OpenContext:
     seed: int
     options: yamlio.LocDict
     overrides: dict[str, Any] = field(default_factory=dict)
+    backends: dict[str, Backend] = field(default_factory=dict)
+    """The cell's backends by scheme, as they are made (live: a backend may look up, or make
+    and add, another one, e.g. the GRBL emulators bind to the ``sim`` backend's world)."""
+    all_overrides: dict[str, Any] = field(default_factory=dict)
+    """Every scheme's overrides (for a backend that makes another scheme's backend)."""
 
 
 class Backend(abc.ABC):
@@ -294,7 +301,7 @@ def open_cell(
                     section = _empty(p)
                 elif not isinstance(section, yamlio.LocDict):
                     raise ConfigError(f"'backends.{url.scheme}' must be a mapping", backends_cfg.where(url.scheme))
-                ctx = OpenContext(p, d, clock, seed, section, dict(overrides.get(url.scheme, {})))
+                ctx = OpenContext(p, d, clock, seed, section, dict(overrides.get(url.scheme, {})), backends, overrides)
                 backends[url.scheme] = cls(ctx)
             device = backends[url.scheme].open(role, url)
             opened.append(device)

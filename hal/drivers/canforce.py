@@ -34,6 +34,7 @@ import cantools
 import numpy as np
 import numpy.typing as npt
 
+from pinsert import yamlio
 from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Device, ForceSample, ForceSensor
@@ -277,11 +278,50 @@ class CanForceSensor(ForceSensor):
 
 
 class CanForceBackend(Backend):
-    """Opens ``canforce://INTERFACE/CHANNEL?sensor=N`` devices; one bus per interface/channel."""
+    """Opens ``canforce://INTERFACE/CHANNEL?sensor=N`` devices; one bus per interface/channel.
+
+    ``backends.canforce.emulator`` starts a force emulator
+    (:class:`~pinsert.hal.emulators.force_emulator.ForceEmulator`) on every channel a sensor
+    names: ``{world: true}`` publishes the simulated world's fingertip samples (``clock: sim``
+    only; the default then), otherwise a free-running emulator reads ``force`` (N, 0.0) with
+    ``noise`` (N, 0.05) at ``rate`` (Hz, 1000) on the wall clock.
+    """
 
     def __init__(self, ctx: OpenContext) -> None:
         super().__init__(ctx)
         self.buses: dict[tuple[str, str], _BusHandle] = {}
+        yamlio.check_keys(ctx.options, ["emulator"], "backends.canforce")
+        self._emu_cfg = yamlio.get(ctx.options, "emulator", yamlio.LocDict, None)
+        self.emulators: dict[tuple[str, str], Any] = {}
+        self._links: list[Any] = []
+
+    def _start_emulator(self, interface: str, channel: str) -> None:
+        from pinsert.hal.emulators.force_emulator import ForceEmulator
+
+        cfg = self._emu_cfg
+        assert cfg is not None
+        yamlio.check_keys(cfg, ["world", "force", "noise", "rate"], "backends.canforce.emulator")
+        clock = self.ctx.clock
+        world = yamlio.get(cfg, "world", bool, bool(clock.simulated))
+        if world and not clock.simulated:
+            raise ConfigError("'backends.canforce.emulator.world' needs 'clock: sim'", cfg.where("world"))
+        rate = yamlio.get(cfg, "rate", float, 1000.0)
+        if world:
+            from pinsert.hal.emulators.world_link import WorldForceLink, sim_world
+
+            w = sim_world(self.ctx)
+            emu = ForceEmulator(channel, interface, noise=0.0, rate=1.0 / w.params.step)
+            self._links.append(WorldForceLink(w, emu, clock))
+        else:
+            emu = ForceEmulator(channel, interface, rate=rate, noise=yamlio.get(cfg, "noise", float, 0.05),
+                                seed=self.ctx.seed)
+            for n in emu.messages:
+                emu.set_force(n, yamlio.get(cfg, "force", float, 0.0))
+            if clock.simulated:
+                emu.bind(clock)
+            else:
+                emu.start()
+        self.emulators[(interface, channel)] = emu
 
     def open(self, role: str, url: DeviceUrl) -> Device:
         """Open a force sensor."""
@@ -319,6 +359,8 @@ class CanForceBackend(Backend):
         if timeout <= 0 or rate <= 0:
             raise url.error("options 'timeout' and 'rate' must be > 0")
         key = (interface, channel)
+        if self._emu_cfg is not None and key not in self.emulators:
+            self._start_emulator(interface, channel)
         if key not in self.buses:
             bitrate = url.option("bitrate", int, 0) or None
             self.buses[key] = _BusHandle(interface, channel, bitrate, threaded=not self.ctx.clock.simulated)
@@ -337,7 +379,12 @@ class CanForceBackend(Backend):
         return dev
 
     def close(self) -> None:
-        """Shut every bus down."""
+        """Shut every bus down, then the emulators."""
+        for link in self._links:
+            link.close()
         for handle in self.buses.values():
             handle.close()
         self.buses.clear()
+        for emu in self.emulators.values():
+            emu.close()
+        self.emulators.clear()

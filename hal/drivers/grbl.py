@@ -183,6 +183,10 @@ class GrblController:
         poll_hz: Status reports asked for per second.
         name: Name used in messages.
         opener: Opens the port (tests may pass a fault-injecting one).
+        clock: Time source for polling, velocities and the watchdog (default: monotonic wall time).
+        pump: When given, there is no I/O thread: the caller runs :meth:`io_step` and
+            :meth:`read_exactly` (lock-step with an emulator on a simulated clock), and waits in
+            set-up call ``pump()`` instead of sleeping.
     """
 
     def __init__(
@@ -194,8 +198,14 @@ class GrblController:
         poll_hz: float = 50.0,
         name: str | None = None,
         opener: Callable[[str, int], serial.SerialBase] | None = None,
+        clock: Callable[[], float] | None = None,
+        pump: Callable[[], None] | None = None,
     ) -> None:
         self.port = port
+        self._now: Callable[[], float] = clock or time.monotonic
+        self.pump = pump
+        self.bytes_out = 0
+        self.bytes_in = 0
         self.baud = baud
         self.timeout = timeout
         self.poll_period = 1.0 / poll_hz
@@ -252,8 +262,9 @@ class GrblController:
             raise DeviceNotFound(self.name, f"cannot open serial port '{self.port}': {exc}") from None
         self.connected = True
         self._running = True
-        self._thread = threading.Thread(target=self._run, name=f"grbl-io {self.port}", daemon=True)
-        self._thread.start()
+        if self.pump is None:
+            self._thread = threading.Thread(target=self._run, name=f"grbl-io {self.port}", daemon=True)
+            self._thread.start()
         try:
             self._handshake()
             if self.alarm is not None or (self.status is not None and self.status.state == "Alarm"):
@@ -269,36 +280,51 @@ class GrblController:
             self.close()
             raise
 
+    def _wait(self, cond: Callable[[], bool], timeout: float) -> bool:
+        """Wait (wall time) until ``cond()``; pumping the lock-step link instead of sleeping."""
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                return False
+            if self.pump is not None:
+                self.pump()
+            else:
+                time.sleep(0.002)
+        return True
+
     def _handshake(self) -> None:
-        if not self._banner.wait(min(0.5, self.timeout)):
+        first_wait = 0.02 if self.pump is not None else min(0.5, self.timeout)
+        if not self._wait(self._banner.is_set, first_wait):
             self._expect_reset = True
             self._write(SOFT_RESET)
-            if not self._banner.wait(self.timeout):
+            if not self._wait(self._banner.is_set, self.timeout):
                 raise DeviceTimeout(
                     self.name,
                     f"no GRBL banner on '{self.port}' within {self.timeout:g} s after a soft reset "
                     f"(is it a GRBL 1.1 controller, at {self.baud} baud?)",
                 )
         self._expect_reset = False
-        time.sleep(0.01)
         for line in self.command_sync("$$"):
             m = re.fullmatch(r"\$(\d+)=([-+]?\d*\.?\d+)", line)
             if m:
                 self.settings[int(m.group(1))] = float(m.group(2))
         for line in self.command_sync("$I"):
             if line.startswith("[VER:"):
-                self.version = line[5:-1]
+                self.version = line[5:-1].split(":", 1)[0]
             elif line.startswith("[OPT:"):
                 self.options = line[5:-1]
         self._wait_status()
 
     def _wait_status(self) -> None:
         start = self._reports
-        deadline = time.monotonic() + self.timeout
-        while self._reports <= start + 1:
-            if time.monotonic() > deadline:
-                raise DeviceTimeout(self.name, f"no status report within {self.timeout:g} s")
-            time.sleep(0.002)
+
+        def two_reports() -> bool:
+            if self.pump is not None:
+                self._last_poll = -1e9  # cell time stands still during set-up: ask at once
+            return self._reports > start + 1
+
+        if not self._wait(two_reports, self.timeout):
+            raise DeviceTimeout(self.name, f"no status report within {self.timeout:g} s")
 
     def command_sync(self, text: str, timeout: float | None = None) -> list[str]:
         """Send one line and wait for its ``ok`` (for set-up only, never in a tick).
@@ -314,7 +340,8 @@ class GrblController:
         with self._lock:
             self._queue.append(line)
         assert line.sync is not None
-        if not line.sync.wait(timeout or self.timeout):
+        event = line.sync
+        if not self._wait(event.is_set, timeout or self.timeout):
             with self._lock:
                 if line in self._queue:
                     self._queue.remove(line)
@@ -461,6 +488,7 @@ class GrblController:
         try:
             with self._wlock:
                 ser.write(data)
+                self.bytes_out += len(data)
         except (serial.SerialException, OSError) as exc:
             self._lost(f"write failed: {exc}")
 
@@ -478,15 +506,38 @@ class GrblController:
                 self._lost(f"read failed: {exc}")
                 continue
             if data:
+                self.bytes_in += len(data)
                 self._feed(data)
-            now = time.monotonic()
-            with self._lock:
-                self._stream(now)
-            if now - self._last_poll >= self.poll_period:
-                self._last_poll = now
-                self._requests += 1
-                self._write(b"?")
-            self._watchdog(now)
+            self.io_step(self._now())
+
+    def io_step(self, now: float) -> None:
+        """Stream queued lines, ask for a status report when one is due, watch the controller."""
+        if not self.connected:
+            return
+        with self._lock:
+            self._stream(now)
+        if now - self._last_poll >= self.poll_period:
+            self._last_poll = now
+            self._requests += 1
+            self._write(b"?")
+        self._watchdog(now)
+
+    def read_exactly(self, total: int, timeout: float = 1.0) -> bool:
+        """Read until :attr:`bytes_in` reaches ``total`` (lock-step use); False on timeout."""
+        deadline = time.monotonic() + timeout
+        ser = self._ser
+        while self.bytes_in < total and ser is not None and self.connected:
+            try:
+                data = ser.read(total - self.bytes_in)
+            except (serial.SerialException, OSError) as exc:
+                self._lost(f"read failed: {exc}")
+                return False
+            if data:
+                self.bytes_in += len(data)
+                self._feed(data)
+            elif time.monotonic() > deadline:
+                return False
+        return self.bytes_in >= total
 
     def _feed(self, data: bytes) -> None:
         self._rxbuf.extend(data)
@@ -610,7 +661,7 @@ class GrblController:
 
     def _on_status(self, status: Status) -> None:
         self._reports += 1
-        now = time.monotonic()
+        now = self._now()
         if status.wco is not None:
             self._wco = status.wco
         mpos = status.mpos
@@ -851,13 +902,13 @@ class GrblRobot(Robot):
 
     def move_to(self, target: Vec3, speed: float | None = None) -> None:
         """Start a coordinated move; ``speed`` is the path speed (default: the slowest axis's top)."""
-        axes = [self.x, self.y, self.z]
+        axes = [self._axes["x"], self._axes["y"], self._axes["z"]]
         ctls = {id(a.ctl) for a in axes}
         if len(ctls) > 1:
             for a, t in zip(axes, target.as_tuple(), strict=True):
                 a.move_to(t, speed)
             return
-        lead: GrblAxis = self.x
+        lead = axes[0]
         for a, t in zip(axes, target.as_tuple(), strict=True):
             a.ctl.check(a.owner)
             a._check_target(t)
@@ -1055,36 +1106,146 @@ def _parse_map(url: DeviceUrl, text: str, wanted: tuple[str, ...]) -> dict[str, 
     return out
 
 
+WORLD_AXES = ("robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z", "platform")
+_OUTPUT_ROLES = ("gripper", "front_light", "back_light")
+
+
 class GrblBackend(Backend):
-    """Opens GRBL devices; one :class:`GrblController` per port, shared by roles."""
+    """Opens GRBL devices; one :class:`GrblController` per port, shared by roles.
+
+    ``backends.grbl.emulators`` starts GRBL emulators on pseudo-terminals, named by device
+    strings ``grbl://emulator/NAME?...``; the driver opens their real ``/dev/pts/N``. An
+    emulator with ``axes`` is bound to the simulated world (``clock: sim`` only, in lock-step,
+    see :mod:`pinsert.hal.emulators.world_link`); without, it moves its own axes::
+
+        emulators:
+          effector:
+            axes: {X: wrist.x, Z: wrist.z, Y: platform}   # GRBL letter: world axis ('-' flips)
+            pins: {P: beam1, D: beam2}                      # status-report pins: beams
+            outputs: {flood: gripper, spindle: front_light, mist: back_light}
+            settings: {10: 3}                               # GRBL $-settings of the emulator
+    """
 
     def __init__(self, ctx: OpenContext) -> None:
         super().__init__(ctx)
         self.controllers: dict[str, GrblController] = {}
         self._outputs: dict[str, list[_Output]] = {}
-        yamlio.check_keys(ctx.options, ["axes", "ports"], "backends.grbl")
+        yamlio.check_keys(ctx.options, ["axes", "emulators"], "backends.grbl")
         self._axes_cfg = yamlio.get(ctx.options, "axes", yamlio.LocDict, None)
+        self._emu_cfg = yamlio.get(ctx.options, "emulators", yamlio.LocDict, None)
         self.opener: Callable[[str, int], serial.SerialBase] | None = ctx.overrides.get("opener")
+        self.emulators: dict[str, Any] = {}
+        self._links: list[Any] = []
+        self._world_axes: dict[str, dict[str, tuple[str, float]]] = {}  # port -> letter -> world axis
+
+    def _emulator_config(self, name: str, url: DeviceUrl) -> yamlio.LocDict:
+        if self._emu_cfg is None or name not in self._emu_cfg:
+            known = ", ".join(self._emu_cfg or []) or "none"
+            raise url.error(f"no emulator '{name}' in backends.grbl.emulators (configured: {known})")
+        cfg = self._emu_cfg[name]
+        if cfg is None:
+            cfg = yamlio.loads("{}", str(self.ctx.path))
+        if not isinstance(cfg, yamlio.LocDict):
+            raise ConfigError(f"'backends.grbl.emulators.{name}' must be a mapping", self._emu_cfg.where(name))
+        yamlio.check_keys(cfg, ["axes", "pins", "outputs", "settings"], f"backends.grbl.emulators.{name}")
+        return cfg
+
+    def _start_emulator(self, name: str, url: DeviceUrl) -> GrblController:
+        from pinsert.hal.emulators.grbl_emulator import GrblEmulator
+
+        cfg = self._emulator_config(name, url)
+        what = f"backends.grbl.emulators.{name}"
+        settings: dict[int, float] = {110: 12000.0, 111: 12000.0, 112: 12000.0, 10: 3}
+        axes_cfg = yamlio.get(cfg, "axes", yamlio.LocDict, None)
+        axes: dict[int, tuple[str, float]] = {}
+        for letter, world_axis in (axes_cfg or {}).items():
+            if letter not in "XYZ" or len(letter) != 1 or not isinstance(world_axis, str) \
+                    or world_axis.lstrip("-") not in WORLD_AXES:
+                raise ConfigError(f"'{what}.axes' maps a GRBL letter X, Y or Z to a world axis "
+                                  f"({', '.join(WORLD_AXES)}, '-' to flip), got {letter}: {world_axis}",
+                                  axes_cfg.where(letter) if axes_cfg is not None else cfg.where())
+            axes["XYZ".index(letter)] = (world_axis.lstrip("-"), -1.0 if world_axis.startswith("-") else 1.0)
+        pins = dict(yamlio.get(cfg, "pins", yamlio.LocDict, None) or {})
+        for letter, beam in pins.items():
+            if letter not in "XYZPDHRS" or beam not in ("beam1", "beam2"):
+                raise ConfigError(f"'{what}.pins' maps a pin letter (P, D, ...) to beam1 or beam2, got {letter}: "
+                                  f"{beam}", cfg.where("pins"))
+        outputs = dict(yamlio.get(cfg, "outputs", yamlio.LocDict, None) or {})
+        for kind, role in outputs.items():
+            if kind not in _OUTPUTS or role not in _OUTPUT_ROLES:
+                raise ConfigError(f"'{what}.outputs' maps spindle/flood/mist to {', '.join(_OUTPUT_ROLES)}, got "
+                                  f"{kind}: {role}", cfg.where("outputs"))
+        for key, value in (yamlio.get(cfg, "settings", yamlio.LocDict, None) or {}).items():
+            if not str(key).isdigit() or not isinstance(value, int | float):
+                raise ConfigError(f"'{what}.settings' maps GRBL setting numbers to numbers, got {key}: {value}",
+                                  cfg.where("settings"))
+            settings[int(key)] = float(value)
+        clock = self.ctx.clock
+        bound = bool(axes or pins or outputs)
+        if bound and not clock.simulated:
+            raise ConfigError(f"'{what}' is bound to the simulated world, which needs 'clock: sim'", cfg.where())
+        drive = None
+        letters: dict[str, tuple[str, float]] = {}
+        if bound:
+            from pinsert.hal.emulators.world_link import WorldDrive, sim_world
+
+            world = sim_world(self.ctx)
+            for i, (axis_name, sign) in axes.items():
+                ap = world.axis_params[axis_name]
+                settings[110 + i] = ap.max_speed * 60.0
+                settings[120 + i] = ap.accel
+                settings[130 + i] = max(abs(ap.limits[0]), abs(ap.limits[1]))
+                letters["XYZ"[i]] = (axis_name, sign)
+            drive = WorldDrive(world, axes, pins, outputs, settings.get(30, 1000.0))
+        emu = GrblEmulator(settings, io=drive, drive=drive if axes else None, start=not clock.simulated,
+                           boot=not clock.simulated)
+        self.emulators[name] = emu
+        timeout = url.option("timeout", float, 2.0)
+        poll = url.option("poll_hz", float, 250.0 if clock.simulated else 50.0)
+        if clock.simulated:
+            from pinsert.hal.emulators.world_link import Lockstep
+
+            ctl = GrblController(emu.port, timeout=timeout, poll_hz=poll, name=f"grbl emulator/{name}",
+                                 clock=clock.now, pump=lambda: None)
+            link = Lockstep(ctl, emu, clock)
+            ctl.pump = link.pump
+            self._links.append(link)
+        else:
+            ctl = GrblController(emu.port, timeout=timeout, poll_hz=poll, name=f"grbl emulator/{name}")
+        ctl.open(home=url.option("home", bool, False), unlock=url.option("unlock", bool, True))
+        if clock.simulated:
+            link.attach()
+        self._world_axes[url.target] = letters
+        return ctl
 
     def _controller(self, url: DeviceUrl) -> GrblController:
         port = url.target
         if not port:
             raise url.error("missing serial port: expected grbl:///dev/ttyUSB0 or grbl://socket://host:port")
         if port not in self.controllers:
-            ctl = GrblController(
-                port,
-                baud=url.option("baud", int, 115200),
-                timeout=url.option("timeout", float, 2.0),
-                poll_hz=url.option("poll_hz", float, 50.0),
-                opener=self.opener,
-            )
-            ctl.open(home=url.option("home", bool, False), unlock=url.option("unlock", bool, False))
+            if port.startswith("emulator/"):
+                ctl = self._start_emulator(port.partition("/")[2], url)
+            else:
+                ctl = GrblController(
+                    port,
+                    baud=url.option("baud", int, 115200),
+                    timeout=url.option("timeout", float, 2.0),
+                    poll_hz=url.option("poll_hz", float, 50.0),
+                    opener=self.opener,
+                )
+                ctl.open(home=url.option("home", bool, False), unlock=url.option("unlock", bool, False))
             self.controllers[port] = ctl
             self._outputs[port] = []
         return self.controllers[port]
 
     def _spec(self, role_axis: str, letter: str, sign: float, url: DeviceUrl, units: str) -> AxisSpec:
         cfg = self._axes_cfg.get(role_axis) if self._axes_cfg is not None else None
+        bound = self._world_axes.get(url.target, {}).get(letter)
+        if cfg is None and bound is not None:  # an emulator on the world: the world's limits
+            ap = self.ctx.backends["sim"].world.axis_params[bound[0]]  # type: ignore[attr-defined]
+            k = bound[1] * sign
+            lo, hi = sorted((ap.limits[0] * k, ap.limits[1] * k))
+            return AxisSpec(letter, sign, max_speed=ap.max_speed, limits=(lo, hi), units=units)
         if cfg is None:
             return AxisSpec(letter, sign, units=units)
         if not isinstance(cfg, yamlio.LocDict):
@@ -1142,7 +1303,12 @@ class GrblBackend(Backend):
         raise url.error(f"the grbl backend has no '{role}' device (it drives robot, wrist, platform, gripper, lights)")
 
     def close(self) -> None:
-        """Close every controller."""
+        """Close every controller, then the emulators it started."""
+        for link in self._links:
+            link.close()
         for ctl in self.controllers.values():
             ctl.close()
         self.controllers.clear()
+        for emu in self.emulators.values():
+            emu.close()
+        self.emulators.clear()

@@ -109,6 +109,20 @@ class ForceEmulator:
                 self.bus.send(can.Message(arbitration_id=message.frame_id, data=data, is_extended_id=False))
                 self.sent += 1
 
+    def publish_values(self, t: float, forces: dict[int, float]) -> None:
+        """Publish given forces (no added noise) for time ``t``: one frame per sensor given."""
+        with self._lock:
+            if self.paused:
+                return
+            self._counter = (self._counter + 1) % 256
+            for n, force in forces.items():
+                message = self.messages[n]
+                f = max(-32.768, min(32.767, force))
+                data = message.encode({"Force": f, "Counter": self._counter, "Overload": int(abs(f) > 30.0),
+                                       "SensorFault": int(self.faults[n])})
+                self.bus.send(can.Message(arbitration_id=message.frame_id, data=data, is_extended_id=False))
+                self.sent += 1
+
     def publish_until(self, t: float) -> None:
         """Publish every sample due up to ``t`` (bind to ``SimClock.on_advance``)."""
         if self._next_t is None:

@@ -69,6 +69,34 @@ class MachineIO(Protocol):
         ...
 
 
+class AxisDrive(Protocol):
+    """Axes that move themselves (a simulated world's), commanded by the emulated controller."""
+
+    def positions(self) -> list[float]:
+        """Machine positions of X, Y, Z now."""
+        ...
+
+    def start(self, start: list[float], target: list[float], rate: float) -> None:
+        """Start a straight move from ``start`` to ``target`` at path speed ``rate`` (units/s)."""
+        ...
+
+    def stop(self) -> None:
+        """Decelerate every axis to rest."""
+        ...
+
+    def idle(self) -> bool:
+        """Whether every axis is at rest (no command pending)."""
+        ...
+
+    def faulted(self) -> bool:
+        """Whether an axis faulted (stall, limit)."""
+        ...
+
+    def reset(self) -> None:
+        """Clear axis faults (on ``$X``)."""
+        ...
+
+
 @dataclass
 class _Block:
     target: list[float]
@@ -95,7 +123,10 @@ class GrblEmulator:
         settings: Overrides of :data:`DEFAULT_SETTINGS` (``{110: 6000.0, 22: 1}``).
         link: A path to keep pointing at the current pty (survives :meth:`reconnect`).
         io: The machine the controller is wired to (inputs and outputs), or None.
-        start: Start the emulator thread at once.
+        drive: Axes that move themselves (a simulated world), instead of the emulator's own.
+        start: Start the emulator thread at once (False: the caller calls :meth:`pump`).
+        boot: Print the banner at once (False: stay silent until the host's soft reset, as a
+            controller whose banner was sent before the host opened the port).
     """
 
     def __init__(
@@ -104,13 +135,18 @@ class GrblEmulator:
         *,
         link: str | None = None,
         io: MachineIO | None = None,
+        drive: AxisDrive | None = None,
         start: bool = True,
+        boot: bool = True,
     ) -> None:
         self.settings = dict(DEFAULT_SETTINGS)
         self.settings.update(settings or {})
         self.link = link
         self.io = io
-        self.mpos = [0.0, 0.0, 0.0]
+        self.drive = drive
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self.mpos = drive.positions() if drive is not None else [0.0, 0.0, 0.0]
         self.wco = [0.0, 0.0, 0.0]
         self.pins = ""
         self.spindle = 0.0
@@ -143,7 +179,8 @@ class GrblEmulator:
         self._slave = -1
         self.port = ""
         self._open_pty()
-        self._boot()
+        if boot:
+            self._boot()
         if start:
             self.start()
 
@@ -234,6 +271,8 @@ class GrblEmulator:
     def trigger_alarm(self, code: int = 1) -> None:
         """Raise an alarm now (1: hard limit): motion halts at once, GRBL waits for a reset."""
         with self._lock:
+            if self.drive is not None:
+                self.drive.stop()
             self._alarm(code, critical=code in (1, 2))
 
     @property
@@ -250,6 +289,7 @@ class GrblEmulator:
         if self._master < 0 or not data:
             return
         try:
+            self.bytes_out += len(data)
             if self.write_chunk > 0:
                 for i in range(0, len(data), self.write_chunk):
                     os.write(self._master, data[i : i + self.write_chunk])
@@ -275,6 +315,9 @@ class GrblEmulator:
 
     def _reset(self) -> None:
         was_moving = self._moving() or self._state == "Home"
+        if self.drive is not None:
+            was_moving = was_moving or not self.drive.idle()
+            self.drive.stop()
         self._planner.clear()
         self._rx.clear()
         self._held_line = None
@@ -314,26 +357,57 @@ class GrblEmulator:
     def _run(self) -> None:
         last = time.monotonic()
         while self._running:
-            master = self._master
-            if master >= 0:
-                try:
-                    ready, _, _ = select.select([master], [], [], 0.001)
-                except (OSError, ValueError):
-                    ready = []
-                if ready:
-                    try:
-                        data = os.read(master, 4096)
-                    except OSError:
-                        data = b""
-                    with self._lock:
-                        self._receive(data)
-            else:
-                time.sleep(0.001)
+            self._read_available(0.001)
             now = time.monotonic()
             with self._lock:
                 self._step(now - last, now)
                 self._parse_one(now)
             last = now
+
+    def _read_available(self, wait: float) -> int:
+        master = self._master
+        if master < 0:
+            time.sleep(wait)
+            return 0
+        try:
+            ready, _, _ = select.select([master], [], [], wait)
+        except (OSError, ValueError):
+            return 0
+        if not ready:
+            return 0
+        try:
+            data = os.read(master, 4096)
+        except OSError:
+            return 0
+        self.bytes_in += len(data)
+        with self._lock:
+            self._receive(data)
+        return len(data)
+
+    def receive_exactly(self, total: int, timeout: float = 1.0) -> bool:
+        """Read from the host until :attr:`bytes_in` reaches ``total`` (lock-step use).
+
+        Returns:
+            False when the bytes did not arrive within ``timeout`` wall seconds.
+        """
+        deadline = time.monotonic() + timeout
+        while self.bytes_in < total:
+            if time.monotonic() > deadline:
+                return False
+            self._read_available(0.01)
+        return True
+
+    def pump(self, now: float) -> None:
+        """Advance the controller to time ``now`` (s): motion, then at most one line parsed.
+
+        For a caller that drives time itself (a simulated clock); real-time bytes already
+        received have been acted on in :meth:`receive_exactly`.
+        """
+        with self._lock:
+            last = getattr(self, "_pump_last", now)
+            self._step(max(0.0, now - last), now)
+            self._parse_one(now)
+            self._pump_last = now
 
     def _receive(self, data: bytes) -> None:
         for byte in data:
@@ -419,6 +493,9 @@ class GrblEmulator:
                 self._dwell_until = 0.0
                 self._send("ok")
             return
+        if self.drive is not None:
+            self._step_driven(self.drive)
+            return
         if not self._planner:
             if self._state in ("Run", "Jog"):
                 self._state = "Idle"
@@ -464,6 +541,43 @@ class GrblEmulator:
                 nxt = self._planner[0]
                 if isinstance(nxt, _Block):
                     self._state = "Jog" if nxt.jog else "Run"
+
+    def _step_driven(self, drive: AxisDrive) -> None:
+        self.mpos = drive.positions()
+        if drive.faulted():
+            drive.stop()
+            self._alarm(1, critical=True)  # a stall or limit of the driven axes: as a hard limit
+            return
+        head = self._planner[0] if self._planner else None
+        if not isinstance(head, _Block):
+            if self._state in ("Run", "Jog") and drive.idle():
+                self._state = "Idle"
+            return
+        if not head.start:
+            head.start = list(self.mpos)
+            drive.start(head.start, head.target, head.rate)
+            head.speed = head.rate
+            if self._state in ("Idle", "Hold"):
+                self._state = "Jog" if head.jog else "Run"
+            return
+        if (self._hold or self._cancel) and not head.done:
+            drive.stop()
+            head.done = 1.0  # marks "stop sent"
+        if not drive.idle():
+            return
+        head.speed = 0.0
+        if self._cancel:
+            self._planner.clear()
+            self._cancel = False
+            self._state = "Idle"
+        elif self._hold:
+            self._state = "Hold"
+            head.start = []  # resume: re-issue the move from where it stopped
+            head.done = 0.0
+        else:
+            self._planner.popleft()
+            nxt = self._planner[0] if self._planner else None
+            self._state = ("Jog" if nxt.jog else "Run") if isinstance(nxt, _Block) else "Idle"
 
     # -- line parsing ------------------------------------------------------------------------
 
@@ -526,6 +640,8 @@ class GrblEmulator:
             self._send("[G54:" + ",".join(f"{w:.3f}" for w in self.wco) + "]")
             return "ok"
         if line == "$X":
+            if self.drive is not None:
+                self.drive.reset()
             if self._state == "Alarm":
                 self._state = "Idle"
                 self._send("[MSG:Caution: Unlocked]")
@@ -651,6 +767,8 @@ class GrblEmulator:
             start_from = tail.target if isinstance(tail, _Block) else self.mpos
             if math.dist(start_from, dest) > 1e-9 and rate > 0:
                 self._planner.append(_Block(dest, rate, jog))
+                if self._state == "Idle":  # GRBL enters Run/Jog as soon as a block is planned
+                    self._state = "Jog" if jog else "Run"
         if spindle_s is not None and not mcodes:
             mcodes.append(-1)  # S alone changes the speed of a running spindle
         if mcodes or dwell is not None:

@@ -921,7 +921,7 @@ class _Loader:
                 if port in outs:
                     self.error(
                         f"output port '{port}' of skill '{skill}' must be wired to a blackboard key, "
-                        "written \"{key}\"",
+                        'written "{key}"',
                         ploc,
                     )
                     continue
@@ -1034,7 +1034,8 @@ class _Loader:
             table[port] = key
             if decl is not None:
                 if decl.direction in ("in", "inout"):
-                    self.read(key, decl.type, ploc, f"port '{port}' of {who}", order, not decl.has_default)
+                    # type only: the subtree's own nodes check that something writes it first
+                    self.read(key, decl.type, ploc, f"port '{port}' of {who}", order, False)
                 if decl.direction in ("out", "inout"):
                     self.write(key, decl.type, ploc, f"port '{port}' of {who}", order)
         for port, decl in d.ports.items():

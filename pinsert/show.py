@@ -92,13 +92,14 @@ def render_tree(data: TickLogData, tick: int) -> str:
 
 
 def render_blackboard(state: TickState) -> str:
-    """The blackboard as it stood (every key written up to that tick)."""
-    if not state.blackboard:
+    """The blackboard as it stood (every key written up to that tick; port constants left out)."""
+    board = {k: v for k, v in state.blackboard.items() if "/_const/" not in k}
+    if not board:
         return "blackboard: (empty)"
-    width = max(len(k) for k in state.blackboard)
+    width = max(len(k) for k in board)
     lines = ["blackboard:"]
-    for key in sorted(state.blackboard):
-        lines.append(f"  {key:<{width}} : {json.dumps(state.blackboard[key], ensure_ascii=False)}")
+    for key in sorted(board):
+        lines.append(f"  {key:<{width}} : {json.dumps(board[key], ensure_ascii=False)}")
     return "\n".join(lines)
 
 

@@ -2,15 +2,19 @@
 
 A log is a file of JSON lines:
 
-* a header, ``{"pinsert_ticklog": 1, "nodes": [...], ...}``, with the tree's structure:
+* a header, ``{"pinsert_ticklog": 1, "nodes": [...], "blackboard": {...}, ...}``, with the
+  blackboard before the first tick (tree inputs, constants) and the tree's structure:
   each node's index (``id``, depth first, parents before children), ``name``, py_trees
   ``type``, pinsert ``kind`` (``sequence``, ``skill:wait``...), ``parent`` index, and where it
   was written (``loc``, ``FILE:LINE:COL``) when known;
-* one record per tick, ``{"tick": N, "t": seconds, "status": ROOT, "nodes": {id: STATUS},
-  "feedback": {id: text}, "bb": {key: value}, "log": [[LEVEL, LOGGER, TEXT], ...]}``, holding
-  the status of each node visited or changed in that tick, the feedback messages that changed,
-  the blackboard keys written in that tick (large values such as images summarised by shape,
-  dtype, min and max), and the log records emitted under the ``pinsert`` logger;
+* one record per tick, ``{"tick": N, "t": seconds, "status": ROOT, "visited": [id, ...],
+  "nodes": {id: STATUS}, "feedback": {id: text}, "bb": {key: value}, "log": [[LEVEL, LOGGER,
+  TEXT], ...]}``: the nodes the tick visited, the new status of each node whose status changed
+  (visited or not: a halted node changes without being visited), the feedback messages that
+  changed, the blackboard keys written in that tick with their values (a key counts as written
+  when it holds a new object; large values such as images are summarised by shape, dtype, min
+  and max), and the log records emitted under the ``pinsert`` logger. Keys absent from a
+  record did not change;
 * a last record ``{"end": {"status", "ticks", "time", "reason"}}``.
 
 :func:`read` reads one back; :class:`TickLogData` rebuilds the tree's state at any tick.
@@ -43,7 +47,7 @@ log = logging.getLogger(__name__)
 FORMAT = 1
 """The tick log format version (``pinsert_ticklog`` in the header)."""
 
-_WRITES = ("WRITE", "INITIALISED")
+_MISSING = object()
 _MAX_ITEMS = 16
 _MAX_TEXT = 200
 
@@ -192,7 +196,7 @@ class TickLog:
         self._capture = _Capture()
         self._logger = logging.getLogger("pinsert")
         self._old_level = logging.NOTSET
-        self._had_stream = False
+        self._board: dict[str, Any] = {}
         self._root: py_trees.behaviour.Behaviour | None = None
         self.visit = self._visited.append
         """Called by the runner with each behaviour the tick visits."""
@@ -219,14 +223,10 @@ class TickLog:
             "tick_hz": tick_hz,
             **{k: summarise(v) for k, v in self.meta.items()},
             "nodes": entries,
+            "blackboard": {k: summarise(v) for k, v in py_trees.blackboard.Blackboard.storage.items()},
         }
+        self._board = dict(py_trees.blackboard.Blackboard.storage)
         self._write(header)
-        self._had_stream = py_trees.blackboard.Blackboard.activity_stream is not None
-        py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=1 << 30)
-        stream = py_trees.blackboard.Blackboard.activity_stream
-        if stream is not None:
-            stream.maximum_size = max(stream.maximum_size, 1 << 30)
-            stream.clear()
         self._old_level = self._logger.level
         if self._logger.getEffectiveLevel() > self.level:
             self._logger.setLevel(self.level)
@@ -237,12 +237,9 @@ class TickLog:
         if self._fh is None:
             return
         index = self._index
-        changed: dict[int, str] = {}
-        for node in self._visited:
-            i = index.get(node.id)
-            if i is not None:
-                changed[i] = node.status.value
+        visited = [index[n.id] for n in self._visited if n.id in index]
         self._visited.clear()
+        changed: dict[int, str] = {}
         feedback: dict[int, str] = {}
         last_status, last_feedback = self._last_status, self._last_feedback
         for i, node in enumerate(self._order):
@@ -254,19 +251,26 @@ class TickLog:
             if fb != last_feedback[i]:
                 last_feedback[i] = fb
                 feedback[i] = fb
-        rec: dict[str, Any] = {"tick": tick, "t": t, "status": self._order[0].status.value, "nodes": changed}
+        rec: dict[str, Any] = {"tick": tick, "t": t, "status": self._order[0].status.value, "visited": visited}
+        if changed:
+            rec["nodes"] = changed
         if feedback:
             rec["feedback"] = feedback
-        stream = py_trees.blackboard.Blackboard.activity_stream
-        if stream is not None and stream.data:
-            writes = {item.key: item.current_value for item in stream.data if item.activity_type in _WRITES}
-            stream.clear()
-            if writes:
-                rec["bb"] = {k: summarise(v) for k, v in writes.items()}
+        writes = self._written()
+        if writes:
+            rec["bb"] = {k: summarise(v) for k, v in writes.items()}
         if self._capture.records:
             rec["log"] = self._capture.records
             self._capture.records = []
         self._write(rec)
+
+    def _written(self) -> dict[str, Any]:
+        """Keys whose value is a new object since the last record (cheaper than the activity stream)."""
+        last = self._board
+        writes = {k: v for k, v in py_trees.blackboard.Blackboard.storage.items() if last.get(k, _MISSING) is not v}
+        if writes:
+            last.update(writes)
+        return writes
 
     def end(self, result: RunResult | None, *, t: float = 0.0) -> None:
         """Write the last record and stop capturing."""
@@ -289,8 +293,6 @@ class TickLog:
         if self._capture in self._logger.handlers:
             self._logger.removeHandler(self._capture)
             self._logger.setLevel(self._old_level)
-            if not self._had_stream:
-                py_trees.blackboard.Blackboard.disable_activity_stream()
         if self._fh is not None:
             self._fh.close()
             self._fh = None
@@ -348,7 +350,7 @@ class TickLogData:
         """Statuses, feedback and blackboard after tick ``tick`` (1-based; clamped to the log)."""
         status: dict[int, str] = {n["id"]: Status.INVALID.value for n in self.nodes}
         feedback: dict[int, str] = {}
-        board: dict[str, Any] = {}
+        board: dict[str, Any] = dict(self.header.get("blackboard", {}))
         current: dict[str, Any] = {"tick": 0, "t": self.header.get("t0", 0.0), "nodes": {}}
         for rec in self.records:
             if rec["tick"] > tick:
@@ -366,7 +368,7 @@ class TickLogData:
             status=status,
             feedback=feedback,
             blackboard=board,
-            visited={int(k) for k in rec.get("nodes", {})},
+            visited=set(rec.get("visited", [])),
             log=list(rec.get("log", [])),
         )
 

@@ -82,12 +82,13 @@ def test_state_at_a_tick_and_show(tmp_path: Path) -> None:
     assert state.tick == 30
     assert state.status[names["Work"]] == "RUNNING"
     assert state.status[names["Start"]] == "SUCCESS"
-    assert state.blackboard == {"/armed": True, "/done": 1}
+    shown = {k: v for k, v in state.blackboard.items() if "/_const/" not in k}
+    assert shown == {"/armed": True, "/done": 1, "/cycles": 3, "/cycle_time": 0.2}  # inputs come from the header
     text = show.render_tree(data, 30)
     assert "tick 30 at t = 0.2900 s" in text
     assert "--> Work (wait) [*] -- 0.120 s to go" in text
     assert "-^- Cycles (repeat) [*] -- running [status: 1 success from 3]" in text
-    assert "/done  : 1" in text
+    assert "  /done       : 1" in text and "_const" not in text  # constants of ports are not shown
 
 
 def test_summary_names_the_deepest_failing_leaf_and_its_feedback(tmp_path: Path) -> None:

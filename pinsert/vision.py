@@ -316,19 +316,6 @@ def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window |
     np.fill_diagonal(nn, np.inf)
     tol = 0.35 * float(np.median(nn.min(axis=1)))
     # Hypotheses: three neighbouring blobs near the middle <-> a hole and two of its neighbours.
-    j0 = int(np.argmin(np.linalg.norm(hp - np.median(hp, axis=0), axis=1)))
-    order = [int(v) for v in np.argsort(nn[j0]) if np.isfinite(nn[j0, v])]
-    j1 = order[0]
-    j2 = -1
-    e1 = hp[j1] - hp[j0]
-    for j in order[1:]:
-        e2 = hp[j] - hp[j0]
-        if abs(e1[0] * e2[1] - e1[1] * e2[0]) > 0.4 * np.hypot(*e1) * np.hypot(*e2):
-            j2 = j
-            break
-    if j2 < 0:
-        return HoleAnalysis(False, "the bright blobs are collinear: cannot match the layout", window=mask_window)
-    dst = hp[[j0, j1, j2]]
     lnn = np.linalg.norm(lay_uv[:, None] - lay_uv[None], axis=-1)
     np.fill_diagonal(lnn, np.inf)
     trip: list[tuple[int, int, int]] = []
@@ -338,90 +325,72 @@ def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window |
         trip.extend((k0, int(k1), int(k2)) for k1 in near for k2 in near if k1 != k2)
     tri = np.array(trip)
     src = np.concatenate([lay_uv[tri], np.ones((len(tri), 3, 1))], axis=2)  # (T, 3, 3)
-    ok_src = np.abs(np.linalg.det(src)) > 1e-9
-    src, tri = src[ok_src], tri[ok_src]
-    aff = np.linalg.solve(src, np.broadcast_to(dst, (len(src), 3, 2)))  # (T, 3, 2): [u v 1] @ aff
-    lin_det = aff[:, 0, 0] * aff[:, 1, 1] - aff[:, 0, 1] * aff[:, 1, 0]
+    src = src[np.abs(np.linalg.det(src)) > 1e-9]
     lay_h = np.c_[lay_uv, np.ones(len(lay_uv))]
-    pred = np.matmul(lay_h, aff)  # (T, N, 2)
-    # Distance from each predicted hole to the nearest blob: a look-up in a distance map.
     marker = np.full(img.shape, 255, np.uint8)
     hh, ww = img.shape
     marker[np.clip(np.round(hp[:, 1]).astype(int), 0, hh - 1), np.clip(np.round(hp[:, 0]).astype(int), 0, ww - 1)] = 0
-    dist = cv2.distanceTransform(marker, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    xi = np.round(pred[..., 0]).astype(np.int64)
-    yi = np.round(pred[..., 1]).astype(np.int64)
-    inside_img = (xi >= 0) & (xi < ww) & (yi >= 0) & (yi < hh)
-    d = np.where(inside_img, dist[np.clip(yi, 0, hh - 1), np.clip(xi, 0, ww - 1)], np.inf)  # (T, N)
-    n_match = (d < tol).sum(axis=1)
-    cost = np.where(d < tol, d, tol).sum(axis=1)
-    score = n_match * 4.0 - cost / tol - np.where(lin_det < 0, 0.0, 1e4)  # the face is seen from above
-    rot = np.degrees(np.arctan2(-aff[:, 0, 1], aff[:, 0, 0]))  # image direction of the layout's u axis
-    if mark_idx:
-        pm = np.array([mark_uv[0], mark_uv[1], 1.0]) @ aff  # (T, 2)
-        dm = np.linalg.norm(pm - pts[mark_idx[0]], axis=1)
-        score -= np.minimum(dm / tol, 4.0) * 3.0
-    else:
-        score -= np.where(np.abs(rot) <= 25.0, 0.0, 1e3)
-    best = int(np.argmax(score))
-    current = pred[best]
-    pts = hp
-    masses = masses[hole_idx]
+    dist = np.asarray(cv2.distanceTransform(marker, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), dtype=np.float32)
+    mark_pt = pts[mark_idx[0]] if mark_idx else None
+    # Anchors: clean blobs (no wire at their edge, normal size), most central first.
+    rel_h = rel[hole_idx]
+    clean = [j for j in range(len(hp)) if not blobs[int(hole_idx[j])].dark_edge and 0.6 < rel_h[j] < 1.6]
+    centre_h = np.median(hp, axis=0)
+    anchors = sorted(clean, key=lambda j: float(np.hypot(*(hp[j] - centre_h))))
+    masses_h = masses[hole_idx]
     dark_edges = [blobs[i].dark_edge for i in hole_idx]
+    all_pts = np.array([[b.x, b.y] for b in blobs])
 
-    # Iterate: match -> fit -> predict.
-    hmat: FloatArray | None = None
-    matched: dict[int, int] = {}
-    excluded: set[int] = {j for j in range(len(pts)) if dark_edges[j]}
-    partial: set[int] = set()
-    for _ in range(4):
-        matched = {}
-        used: set[int] = set()
-        dd = np.linalg.norm(current[:, None, :] - pts[None, :, :], axis=-1)
-        for k in np.argsort(dd.min(axis=1)):
-            for jj in np.argsort(dd[k])[:3]:
-                j = int(jj)
-                if dd[k, j] < tol and j not in used and j not in excluded:
-                    matched[int(k)] = j
-                    used.add(j)
-                    break
-        # Partly covered holes: faint compared with the others (scaled by local image area).
-        if hmat is not None and len(matched) >= 5:
-            # image area of a layout area element ~ det H / w^3
-            w3 = np.abs(lay_h @ hmat[2]) ** 3
-            rel_m = {k: masses[j] * w3[k] for k, j in matched.items()}
-            ref = float(np.median(list(rel_m.values())))
-            partial = {k for k, r in rel_m.items() if r < 0.8 * ref}
-            for k in partial:
-                matched.pop(k, None)
-        if len(matched) < 4:
-            break
-        ks = sorted(matched)
-        try:
-            hmat = fit_homography(lay_uv[ks], pts[[matched[k] for k in ks]])
-        except GeometryError:
-            break
-        current = apply_homography(hmat, lay_uv)
-        tol = min(tol, max(1.5, 0.25 * tol))
-    if hmat is None or len(matched) < 4:
-        return HoleAnalysis(
-            False, f"too few holes matched to the layout ({len(matched)} of {len(numbers)})", window=mask_window
-        )
-    offset = np.array([off_x, off_y], dtype=float)
+    def attempt(mark_pt: FloatArray | None) -> tuple[FloatArray, dict[int, int], float, Point | None] | str:
+        best_score = -np.inf
+        current: FloatArray | None = None
+        rotation = math.nan
+        for j0 in anchors[:4]:
+            hyp = _score_hypotheses(hp, nn, j0, src, lay_h, dist, tol, mark_uv, mark_pt)
+            if hyp is None:
+                continue
+            sc, pr, rt = hyp
+            if sc > best_score:
+                best_score, current, rotation = sc, pr, rt
+            if sc >= 4.0 * 0.8 * len(clean) - 3.0:
+                break
+        if current is None:
+            return "cannot match the bright blobs to the layout"
+        hmat, matched = _refine(current, hp, masses_h, dark_edges, lay_uv, lay_h, tol)
+        if hmat is None or len(matched) < 4:
+            return f"too few holes matched to the layout ({len(matched)} of {len(numbers)})"
+        # The mark: an unmatched blob, bigger than a hole, where the homography puts the mark.
+        pm_img = apply_homography(hmat, mark_uv)[0]
+        used = {int(hole_idx[j]) for j in matched.values()}
+        mark: Point | None = None
+        best_d = max(4.0, 0.5 * tol)
+        for i in range(len(blobs)):
+            if i in used or rel[i] < 1.3:
+                continue
+            dmk = float(np.hypot(*(all_pts[i] - pm_img)))
+            if dmk < best_d:
+                best_d = dmk
+                mark = (float(all_pts[i, 0] + off_x), float(all_pts[i, 1] + off_y))
+        return hmat, matched, rotation, mark
+
+    mark_pt = pts[mark_idx[0]] if mark_idx else None
+    result = attempt(mark_pt)
+    if mark_pt is not None and (isinstance(result, str) or result[3] is None):
+        # The mark candidate was not confirmed by the fit: number the holes by the nominal rotation.
+        alt = attempt(None)
+        if not isinstance(alt, str) and (isinstance(result, str) or len(alt[1]) >= len(result[1])):
+            result = alt
+    if isinstance(result, str):
+        return HoleAnalysis(False, result, window=mask_window)
+    hmat, matched, rotation, mark = result
+    pts = hp
     if off_x or off_y:
         hmat = np.array([[1.0, 0.0, off_x], [0.0, 1.0, off_y], [0.0, 0.0, 1.0]]) @ hmat
     predicted_all = apply_homography(hmat, lay_uv)
     found = {numbers[k]: (float(pts[j, 0] + off_x), float(pts[j, 1] + off_y)) for k, j in sorted(matched.items())}
     res = np.array([np.hypot(*(np.array(found[numbers[k]]) - predicted_all[k])) for k in matched])
     missing = tuple(numbers[k] for k in range(len(numbers)) if k not in matched)
-    mark: Point | None = None
-    pm_img = apply_homography(hmat, mark_uv)[0] - offset
-    all_pts = np.array([[b.x, b.y] for b in blobs])
-    for i in mark_idx:
-        if float(np.hypot(*(all_pts[i] - pm_img))) < max(4.0, tol):
-            mark = (float(all_pts[i, 0] + off_x), float(all_pts[i, 1] + off_y))
     window = _face_window(hmat, layout)
-    rotation = float(rot[best])
     reason = "" if mark is not None else "registration mark not seen: numbering from the nominal rotation"
     return HoleAnalysis(
         ok=True,
@@ -435,6 +404,98 @@ def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window |
         residual_px=float(np.sqrt((res**2).mean())),
         rotation_deg=rotation,
     )
+
+
+def _refine(
+    current: FloatArray,
+    pts: FloatArray,
+    masses: FloatArray,
+    dark_edges: list[bool],
+    lay_uv: FloatArray,
+    lay_h: FloatArray,
+    tol: float,
+) -> tuple[FloatArray | None, dict[int, int]]:
+    """Match predicted holes to blobs, fit the homography, predict again; a few rounds."""
+    hmat: FloatArray | None = None
+    matched: dict[int, int] = {}
+    excluded = {j for j in range(len(pts)) if dark_edges[j]}
+    for _ in range(4):
+        matched = {}
+        used: set[int] = set()
+        dd = np.linalg.norm(current[:, None, :] - pts[None, :, :], axis=-1)
+        for k in np.argsort(dd.min(axis=1)):
+            for jj in np.argsort(dd[k])[:3]:
+                j = int(jj)
+                if dd[k, j] < tol and j not in used and j not in excluded:
+                    matched[int(k)] = j
+                    used.add(j)
+                    break
+        # Partly covered holes: small compared with the others (image area of a layout area
+        # element is det H / w^3).
+        if hmat is not None and len(matched) >= 5:
+            w3 = np.abs(lay_h @ hmat[2]) ** 3
+            rel_m = {k: masses[j] * w3[k] for k, j in matched.items()}
+            ref = float(np.median(list(rel_m.values())))
+            for k in [k for k, r in rel_m.items() if r < 0.8 * ref]:
+                matched.pop(k, None)
+        if len(matched) < 4:
+            return None, matched
+        ks = sorted(matched)
+        try:
+            hmat = fit_homography(lay_uv[ks], pts[[matched[k] for k in ks]])
+        except GeometryError:
+            return None, matched
+        current = apply_homography(hmat, lay_uv)
+        tol = min(tol, max(1.5, 0.25 * tol))
+    return hmat, matched
+
+
+def _score_hypotheses(
+    hp: FloatArray,
+    nn: FloatArray,
+    j0: int,
+    src: FloatArray,
+    lay_h: FloatArray,
+    dist: npt.NDArray[np.float32],
+    tol: float,
+    mark_uv: FloatArray,
+    mark_pt: FloatArray | None,
+) -> tuple[float, FloatArray, float] | None:
+    """Best layout hypothesis anchored at blob ``j0`` and two neighbours: (score, predicted, rotation)."""
+    order = [int(v) for v in np.argsort(nn[j0]) if np.isfinite(nn[j0, v])]
+    if not order:
+        return None
+    j1 = order[0]
+    j2 = -1
+    e1 = hp[j1] - hp[j0]
+    for j in order[1:6]:
+        e2 = hp[j] - hp[j0]
+        if abs(e1[0] * e2[1] - e1[1] * e2[0]) > 0.4 * np.hypot(*e1) * np.hypot(*e2):
+            j2 = j
+            break
+    if j2 < 0:
+        return None
+    dst = hp[[j0, j1, j2]]
+    aff = np.linalg.solve(src, np.broadcast_to(dst, (len(src), 3, 2)))  # (T, 3, 2): [u v 1] @ aff
+    lin_det = aff[:, 0, 0] * aff[:, 1, 1] - aff[:, 0, 1] * aff[:, 1, 0]
+    pred = np.matmul(lay_h, aff)  # (T, N, 2)
+    hh, ww = dist.shape
+    xi = np.round(pred[..., 0]).astype(np.int64)
+    yi = np.round(pred[..., 1]).astype(np.int64)
+    inside_img = (xi >= 0) & (xi < ww) & (yi >= 0) & (yi < hh)
+    d = np.where(inside_img, dist[np.clip(yi, 0, hh - 1), np.clip(xi, 0, ww - 1)], np.inf)  # (T, N)
+    n_match = (d < tol).sum(axis=1)
+    cost = np.where(d < tol, d, tol).sum(axis=1)
+    score = n_match * 4.0 - cost / tol - np.where(lin_det < 0, 0.0, 1e4)  # the face is seen from above
+    rot = np.degrees(np.arctan2(-aff[:, 0, 1], aff[:, 0, 0]))  # image direction of the layout's u axis
+    if mark_pt is not None:
+        pm = np.array([mark_uv[0], mark_uv[1], 1.0]) @ aff  # (T, 2)
+        dm = np.linalg.norm(pm - mark_pt, axis=1)
+        score -= np.minimum(dm / tol, 4.0) * 3.0
+    else:
+        score -= np.where(np.abs(rot) <= 25.0, 0.0, 1e3)
+    best = int(np.argmax(score))
+    return float(score[best]), pred[best], float(rot[best])
 
 
 def _face_window(h: FloatArray, layout: ConnectorLayout) -> Window:

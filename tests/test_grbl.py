@@ -302,3 +302,25 @@ def test_controller_that_stops_answering_is_a_fault_and_motion_is_held(emu: Grbl
         wait_for(lambda: emu.state in ("Idle", "Hold:0"))  # the driver cancelled the jog
     finally:
         c.close()
+
+
+def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: GrblEmulator) -> None:
+    from pinsert.hal.drivers.grbl import GrblPlatform
+
+    axis = GrblAxis(ctl, "platform.axis", AxisSpec("Y", units="deg"))
+    platform = GrblPlatform("platform", axis, ("P", "D"), radius=8.0)
+    platform.arm_beams()
+    axis.move_to(90.0, speed=60.0)
+    wait_for(lambda: emu.mpos[1] > 30.0)
+    emu.set_pins("P")  # beam 1 interrupted at about 30 deg
+    wait_for(lambda: platform.beams_blocked() == (True, False))
+    emu.set_pins("")
+    wait_for(lambda: emu.mpos[1] > 60.0)
+    emu.set_pins("D")
+    wait_for(idle(axis))
+    events = platform.beam_events()
+    assert events.beam1 == pytest.approx(30.0, abs=3.0)  # resolution: the angle between two reports
+    assert events.beam2 == pytest.approx(60.0, abs=3.0)
+    assert events.end_angle == pytest.approx(90.0, abs=1e-3)
+    platform.zero()
+    assert platform.beam_events().end_angle == pytest.approx(0.0, abs=1e-3)

@@ -72,6 +72,8 @@ JOG_CANCEL = b"\x85"
 SOFT_RESET = b"\x18"
 FEED_HOLD = b"!"
 CYCLE_START = b"~"
+TOGGLE_FLOOD = b"\xa0"
+TOGGLE_MIST = b"\xa1"
 LETTERS = "XYZABC"
 _STATUS = re.compile(r"^<([A-Za-z]+)(?::(\d))?((?:\|[^|>]*)*)>$")
 
@@ -434,6 +436,10 @@ class GrblController:
             if active or (self.status is not None and self.status.state == "Jog"):
                 self._cancel_at = self._requests
         self._write(JOG_CANCEL)
+
+    def write_realtime(self, data: bytes) -> None:
+        """Write real-time command bytes now (they bypass the line stream)."""
+        self._write(data)
 
     def feed_hold(self) -> None:
         """Real-time feed hold ``!``."""
@@ -1023,11 +1029,13 @@ class _Output:
             smax = self.ctl.settings.get(30, 1000.0)
             self.ctl.send(f"M3S{level * smax:.0f}" if on else "M5", self.owner)
             return
+        other_on = any(p is not self and p.kind in ("flood", "mist") and p.on for p in peers)
+        if not on and other_on:
+            # M9 would switch the other coolant output off too (a glitch of the gripper):
+            # the real-time coolant toggle switches this one alone (Idle, Run, Hold states).
+            self.ctl.write_realtime(TOGGLE_FLOOD if self.kind == "flood" else TOGGLE_MIST)
+            return
         self.ctl.send(_OUTPUTS[self.kind][0] if on else "M9", self.owner)
-        if not on:  # M9 switches both coolant outputs off: restore the other one
-            for p in peers:
-                if p is not self and p.kind in ("flood", "mist") and p.on:
-                    self.ctl.send(_OUTPUTS[p.kind][0], p.owner)
 
 
 class GrblGripper(Gripper):
@@ -1035,13 +1043,14 @@ class GrblGripper(Gripper):
 
     def __init__(self, name: str, out: _Output, peers: list[_Output], settle: float, invert: bool) -> None:
         self.name, self._out, self._peers, self._settle, self._invert = name, out, peers, settle, invert
+        self._now = out.ctl._now
         self._changed = -1e9
         self._closed = False
 
     def _switch(self, closed: bool) -> None:
         self._out.set(closed != self._invert, 1.0, self._peers)
         self._closed = closed
-        self._changed = time.monotonic()
+        self._changed = self._now()
 
     def open(self) -> None:
         """Start opening."""
@@ -1053,7 +1062,7 @@ class GrblGripper(Gripper):
 
     def state(self) -> GripperState:
         """MOVING for ``settle`` seconds after a switch, then OPEN or CLOSED."""
-        if time.monotonic() - self._changed < self._settle:
+        if self._now() - self._changed < self._settle:
             return GripperState.MOVING
         return GripperState.CLOSED if self._closed else GripperState.OPEN
 

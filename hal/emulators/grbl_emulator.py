@@ -422,6 +422,13 @@ class GrblEmulator:
             elif byte == 0x85:
                 if self._state == "Jog":
                     self._cancel = True
+            elif byte in (0xA0, 0xA1):  # coolant toggles, honoured in Idle, Run and Hold
+                if self._state in ("Idle", "Run", "Hold"):
+                    if byte == 0xA0:
+                        self.flood = not self.flood
+                    else:
+                        self.mist = not self.mist
+                    self._notify_outputs()
             elif byte >= 0x80:
                 continue  # other real-time overrides: accepted, not emulated
             elif len(self._rx) >= RX_BUFFER_SIZE - 1:
@@ -464,6 +471,9 @@ class GrblEmulator:
         pins = self.io.inputs() if self.io is not None else self.pins
         if pins:
             parts.append(f"Pn:{pins}")
+        acc = ("S" if self.spindle else "") + ("F" if self.flood else "") + ("M" if self.mist else "")
+        if acc:
+            parts.append(f"A:{acc}")
         if self._reports % 10 == 1:
             if not mask & 1:
                 parts.append("WCO:" + ",".join(f"{w * scale:.3f}" for w in self.wco))

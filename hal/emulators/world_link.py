@@ -115,7 +115,7 @@ class WorldDrive:
 
     def idle(self) -> bool:
         """Whether every mapped axis is at rest."""
-        return all(self.world.axis_reading(name)[2].value == "idle" for name, _ in self.axes.values())
+        return all(self.world.axis_reading(name)[2].value in ("idle", "fault") for name, _ in self.axes.values())
 
     def faulted(self) -> bool:
         """Whether an axis faulted, or the world refused a move."""

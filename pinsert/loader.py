@@ -71,7 +71,17 @@ TYPE_NAMES: dict[str, Any] = {
 """Type names usable for tree inputs and subtree ports."""
 
 COMPOSITES = ("sequence", "fallback", "reactive_sequence", "reactive_fallback", "parallel")
-DECORATORS = ("retry", "timeout", "repeat", "inverter", "force_success", "force_failure", "run_once", "guard")
+DECORATORS = (
+    "retry",
+    "timeout",
+    "repeat",
+    "inverter",
+    "force_success",
+    "force_failure",
+    "run_once",
+    "guard",
+    "for_each",
+)
 LEAVES = ("skill", "subtree")
 KINDS = COMPOSITES + DECORATORS + LEAVES
 
@@ -144,6 +154,32 @@ class Guard(py_trees.composites.Sequence):
 
     def __init__(self, name: str, condition: py_trees.behaviour.Behaviour, child: py_trees.behaviour.Behaviour) -> None:
         super().__init__(name=name, memory=False, children=[condition, child])
+
+
+class ForEach(py_trees.decorators.ForEach):
+    """py_trees' ForEach, except that an empty list succeeds without ticking the child.
+
+    Args:
+        name: The decorator's name.
+        child: Run once per item, until it fails.
+        source_key: Absolute blackboard key of the list.
+        target_key: Absolute blackboard key each item is written to before the child runs.
+    """
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """As py_trees' Decorator.tick, but nothing to iterate over is an immediate success."""
+        if self.status != Status.RUNNING:
+            self.initialise()
+            if self._current_item is None:
+                self.stop(Status.SUCCESS)
+                yield self
+                return
+        yield from self.decorated.tick()
+        new_status = self.update()
+        if new_status != Status.RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
 
 
 class _Placeholder(py_trees.behaviour.Behaviour):
@@ -620,7 +656,8 @@ class _Loader:
             return None
         kinds = [k for k in node if k in KINDS]
         if not kinds:
-            first = next(iter(node), "")
+            common = ("name", "child", "params", "ports", "remap", "memory", "policy", "synchronise")
+            first = next((key for key in node if key not in common), next(iter(node), ""))
             self.error(
                 f"unknown node kind '{first}'{did_you_mean(str(first), KINDS)}; a node has one of: {', '.join(KINDS)}",
                 node.where(first, value=False) if first else node.where(),
@@ -748,6 +785,8 @@ class _Loader:
             if condition is None or child is None:
                 return None
             return Guard(name=title, condition=condition, child=child)
+        if k == "for_each":
+            return self.build_for_each(node, title, scope)
         arg = node[k]
         ok, arg = self.load_time_value(arg, scope, arg_loc, f"'{k}'")
         child = self.build(node["child"], node.where("child"), scope)
@@ -797,6 +836,33 @@ class _Loader:
             "force_failure": py_trees.decorators.SuccessIsFailure,
         }[k]
         return typing.cast(py_trees.behaviour.Behaviour, cls(name=title, child=child))
+
+    def build_for_each(self, node: LocDict, title: str, scope: _Scope) -> py_trees.behaviour.Behaviour | None:
+        spec = node["for_each"]
+        loc = node.where("for_each")
+        form = 'for_each: {items: "{list_key}", item: "{item_key}"}'
+        if not isinstance(spec, LocDict) or set(spec) != {"items", "item"}:
+            self.error(f"'for_each' takes the list to walk and where each item goes: {form}", loc)
+            return None
+        keys = {}
+        for part in ("items", "item"):
+            value = spec[part]
+            if _key_name(value) is None:
+                self.error(
+                    f"'{part}' of for_each must be a blackboard key, written \"{{key}}\" ({form})", spec.where(part)
+                )
+                return None
+            keys[part] = self.resolve(value, scope, spec.where(part))
+        self.order += 1
+        order = self.order
+        if keys["items"] is not None:
+            self.read(keys["items"], list, spec.where("items"), "the items of for_each", order, True)
+        if keys["item"] is not None:
+            self.write(keys["item"], object, spec.where("item"), "the item of for_each", order)
+        child = self.build(node["child"], node.where("child"), scope)
+        if child is None or keys["items"] is None or keys["item"] is None:
+            return None
+        return ForEach(name=title, child=child, source_key=keys["items"], target_key=keys["item"])
 
     def build_skill(self, node: LocDict, name: str, scope: _Scope, order: int) -> py_trees.behaviour.Behaviour | None:
         self.check_node_keys(node, "skill", ("params", "ports"))

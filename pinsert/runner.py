@@ -20,6 +20,7 @@ from typing import Any
 
 import py_trees
 from py_trees.common import Status
+from py_trees.ports import NoDataAvailable
 
 from pinsert.clock import Clock
 from pinsert.errors import PinsertError
@@ -119,8 +120,11 @@ class Runner:
         """Set the tree up, tick it until it stops, halt it, and clean up. Returns how it ended.
 
         Raises:
-            PinsertError: only from ``setup`` (a device missing); errors during ticks end the
-                run with FAILURE and their message as the reason.
+            PinsertError: only from ``setup`` (a device missing). A PinsertError during a tick
+                (a device fault, a safety stop), or an input port read before anything wrote
+                it (py_trees' NoDataAvailable), ends the run with FAILURE and its message as
+                the reason; any other exception is a bug: the tree is halted, the cell closed,
+                and the exception propagates.
         """
         result: RunResult | None = None
         period = 1.0 / self.tick_hz
@@ -161,7 +165,7 @@ class Runner:
                             pass
                     for handler in self.post_tick:
                         handler(self)
-                except PinsertError as exc:
+                except (PinsertError, NoDataAvailable) as exc:
                     log.error("run stopped at tick %d: %s", self.ticks, exc)
                     self.request_stop(str(exc))
                 finally:

@@ -37,6 +37,7 @@ import py_trees
 from py_trees.common import Status
 
 from pinsert.errors import ConfigError, Location
+from pinsert.loader import ForEach, Guard, Timeout
 
 if TYPE_CHECKING:
     from pinsert.loader import NodeInfo
@@ -119,12 +120,12 @@ class _Capture(logging.Handler):
 
 
 def _kind_of(node: py_trees.behaviour.Behaviour) -> str:
-    from pinsert.loader import Guard, Timeout  # here: pinsert.loader imports nothing of this module, but keep it lazy
-
     if isinstance(node, Guard):
         return "guard"
     if isinstance(node, Timeout):
         return "timeout"
+    if isinstance(node, ForEach):
+        return "for_each"
     if isinstance(node, py_trees.composites.Sequence):
         return "sequence" if node.memory else "reactive_sequence"
     if isinstance(node, py_trees.composites.Selector):

@@ -207,3 +207,36 @@ def test_an_included_file_that_is_missing_is_reported_at_the_include(tmp_path: P
     f = tmp_path / "t.yaml"
     f.write_text("pinsert_tree: 1\ninclude:\n  - lib.yaml\nroot: {skill: succeed}\n")
     assert [str(e) for e in validate(f)] == [f"{f}:3:5: included file not found: {tmp_path / 'lib.yaml'}"]
+
+
+def test_for_each_runs_the_child_once_per_item(tmp_path: Path) -> None:
+    f = tmp_path / "t.yaml"
+    f.write_text(
+        """pinsert_tree: 1
+inputs:
+  wires: {type: list, default: [3, 5, 7]}
+root:
+  sequence:
+    - name: Every wire
+      for_each: {items: "{wires}", item: "{hole}"}
+      child: {skill: count, ports: {count: "{n}"}}
+    - {skill: check_value, ports: {value: "{n}", expected: 3}}
+    - {skill: check_value, ports: {value: "{hole}", expected: 7}}
+"""
+    )
+    result, _ = run(load_tree(f))
+    assert result.status == Status.SUCCESS
+    # an empty list: the child never runs, so '{n}' is never written and reading it ends the run
+    py_trees.blackboard.Blackboard.clear()
+    result, _ = run(load_tree(f, inputs={"wires": []}))
+    assert result.status == Status.FAILURE
+    assert result.reason == "check_value: Input port 'value' (mapped to '/n') has no data available."
+
+
+def test_for_each_needs_keys(tmp_path: Path) -> None:
+    f = tmp_path / "t.yaml"
+    f.write_text("pinsert_tree: 1\nroot:\n  for_each: {items: [1, 2], item: '{x}'}\n  child: {skill: succeed}\n")
+    assert [str(e) for e in validate(f)] == [
+        f"{f}:3:21: 'items' of for_each must be a blackboard key, written \"{{key}}\" "
+        '(for_each: {items: "{list_key}", item: "{item_key}"})'
+    ]

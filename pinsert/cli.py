@@ -310,7 +310,7 @@ def cmd_hal(args: argparse.Namespace) -> int:
             raise
         _err("pinsert: 'hal check' is not available in this pinsert yet (no pinsert.halcheck)")
         return EXIT_BAD_INPUT
-    argv = [args.cell] + (["--move"] if args.move else [])
+    argv = [args.cell, "--seed", str(args.seed)] + (["--move"] if args.move else [])
     return int(halcheck.main(argv) or 0)
 
 
@@ -376,6 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     hc.add_argument("cell", metavar="CELL", help="cell config file")
     hc.add_argument("--move", action="store_true", help="also make small, safe moves")
+    hc.add_argument("--seed", type=int, default=0, metavar="N", help="seed of simulated devices (default 0)")
     hc.set_defaults(func=cmd_hal)
     return p
 

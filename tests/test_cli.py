@@ -148,3 +148,9 @@ def test_console_script_module_shows_no_traceback() -> None:
     assert proc.returncode == 2
     assert "python_tag.yaml:2:7: malformed YAML: could not determine a constructor" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pinsert.halcheck") is None, reason="no pinsert.halcheck yet")
+def test_hal_check_is_delegated(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["hal", "check", str(REPO / "configs" / "cells" / "mock.yaml")]) == 0
+    assert "every device answered" in capsys.readouterr().out

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from pinsert import yamlio
-from pinsert.errors import ConfigError, PinsertError
+from pinsert.errors import ConfigError, Location, PinsertError
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +57,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     bad = 0
     for f in args.files:
-        errors = validate(f)
+        errors = _validate_job(Path(f)) if Path(f).exists() and _is_job(Path(f)) else validate(f)
         if errors:
             bad += 1
             for e in errors:
@@ -65,6 +65,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
         else:
             print(f"{f}: ok")
     return EXIT_BAD_INPUT if bad else EXIT_OK
+
+
+def _validate_job(path: Path) -> list[ConfigError]:
+    """A job file: the job itself, then its tree with the inputs the job gives it."""
+    from pinsert.loader import validate
+
+    try:
+        jobs = importlib.import_module("pinsert.jobs")
+        job = jobs.load_job(path)
+    except ConfigError as exc:
+        return list(exc.errors)
+    except ModuleNotFoundError as exc:
+        if exc.name != "pinsert.jobs":
+            raise
+        return [ConfigError("this is a harness job, and this pinsert cannot read jobs yet", Location(str(path)))]
+    return validate(job.tree, inputs=job.tree_inputs())
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,8 +346,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    v = sub.add_parser("validate", help="check tree files without running them", description="Check tree files.")
-    v.add_argument("files", nargs="+", metavar="FILE", help="tree files")
+    v = sub.add_parser(
+        "validate", help="check tree or job files without running them", description="Check tree or job files."
+    )
+    v.add_argument(
+        "files",
+        nargs="+",
+        metavar="FILE",
+        help="tree files, or job files (their tree is checked with the job's inputs)",
+    )
     v.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("skills", help="list every skill", description="List every registered skill.")

@@ -176,6 +176,10 @@ def run_servo(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
         ref = s.connector.to_world([layout.reference_touch])[0]
         foot = ref + np.array([rng.uniform(-0.3, 0.3), 0.0, rng.uniform(-0.3, 0.3)])
         ref_img = cam.project([foot])[0]
+        # Wires in front of the descending pin would hide it (a matter for the procedure, not
+        # for the vision): keep only wires clear of the pin's column.
+        holes_img = truth_holes(cam, s.connector)
+        s.wires = tuple(w for w in s.wires if abs(holes_img[w][0] - ref_img[0]) > 20.0)
         strip = vision.Strip(y=float(ref_img[1] - 30.0), height=4.0, x0=ref_img[0] - 150, x1=ref_img[0] + 150)
         speed = float(rng.uniform(2.0, 10.0))
         finish = "gold" if rng.random() < 0.5 else "silver"

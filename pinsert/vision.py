@@ -703,11 +703,13 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     lo = max(xp - 3 * k, 0)
     hi = xp + 3 * k + 1
     bg = float(np.median(a[0:2, lo + k : hi + k])) if background is None else float(background)
-    thr = max(6.0 * sigma, 0.08 * bg, 3.0)
+    # A pin is a specular bar, much brighter than the diffuse surfaces around it; a wire seen
+    # against a dark background is a wide, faintly shaded bar, which this rejects.
+    thr = max(6.0 * sigma, 0.4 * bg, 3.0)
     if peak < thr:
         return StripReading(False, noise=sigma)
     level = float(mid[0:2, xp].mean()) - bg
-    if level < thr:
+    if level < max(thr, 0.8 * bg):
         return StripReading(False, noise=sigma)
     # Bar strength down the pin's centre columns (linear background from the two sides).
     x_lo, x_hi = max(xp - 1, 0), min(xp + 2, mid.shape[1])

@@ -21,7 +21,7 @@ from pinsert.errors import ConfigError, HalError
 from pinsert.hal.interfaces import FixtureState, Frame, GripperState, MotionState, Vec3
 from pinsert.skill import Param, PortInformation, Status
 from pinsert.skills.base import CellSkill
-from pinsert.skills.support import ImageServo, ServoSettings, ServoState
+from pinsert.skills.support import AxisTrack, ImageServo, ServoSettings, ServoState
 from pinsert.skills.types import GraspInfo, ImageGains, Reference, ServoPoint
 
 __all__ = [
@@ -319,25 +319,44 @@ def _led_point(frame: Frame, use: str) -> tuple[float, float] | None:
     return tuple(blob.bottom if use == "bottom" else blob.centroid)  # type: ignore[return-value]
 
 
+def _led_reference(centroid: tuple[float, float], use: str, led_radius_mm: float, down_px_per_mm: float
+                   ) -> tuple[float, float]:
+    """Reference point 1 from the LED's image.
+
+    The LED is a lit sphere resting on the pin's end, so its image's centroid is the image
+    of a point one LED radius above the end, whatever the halo or saturation (both are
+    symmetric). The end's image is that centroid moved down by the radius times the image
+    gain the cell measured itself: a tool dimension and a self-measured number, no
+    calibration.
+    """
+    if use != "centre":
+        return centroid
+    return (centroid[0], centroid[1] + led_radius_mm * down_px_per_mm)
+
+
 class LedTouch(CellSkill):
     """Lower the LED pin onto the connector face until the fingertips feel it: reference point 1.
 
     The LED's image at contact is reference point 1, at surface height; strip 1 lies
-    ``strip_offset_px`` above it. While the LED pin is over the face, the skill also moves
-    it a known distance on each axis and watches its image move, so the cell knows its own
-    image gains (pixels per millimetre of each axis) without any calibration.
+    ``strip_offset_px`` above it. The cell also learns its own image gains (pixels per
+    millimetre of each axis) without any calibration: the vertical gain from the LED's image
+    during the last millimetres of the descent, the wrist gains from two short moves after
+    the touch.
     """
 
     PARAMETERS = {
-        "approach_speed": Param(float, 10.0, "descent speed until near the face, mm/s", min=0.1),
-        "touch_speed": Param(float, 2.0, "descent speed near the face, mm/s", min=0.05),
-        "contact_force": Param(float, 0.25, "total fingertip force that means contact, N", min=0.01),
+        "approach_speed": Param(float, 15.0, "descent speed until just above the highest possible face, mm/s",
+                                min=0.1),
+        "touch_speed": Param(float, 2.5, "descent speed near the face, mm/s", min=0.05),
+        "contact_force": Param(float, 0.4, "mean total fingertip force over 5 ms that means contact, N",
+                               min=0.05),
         "max_force": Param(float, 3.0, "force at which the touch is aborted, N", min=0.1),
         "clearance": Param(float, 4.0, "start this far above the highest possible face, mm", min=0.5),
         "strip_offset_px": Param(float, 30.0, "strip 1 lies this many px above the reference", min=4.0),
-        "probe_mm": Param(float, 2.0, "distance of the gain-measuring moves, mm", min=0.2),
-        "reference_point": Param(str, "bottom", "which point of the LED blob is the reference",
-                                 choices=("bottom", "centroid")),
+        "probe_mm": Param(float, 2.0, "distance of the wrist gain-measuring moves, mm", min=0.2),
+        "reference_point": Param(
+            str, "centre", "the reference: the LED's centre moved down by its radius (centre), or the blob's "
+            "centroid or bottom point", choices=("centre", "centroid", "bottom")),
     }
     INPUT_PORTS = {
         "connector": _port(str, "connector type name or layout file"),
@@ -346,7 +365,7 @@ class LedTouch(CellSkill):
     OUTPUT_PORTS = {"reference": _port(Reference, "the self-taught reference point and image gains")}
 
     def start(self) -> None:
-        """Move above the touch point."""
+        """Plan the move above the touch point."""
         layout = resolve_connector(self.get_input("connector"))
         grasp: GraspInfo = self.get_input("grasp")
         poses = self.c.stations.poses()
@@ -354,22 +373,29 @@ class LedTouch(CellSkill):
         self._axis_z = poses.fixture.z + layout.reference_touch[1]
         led_len = float(self.options("led_protrusion_mm", 20.0))
         height_tol = float(self.options("surface_height_tolerance_mm", 2.0))
-        self._start_y = poses.fixture.y + height_tol + led_len + self.params["clearance"]
+        highest_touch = poses.fixture.y + height_tol + led_len
+        self._start_y = highest_touch + self.params["clearance"]
+        self._slow_y = highest_touch + 0.5
         self._lowest_y = poses.fixture.y - 2 * height_tol + led_len - 3.0
-        self._target = Vec3(self._axis_x, self._start_y, self._axis_z - grasp.offset_mm)
-        robot = self.c.robot
-        here = robot.position()
-        self._plan = [Vec3(here.x, max(here.y, self._start_y), here.z), self._target]
+        target = Vec3(self._axis_x, self._start_y, self._axis_z - grasp.offset_mm)
+        here = self.c.robot.position()
+        self._plan = [Vec3(here.x, max(here.y, self._start_y), here.z), target]
+        self._track = AxisTrack(self.c.robot.y)
+        self._descent: list[tuple[float, float]] = []
+        self._probe: list[tuple[str, float, float]] = []
         for f in self.c.forces:
             f.tare()
         self.set_phase("moving above the touch point", 10.0)
-        self._probe: list[tuple[str, float, float]] = []
 
-    def _force(self) -> float:
-        return float(sum(f.latest().force for f in self.c.forces))
+    def _mean_force(self, seconds: float = 0.005) -> float:
+        total = 0.0
+        for f in self.c.forces:
+            h = f.history(seconds)
+            total += float(np.mean(h[:, 1])) if len(h) else f.latest().force
+        return total
 
     def step(self) -> Status:
-        """Approach, touch, look, then measure the gains."""
+        """Approach, touch, look, then measure the wrist gains."""
         robot = self.c.robot
         phase = self.phase
         if phase == "moving above the touch point":
@@ -381,21 +407,33 @@ class LedTouch(CellSkill):
                 for ax in (robot.x, robot.y, robot.z):
                     self.motion.started(ax)
                 return Status.RUNNING
-            self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
-            self.set_phase("touching", 30.0)
+            self.motion.move_to(robot.y, self._slow_y, self.params["approach_speed"])
+            self.set_phase("approaching", 10.0)
             return Status.RUNNING
-        if phase == "touching":
-            force = self._force()
+        if phase in ("approaching", "touching"):
+            self._track.sample(self.now())
+            force = self._mean_force()
             if force >= self.params["contact_force"]:
                 robot.y.stop()
                 self.set_phase("stopping on contact", 2.0)
                 return Status.RUNNING
+            if phase == "approaching":
+                if robot.y.state() is MotionState.IDLE:
+                    self.want_frame_after()
+                    self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
+                    self.set_phase("touching", 30.0)
+                return Status.RUNNING
+            frame = self.fresh_frame()
+            if frame is not None:
+                point = _led_point(frame, "centroid")
+                if point is not None:
+                    self._descent.append((self._track.at(frame.timestamp), point[1]))
             if robot.y.state() is MotionState.IDLE:
                 return self.fail("the LED pin never touched the face within its travel (connector missing?)")
             return Status.RUNNING
         if phase == "stopping on contact":
-            if self._force() > self.params["max_force"]:
-                return self.fail(f"contact force {self._force():.2f} N above {self.params['max_force']} N")
+            if self._mean_force(0.002) > self.params["max_force"]:
+                return self.fail(f"contact force {self._mean_force(0.002):.2f} N above {self.params['max_force']} N")
             if robot.y.state() is not MotionState.IDLE:
                 return Status.RUNNING
             self._contact_y = robot.y.position()
@@ -406,20 +444,18 @@ class LedTouch(CellSkill):
             frame = self.fresh_frame()
             if frame is None:
                 return Status.RUNNING
-            point = _led_point(frame, self.params["reference_point"])
+            use = self.params["reference_point"]
+            point = _led_point(frame, "bottom" if use == "bottom" else "centroid")
             if point is None:
                 return self.fail("the LED is not visible in the image")
             self._ref_image = point
             if self.journal is not None:
                 self.journal.debug_frame("led_touch", frame.image, reference=point)
-            # lift a little off the face before probing the gains
             self._probe_plan = [
                 ("up", robot.y, self._contact_y + 1.0),
-                ("y", robot.y, self._contact_y + 1.0 + self.params["probe_mm"]),
                 ("x", self.c.wrist.x, self.c.wrist.x.position() + self.params["probe_mm"]),
                 ("z", self.c.wrist.z, self.c.wrist.z.position() - self.params["probe_mm"]),
             ]
-            self._probe_base: tuple[float, float] | None = None
             self.set_phase("probing gains", 20.0)
             self._probe_state = "move"
             return Status.RUNNING
@@ -458,11 +494,25 @@ class LedTouch(CellSkill):
         self._probe_state = "move"
         return Status.RUNNING
 
+    def _down_gain(self) -> float | None:
+        """Rows per mm of descent, fitted to the LED's image over the last 3 mm above the face."""
+        pts = [(y, r) for y, r in self._descent if y - self._contact_y <= 3.0]
+        if len(pts) < 6:
+            return None
+        ys = np.array([p[0] for p in pts])
+        rows = np.array([p[1] for p in pts])
+        if ys.max() - ys.min() < 1.0:
+            return None
+        slope = float(np.polyfit(ys, rows, 1)[0])
+        return -slope
+
     def _finish_probe(self) -> Status:
         pts = {label: (x, y) for label, x, y in self._probe}
         d = self.params["probe_mm"]
-        down = (pts["y"][1] - pts["up"][1]) / -d  # rows gained per mm down (y went up by d)
-        right = (pts["x"][0] - pts["y"][0]) / d
+        down = self._down_gain()
+        if down is None:
+            return self.fail("too few frames of the LED during the descent to measure the vertical image gain")
+        right = (pts["x"][0] - pts["up"][0]) / d
         forward = (pts["z"][1] - pts["x"][1]) / d
         forward_col = (pts["z"][0] - pts["x"][0]) / d
         if not (down > 0 and right > 0 and forward > 0):
@@ -471,8 +521,10 @@ class LedTouch(CellSkill):
                 f"forward {forward:.2f} px/mm): is the camera where the cell config says?"
             )
         gains = ImageGains(down, forward, right, forward_col)
+        ref_image = _led_reference(self._ref_image, self.params["reference_point"],
+                                   float(self.options("led_radius_mm", 0.8)), down)
         self._reference = Reference(
-            image=(float(self._ref_image[0]), float(self._ref_image[1])),
+            image=(float(ref_image[0]), float(ref_image[1])),
             axis_x=self._axis_x,
             axis_z=self._axis_z,
             contact_y=self._contact_y,
@@ -481,7 +533,7 @@ class LedTouch(CellSkill):
             taught_at=self.now(),
         )
         self.feedback_message = (
-            f"reference at ({self._ref_image[0]:.2f}, {self._ref_image[1]:.2f}) px; gains "
+            f"reference at ({ref_image[0]:.2f}, {ref_image[1]:.2f}) px; gains "
             f"down {down:.3f}, forward {forward:.3f}, right {right:.3f} px/mm"
         )
         poses = self.c.stations.poses()
@@ -546,10 +598,11 @@ class MoveAboveReference(CellSkill):
 # --------------------------------------------------------------------------------------
 def _tip_row(frame: Frame, column: float, half_width: float, max_row: float) -> float | None:
     h, w = frame.image.shape
-    roi = (max(0, int(column - half_width)), 0, min(w, int(column + half_width) + 1), min(h, int(max_row) + 1))
-    if roi[2] - roi[0] < 3 or roi[3] < 3:
+    x0, x1 = max(0.0, column - half_width), min(w - 1.0, column + half_width)
+    y1 = min(h - 1.0, max_row)
+    if x1 - x0 < 3 or y1 < 3:
         return None
-    obs = vision.find_pin(frame.image, roi=roi)
+    obs = vision.find_pin(frame.image, roi=vision.Window(x0, 0.0, x1, y1))
     if obs is None:
         return None
     return float(obs.tip[1])
@@ -672,11 +725,31 @@ def _hole_image(holes: vision.HoleAnalysis, hole: int) -> tuple[float, float]:
     raise KeyError(hole)
 
 
-def _strip2_row(ref: Reference, holes: vision.HoleAnalysis, hole: int) -> float:
-    """Row of the tip that puts it at the hole's zw (strip 2), corrected for perspective."""
-    x, y = _hole_image(holes, hole)
-    offset = geometry.strip_offset(holes.homography, ref.image, (x, y), ref.strip_offset_px)
-    return y - offset
+def strip_target(
+    ref: Reference, holes: vision.HoleAnalysis, hole: int, image_size: tuple[int, int], perspective: str
+) -> tuple[tuple[float, float], geometry.StripTarget]:
+    """The hole's image and where the tip's image must be to be over it (strip 2).
+
+    ``perspective``: ``"none"`` is the report's rule (strip 2 the same offset above the hole
+    as strip 1 above the reference); ``"depth"`` scales the offset by the depth ratio the
+    face homography gives; ``"full"`` also corrects the x alignment for the vertical's
+    vanishing point, estimated from the homography with the principal point at the image
+    centre. None of them needs a calibrated number.
+    """
+    hx, hy = _hole_image(holes, hole)
+    if perspective == "none" or holes.homography is None:
+        return (hx, hy), geometry.StripTarget(ref.strip_offset_px, 0.0, math.nan, math.nan)
+    h = np.asarray(holes.homography, dtype=float)
+    hinv = np.linalg.inv(h)
+    ref_uv = geometry.apply_homography(hinv, [ref.image])[0]
+    hole_uv = geometry.apply_homography(hinv, [(hx, hy)])[0]
+    w, hh = image_size
+    pp = ((w - 1) / 2.0, (hh - 1) / 2.0) if perspective == "full" else None
+    return (hx, hy), geometry.strip_target(h, ref_uv, hole_uv, ref.strip_offset_px, principal_point=pp)
+
+
+_PERSPECTIVE = Param(str, "full", "strip-2 rule: none (the report's), depth, or full perspective correction",
+                     choices=("none", "depth", "full"))
 
 
 class AdvanceToStrip(_ServoSkill):
@@ -685,6 +758,7 @@ class AdvanceToStrip(_ServoSkill):
     PARAMETERS = {
         "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
         "creep_speed": Param(float, 1.0, "wrist speed in the last pixels, mm/s", min=0.01),
+        "perspective": _PERSPECTIVE,
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
@@ -700,11 +774,11 @@ class AdvanceToStrip(_ServoSkill):
         holes: vision.HoleAnalysis = self.get_input("holes")
         hole = self.get_input("hole")
         try:
-            self._hole_xy = _hole_image(holes, hole)
+            (hx, hy), st = strip_target(ref, holes, hole, self.c.camera.resolution, self.params["perspective"])
         except KeyError:
             self.failure_reason = f"hole {hole} is not in the connector's layout"
             return
-        self._target = _strip2_row(ref, holes, hole)
+        self._target = hy - st.offset_px
         self._ref = ref
         # the pin's column drifts a little as it comes forward; follow it from the last frame
         self._col = ref.image[0]
@@ -712,8 +786,8 @@ class AdvanceToStrip(_ServoSkill):
         def measure(frame: Frame) -> float | None:
             h, w = frame.image.shape
             half = self.params["window_px"]
-            roi = (max(0, int(self._col - half)), 0, min(w, int(self._col + half) + 1),
-                   min(h, int(self._target + 25) + 1))
+            roi = vision.Window(max(0.0, self._col - half), 0.0, min(w - 1.0, self._col + half),
+                                min(h - 1.0, self._target + 25))
             obs = vision.find_pin(frame.image, roi=roi)
             if obs is None:
                 return None
@@ -752,6 +826,7 @@ class SidestepToHole(_ServoSkill):
         "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
         "creep_speed": Param(float, 1.0, "wrist speed in the last pixels, mm/s", min=0.01),
         "band_px": Param(float, 4.0, "height of the strip in which the x centroid is measured, px", min=1.0),
+        "perspective": _PERSPECTIVE,
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
@@ -769,12 +844,12 @@ class SidestepToHole(_ServoSkill):
         hole = self.get_input("hole")
         strip2: ServoPoint = self.get_input("strip2")
         try:
-            hx, hy = _hole_image(holes, hole)
+            (hx, _), st = strip_target(ref, holes, hole, self.c.camera.resolution, self.params["perspective"])
         except KeyError:
             self.failure_reason = f"hole {hole} is not in the connector's layout"
             return
         tip_row = strip2.tip[1]
-        self._target = hx + geometry.strip_x_correction(holes.homography, (hx, hy), tip_row)
+        self._target = hx + st.x_shift_px
         band = self.params["band_px"]
         width = self.c.camera.resolution[0]
         self._strip = vision.Strip(y=tip_row - band - 1.0, height=band, x0=0.0, x1=float(width - 1))

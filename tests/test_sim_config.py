@@ -65,7 +65,7 @@ def test_a_failure_halfway_closes_what_was_opened(tmp_path, monkeypatch):
     [
         ("    robto: {}\n", "robto", r"unknown key 'robto'.*did you mean 'robot'"),
         ("    wrist:\n      x: {max_speed: -3}\n", "max_speed", r"'backends.sim.wrist.x.max_speed' must be > 0"),
-        ("    platform: {radius: fast}\n", "radius", r"must be a number, got a string"),
+        ("    platform: {radius: fast}\n", "{radius: fast}", r"must be a number, got a string"),
         ("    lights: {back: {level: 1.5}}\n", "level", r"must be in \[0, 1\]"),
         ("    camera: {focal_lenght: 50}\n", "focal_lenght", r"did you mean 'focal_length'"),
         ("    fixture: {rotation_error: [1, 2]}\n", "rotation_error", r"must be a number, got a list"),

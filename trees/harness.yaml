@@ -9,7 +9,7 @@ include: [lib/procedure.yaml]
 inputs:
   connector: {type: str, default: circular13}
   wires: {type: list, default: [1]}
-  pin_type: {type: str, default: default}
+  pin_type: {type: str, default: silver_064}
   pin_length_min: {type: float, default: 10.0}
   pin_length_max: {type: float, default: 40.0}
 root:

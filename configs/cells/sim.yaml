@@ -8,6 +8,9 @@ clock: sim                # simulated time: the runner advances it, nothing slee
 tick_hz: 1000             # behaviour-tree ticks per second of cell time
 options:
   force_limit_n: 10.0     # the force the cell must never exceed, N
+  led_protrusion_mm: 20.0 # the LED pin tool's protrusion from the fingertips (a tool dimension), mm
+  led_radius_mm: 0.8      # radius of the LED sphere on the LED pin's end (a tool dimension), mm
+  surface_height_tolerance_mm: 2.0   # how far the face may lie from the fixture's nominal height, mm
 stations:                 # the cell's taught robot positions (robot = world coordinates), mm
   fixture: [0, 12, 0]     # nominal connector face centre (the real pose is uncertain around it)
   feeder: [60, 40, -30]   # where the fingers close to pick a production pin

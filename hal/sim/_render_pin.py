@@ -42,8 +42,10 @@ class Finish:
 FINISHES: dict[str, Finish] = {
     "silver": Finish(0.30, 1.2, 16.0),
     "gold": Finish(0.15, 0.6, 16.0),
+    "black": Finish(0.04, 0.08, 8.0),
 }
-"""The pin finishes: gold reflects about half as much as silver (and, in grey, is darker)."""
+"""The pin finishes: gold reflects about half as much as silver (and, in grey, is darker);
+black is the LED pin's anodised body, so that only its LED is bright."""
 
 
 @dataclass

@@ -117,6 +117,7 @@ class LedPinState(PinState):
 
     diameter: float = 1.5
     length: float = 30.0
+    finish: str = "black"
     led_on: bool = True
     led_level: float = 1.0
     led_diameter: float = 1.6

@@ -10,6 +10,8 @@ import logging
 import time
 from typing import Any, ClassVar
 
+from py_trees.ports import NoDataAvailable
+
 from pinsert.clock import Clock
 from pinsert.skill import Param, PortInformation, Skill, Status
 
@@ -165,7 +167,7 @@ class Count(Skill):
         """Increment, then SUCCESS."""
         try:
             current = self.get_last_output("count")
-        except Exception:
+        except NoDataAvailable:
             current = self.get_input("start")
         self._set_output("count", current + self.params["step"])
         self.feedback_message = f"count {current + self.params['step']}"

@@ -139,8 +139,11 @@ def beams_from_grasp(theta_deg: float, offset_mm: float, radius_mm: float) -> tu
     if abs(offset_mm) >= r:
         raise GeometryError(f"offset |c| = {abs(offset_mm)} mm must be below the platform radius {r} mm")
     a = math.degrees(math.acos(offset_mm / r))
-    phi1 = 180.0 - theta_deg - a
-    phi2 = a - theta_deg
+    # Rounding at the ends of the sweep (a reading of exactly 0 or 180 deg) is not an error.
+    phi1 = min(max(180.0 - theta_deg - a, 0.0), 180.0) if -1e-9 <= 180.0 - theta_deg - a <= 180.0 + 1e-9 else (
+        180.0 - theta_deg - a
+    )
+    phi2 = min(max(a - theta_deg, 0.0), 180.0) if -1e-9 <= a - theta_deg <= 180.0 + 1e-9 else a - theta_deg
     for name, p in (("phi1", phi1), ("phi2", phi2)):
         if not 0.0 <= p <= 180.0:
             raise GeometryError(

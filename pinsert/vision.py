@@ -694,15 +694,16 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
         return _NO_PIN
     a = image[r0:r1, c0:c1].astype(np.int16)
     mid = a[:, k:-k]
-    side_max = np.maximum(a[:, : -2 * k], a[:, 2 * k :])
-    resp = mid - side_max
-    top = resp[0] + resp[1]
+    left = a[:, : -2 * k]
+    right = a[:, 2 * k :]
+    top = (mid[:2] - np.maximum(left[:2], right[:2])).sum(axis=0)
     xp = int(top.argmax())
     peak = float(top[xp]) * 0.5
     sigma = _noise_sigma(a)
-    lo = max(xp - 3 * k, 0)
-    hi = xp + 3 * k + 1
-    bg = float(np.median(a[0:2, lo + k : hi + k])) if background is None else float(background)
+    if background is None:
+        bg = min(float(left[0:2, xp].mean()), float(right[0:2, xp].mean()))
+    else:
+        bg = float(background)
     # A pin is a specular bar, much brighter than the diffuse surfaces around it; a wire seen
     # against a dark background is a wide, faintly shaded bar, which this rejects.
     thr = max(6.0 * sigma, 0.4 * bg, 3.0)
@@ -711,11 +712,11 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     level = float(mid[0:2, xp].mean()) - bg
     if level < max(thr, 0.8 * bg):
         return StripReading(False, noise=sigma)
-    # Bar strength down the pin's centre columns (linear background from the two sides).
-    x_lo, x_hi = max(xp - 1, 0), min(xp + 2, mid.shape[1])
-    cols = mid[:, x_lo:x_hi].astype(np.float64)
-    sides = 0.5 * (a[:, x_lo : x_hi - 0].astype(np.float64) + a[:, x_lo + 2 * k : x_hi + 2 * k])
-    s = (cols - sides).sum(axis=1).tolist()
+    # Bar strength (twice, linear background from the two sides) around the pin's column.
+    wlo, whi = max(xp - (k - 1), 0), min(xp + k, mid.shape[1])
+    lin = 2 * mid[:, wlo:whi] - left[:, wlo:whi] - right[:, wlo:whi]
+    c = xp - wlo
+    s = lin[:, max(c - 1, 0) : c + 2].sum(axis=1).tolist()
     full = (s[0] + s[1] + s[2]) / 3.0 if s[2] > 0.5 * s[0] else 0.5 * (s[0] + s[1])
     if full <= 0 or s[2] < 0.3 * full:
         return StripReading(False, noise=sigma)
@@ -742,13 +743,9 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     b1 = min(math.floor(strip.bottom - 0.5) - r0 + 1, run if tip_y is not None else n)
     if b1 <= b0:
         b0, b1 = 0, max(min(run, 2), 1)
-    wlo, whi = max(xp - (k - 1), 0), min(xp + k, mid.shape[1])
-    band = mid[b0:b1, wlo:whi].astype(np.float64)
-    lin = band - 0.5 * (a[b0:b1, wlo:whi].astype(np.float64) + a[b0:b1, wlo + 2 * k : whi + 2 * k])
-    np.clip(lin, 0.0, None, out=lin)
-    colw = lin.sum(axis=0)
+    colw = np.clip(lin[b0:b1], 0, None).sum(axis=0)
     tot = float(colw.sum())
-    xc = c0 + k + wlo + float((colw * np.arange(colw.size)).sum()) / tot if tot > 0 else None
+    xc = c0 + k + wlo + float(colw @ np.arange(colw.size)) / tot if tot > 0 else None
     return StripReading(
         present=True,
         tip_in=tip_in,

@@ -6,6 +6,7 @@ A job file (``configs/jobs/*.yaml``)::
     job: demo                          # the job's name (this key marks a job file)
     connector: circular13              # a name in configs/connectors/, or a layout file
     tree: ../../trees/harness.yaml     # optional; relative to this file
+    order: back_to_front               # or as_given (default back_to_front: see load_job)
     pin: {type: silver_064, protrusion_mm: [10, 40]}
     wires:
       - {wire: W1, hole: 1}
@@ -85,7 +86,8 @@ def load_job(path: str | Path) -> Job:
     """
     p = Path(path)
     d = yamlio.load_mapping(p)
-    yamlio.check_keys(d, ["pinsert_job", "job", "description", "connector", "tree", "pin", "wires"], "a job")
+    yamlio.check_keys(d, ["pinsert_job", "job", "description", "connector", "tree", "pin", "wires", "order"],
+                      "a job")
     spec = yamlio.get(d, "pinsert_job", int)
     if spec != SPEC:
         raise ConfigError(f"unsupported job format {spec}; this pinsert reads pinsert_job: {SPEC}",
@@ -138,6 +140,13 @@ def load_job(path: str | Path) -> Job:
             raise ConfigError(f"hole {hole} is used by two wires", item.where("hole"))
         seen.add(hole)
         wires.append(Wire(yamlio.get(item, "wire", str, f"W{i + 1}"), hole))
+    order = yamlio.get(d, "order", str, "back_to_front")
+    if order not in ("back_to_front", "as_given"):
+        raise ConfigError(f"'order' must be back_to_front or as_given, got '{order}'", d.where("order"))
+    if order == "back_to_front":
+        # A wire hides what stands behind it in the camera's view: insert the holes farthest
+        # from the camera first, so that no wire stands in front of a hole still to be done.
+        wires.sort(key=lambda w: -layout.hole(w.hole).v)
     return Job(name, p, connector, tree, yamlio.get(pin, "type", str, "default"),
                (protrusion[0], protrusion[1]), tuple(wires))
 
@@ -224,8 +233,9 @@ def run_job(
         bar = _Progress(len(job.wires), progress)
         journal.on_wire_end.append(bar.wire_end)
         if oracle is not None:
-            journal.on_wire_begin.append(lambda e: oracle.begin_insertion())
-            journal.on_wire_end.append(lambda e: e.truth.update(oracle.insertion_truth()))
+            truth = _WireTruth(oracle)
+            journal.on_wire_begin.append(truth.begin)
+            journal.on_wire_end.append(truth.end)
         watchdog = ForceWatchdog(cell)
 
         def count(_: Any) -> None:
@@ -256,13 +266,36 @@ def run_job(
             if log_ctx is not None:
                 log_ctx.close()
         cell_time = cell.clock.now()
-        peak_truth = oracle.peak_force() if oracle is not None else None
+        peak_truth = oracle.max_force() if oracle is not None else None
     wall = time.perf_counter() - wall0
     results = _results(job, cell_file, seed, journal, wall, cell_time, str(result.status.value), result.reason)
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+class _WireTruth:
+    """Ground truth of each wire from the simulator's oracle (the report's lateral-error column)."""
+
+    def __init__(self, oracle: Any) -> None:
+        self.oracle = oracle
+        self._inserted = 0
+        self._entry: float | None = None
+
+    def begin(self, entry: WireEntry) -> None:
+        self._inserted = len(self.oracle.inserted())
+        self._entry = self.oracle.lateral_error_at_entry()
+
+    def end(self, entry: WireEntry) -> None:
+        pins = self.oracle.inserted()
+        if len(pins) > self._inserted:
+            entry.truth["lateral_error_mm"] = pins[-1].entry_error
+            entry.truth["seated"] = pins[-1].seated
+            entry.truth["depth_mm"] = pins[-1].depth
+        else:
+            err = self.oracle.lateral_error_at_entry()
+            entry.truth["lateral_error_mm"] = err if err != self._entry else None
 
 
 def _oracle(cell: Any) -> Any:

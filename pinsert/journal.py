@@ -119,7 +119,13 @@ class Journal:
         path = self.out_dir / "frames" / f"{prefix}_{phase}.png"
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            bgr = debugview.draw(image, text=f"{prefix} {phase} t={self.clock.now():.3f}s", **overlays)
+            holes = overlays.pop("holes", None)
+            if holes is not None and not isinstance(holes, dict):  # a HoleAnalysis
+                overlays.setdefault("window", holes.window)
+                overlays.setdefault("mark", holes.mark)
+                overlays["predicted"] = {k: v for k, v in holes.predicted.items() if k not in holes.found}
+                holes = holes.found
+            bgr = debugview.draw(image, holes=holes, text=f"{prefix} {phase} t={self.clock.now():.3f}s", **overlays)
             debugview.save_png(path, bgr)
             self.frames_written.append(path)
         except Exception as exc:  # noqa: BLE001 - a debug picture never stops the cell

@@ -30,12 +30,15 @@ class ForceWatchdog:
         self.tripped_at: float | None = None
         self.peak = 0.0
         self.errors = 0
+        self.seen_sample = False
 
     def __call__(self, *_: Any) -> None:
         """Check the force once (called before every tick)."""
         try:
             total = sum(f.latest().force for f in self.cell.forces)
         except HalError as exc:
+            if not self.seen_sample:
+                return  # nothing sampled yet (the run has just started): nothing moves either
             # a stale or faulted sensor cannot vouch for the force: stop the vertical motion
             self.errors += 1
             if self.errors == 1 or self.errors % 1000 == 0:
@@ -46,6 +49,7 @@ class ForceWatchdog:
                 pass
             return
         self.errors = 0
+        self.seen_sample = True
         self.peak = max(self.peak, total)
         if total >= self.trip:
             if self.tripped_at is None:

@@ -548,28 +548,72 @@ class LedTouch(CellSkill):
 # --------------------------------------------------------------------------------------
 # 6. above the reference, high enough for the longest pin
 # --------------------------------------------------------------------------------------
+def clear_column_offset(
+    ref: Reference, holes: vision.HoleAnalysis | None, occupied: list[int], clearance_px: float, width: int,
+    step_mm: float = 0.5, max_mm: float = 8.0,
+) -> float:
+    """The smallest sideways offset (mm of ``xw``) of the descent that no inserted wire hides.
+
+    A wire rises from each occupied hole and hides what lies behind it in its image column.
+    The image row of a point does not depend on its ``xw`` (the camera has no roll), so strip 1
+    works the same at any ``xw`` along the reference's ``zw``: the descent moves sideways until
+    its column is ``clearance_px`` from every wire's column. Pixels and the measured gain only.
+    """
+    if not occupied or holes is None:
+        return 0.0
+    wire_cols = []
+    for n in occupied:
+        xy = holes.found.get(n) or holes.predicted.get(n)
+        if xy is not None:
+            wire_cols.append(xy[0])
+    candidates = [0.0]
+    k = 1
+    while k * step_mm <= max_mm:
+        candidates += [k * step_mm, -k * step_mm]
+        k += 1
+    for dx in candidates:
+        col = ref.image[0] + dx * ref.gains.right_px_per_mm
+        if not clearance_px <= col <= width - 1 - clearance_px:
+            continue
+        if all(abs(col - wc) >= clearance_px for wc in wire_cols):
+            return dx
+    return 0.0
+
+
 class MoveAboveReference(CellSkill):
-    """Bring the pin's axis above reference point 1, high enough that the longest pin's tip clears strip 1."""
+    """Bring the pin's axis above reference point 1, high enough that the longest pin's tip clears strip 1.
+
+    When wires already stand in front of the reference, the pin goes to the same ``zw`` but
+    sideways of them (``descent_dx``), where the camera still sees it.
+    """
 
     PARAMETERS = {
         "margin_mm": Param(float, 3.0, "extra height above strip 1 for the longest pin, mm", min=0.0),
+        "clearance_px": Param(float, 22.0, "keep the pin's image this far from an inserted wire's column, px",
+                              min=0.0),
     }
     INPUT_PORTS = {
         "reference": _port(Reference, "the taught reference"),
         "grasp": _port(GraspInfo, "the production pin's measured grasp"),
         "pin_length_max": _port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+        "holes": _port(vision.HoleAnalysis, "hole images (to see where wires stand)", required=False),
+        "occupied": _port(list, "holes that already hold a wire", required=False, default=[]),
     }
-    OUTPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS = {"descent_dx": _port(float, "sideways offset of the descent from the reference, mm")}
 
     def start(self) -> None:
         """Plan: wrist to zero, up, across, down to the start height."""
         ref: Reference = self.get_input("reference")
+        holes = self.get_input("holes") if self.blackboard_client.exists("holes") else None
+        dx = clear_column_offset(ref, holes, list(self.get_input("occupied")), self.params["clearance_px"],
+                                 self.c.camera.resolution[0])
+        self._set_output("descent_dx", dx)
         grasp: GraspInfo = self.get_input("grasp")
         led_len = float(self.options("led_protrusion_mm", 20.0))
         strip_h = ref.strip_offset_px / ref.gains.down_px_per_mm
         surface_y = ref.contact_y - led_len  # robot y that puts a tip of zero protrusion on the face
         y = surface_y + self.get_input("pin_length_max") + strip_h + self.params["margin_mm"]
-        target = Vec3(ref.axis_x, y, ref.axis_z - grasp.offset_mm)
+        target = Vec3(ref.axis_x + dx, y, ref.axis_z - grasp.offset_mm)
         here = self.c.robot.position()
         safe = max(self.c.stations.poses().safe_height, y, here.y)
         self._plan = [Vec3(here.x, safe, here.z), Vec3(target.x, safe, target.z), target]
@@ -658,7 +702,7 @@ class _ServoSkill(CellSkill):
 _SERVO_PARAMS = {
     "creep_px": Param(float, 6.0, "creep within this many px of the target", min=0.0),
     "tolerance_px": Param(float, 0.12, "done when the residual at rest is within this, px", min=0.01),
-    "window_px": Param(float, 40.0, "half-width of the image column band searched for the pin, px", min=5.0),
+    "window_px": Param(float, 12.0, "half-width of the image column band searched for the pin, px", min=5.0),
 }
 
 
@@ -675,6 +719,8 @@ class DescendToStrip(_ServoSkill):
         "reference": _port(Reference, "the taught reference"),
         "pin_length_min": _port(float, "shortest pin protrusion the job allows, mm", required=False, default=10.0),
         "pin_length_max": _port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+        "descent_dx": _port(float, "sideways offset of the descent from the reference, mm", required=False,
+                            default=0.0),
     }
     OUTPUT_PORTS = {"strip1": _port(ServoPoint, "where the tip reached strip 1")}
 
@@ -684,7 +730,8 @@ class DescendToStrip(_ServoSkill):
         self._ref = ref
         travel = self.get_input("pin_length_max") - self.get_input("pin_length_min") + 8.0
         target = ref.strip1_row
-        col = ref.image[0]
+        col = ref.image[0] + self.get_input("descent_dx") * ref.gains.right_px_per_mm
+        self._col = col
 
         def measure(frame: Frame) -> float | None:
             return _tip_row(frame, col, self.params["window_px"], target + 25)
@@ -711,8 +758,8 @@ class DescendToStrip(_ServoSkill):
 
     def finished(self) -> Status:
         ref = self._ref
-        tip = (ref.image[0], float(self.servo.last_value or math.nan))
-        self._set_output("strip1", self.end_point(tip, (ref.image[0], ref.strip1_row), self.servo.residual))
+        tip = (self._col, float(self.servo.last_value or math.nan))
+        self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual))
         self.feedback_message = f"tip on strip 1 (residual {self.servo.residual:+.3f} px)"
         return Status.SUCCESS
 
@@ -765,6 +812,7 @@ class AdvanceToStrip(_ServoSkill):
         "reference": _port(Reference, "the taught reference"),
         "holes": _port(vision.HoleAnalysis, "hole images"),
         "hole": _port(int, "the target hole's number"),
+        "strip1": _port(ServoPoint, "where the tip reached strip 1", required=False),
     }
     OUTPUT_PORTS = {"strip2": _port(ServoPoint, "where the tip reached strip 2")}
 
@@ -781,7 +829,8 @@ class AdvanceToStrip(_ServoSkill):
         self._target = hy - st.offset_px
         self._ref = ref
         # the pin's column drifts a little as it comes forward; follow it from the last frame
-        self._col = ref.image[0]
+        strip1 = self.get_input("strip1") if self.blackboard_client.exists("strip1") else None
+        self._col = strip1.tip[0] if strip1 is not None else ref.image[0]
 
         def measure(frame: Frame) -> float | None:
             h, w = frame.image.shape

@@ -157,14 +157,23 @@ class BeginWire(CellSkill):
 
 
 class RecordInserted(CellSkill):
-    """Close the wire's record: inserted."""
+    """Close the wire's record: inserted; add its hole to the holes that hold a wire."""
 
     PARAMETERS: dict[str, Param] = {}
-    INPUT_PORTS = {"peak_force": _port(float, "peak insertion force, N", required=False, default=0.0)}
-    OUTPUT_PORTS: dict[str, PortInformation] = {}
+    INPUT_PORTS = {
+        "peak_force": _port(float, "peak insertion force, N", required=False, default=0.0),
+        "hole": _port(int, "the wire's hole", required=False, default=-1),
+        "occupied": _port(list, "holes that held a wire before this one", required=False, default=[]),
+    }
+    OUTPUT_PORTS = {"now_occupied": _port(list, "holes that hold a wire now")}
 
     def step(self) -> Status:
         """Record."""
+        hole = self.get_input("hole")
+        occupied = list(self.get_input("occupied"))
+        if hole >= 0 and hole not in occupied:
+            occupied.append(hole)
+        self._set_output("now_occupied", occupied)
         if self.journal is not None:
             self.journal.finish_wire(True, None, self.get_input("peak_force"))
         return Status.SUCCESS

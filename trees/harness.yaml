@@ -29,3 +29,4 @@ root:
           pin_type: "{pin_type}"
           pin_length_min: "{pin_length_min}"
           pin_length_max: "{pin_length_max}"
+          occupied: "{occupied}"

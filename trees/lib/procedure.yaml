@@ -80,6 +80,7 @@ subtrees:
       pin_type: {type: str, direction: in}
       pin_length_min: {type: float, direction: in}
       pin_length_max: {type: float, direction: in}
+      occupied: {type: list, direction: in, default: []}
       peak_force: {type: float, direction: out}
       detent_depth: {type: float, direction: out}
     root:
@@ -104,9 +105,12 @@ subtrees:
             - subtree: to_strip1
               remap: &strip1
                 reference: "{reference}"
+                holes: "{holes}"
+                occupied: "{occupied}"
                 grasp: "{grasp}"
                 pin_length_min: "{pin_length_min}"
                 pin_length_max: "{pin_length_max}"
+                strip1: "{strip1}"
             - name: Pin too dark
               sequence:
                 - skill: adjust_lighting
@@ -128,6 +132,7 @@ subtrees:
                 reference: "{reference}"
                 holes: "{holes}"
                 hole: "{hole}"
+                strip1: "{strip1}"
                 peak_force: "{peak_force}"
                 detent_depth: "{detent_depth}"
             - name: Re-servo once
@@ -155,18 +160,23 @@ subtrees:
   to_strip1:
     ports:
       reference: {type: any, direction: in}
+      holes: {type: any, direction: in}
+      occupied: {type: list, direction: in}
       grasp: {type: any, direction: in}
       pin_length_min: {type: float, direction: in}
       pin_length_max: {type: float, direction: in}
+      strip1: {type: any, direction: out}
     root:
       sequence:
         - skill: move_above_reference
-          ports: {reference: "{reference}", grasp: "{grasp}", pin_length_max: "{pin_length_max}"}
+          ports: {reference: "{reference}", grasp: "{grasp}", pin_length_max: "{pin_length_max}",
+                  holes: "{holes}", occupied: "{occupied}", descent_dx: "{descent_dx}"}
         - skill: descend_to_strip
           ports:
             reference: "{reference}"
             pin_length_min: "{pin_length_min}"
             pin_length_max: "{pin_length_max}"
+            descent_dx: "{descent_dx}"
             strip1: "{strip1}"
 
   over_hole_and_in:
@@ -174,12 +184,14 @@ subtrees:
       reference: {type: any, direction: in}
       holes: {type: any, direction: in}
       hole: {type: int, direction: in}
+      strip1: {type: any, direction: in}
       peak_force: {type: float, direction: out}
       detent_depth: {type: float, direction: out}
     root:
       sequence:
         - skill: advance_to_strip
-          ports: {reference: "{reference}", holes: "{holes}", hole: "{hole}", strip2: "{strip2}"}
+          ports: {reference: "{reference}", holes: "{holes}", hole: "{hole}", strip1: "{strip1}",
+                  strip2: "{strip2}"}
         - skill: sidestep_to_hole
           ports: {reference: "{reference}", holes: "{holes}", hole: "{hole}", strip2: "{strip2}",
                   aligned: "{aligned}"}
@@ -195,6 +207,7 @@ subtrees:
       pin_type: {type: str, direction: in}
       pin_length_min: {type: float, direction: in}
       pin_length_max: {type: float, direction: in}
+      occupied: {type: list, direction: inout, default: []}
     root:
       name: Wire
       sequence:
@@ -213,10 +226,12 @@ subtrees:
                     pin_type: "{pin_type}"
                     pin_length_min: "{pin_length_min}"
                     pin_length_max: "{pin_length_max}"
+                    occupied: "{occupied}"
                     peak_force: "{peak_force}"
                     detent_depth: "{detent_depth}"
                 - skill: record_inserted
-                  ports: {peak_force: "{peak_force}"}
+                  ports: {peak_force: "{peak_force}", hole: "{hole}", occupied: "{occupied}",
+                          now_occupied: "{occupied}"}
             - name: Skip
               sequence:
                 - skill: retract

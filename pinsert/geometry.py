@@ -45,6 +45,7 @@ __all__ = [
     "strip_offset",
     "strip_target",
     "vertical_angle",
+    "vertical_ratio",
 ]
 
 
@@ -399,3 +400,29 @@ def strip_target(
         focal_px=f,
         vanishing_row=float(v_row),
     )
+
+
+def vertical_ratio(h: npt.ArrayLike, uv: Sequence[float] | FloatArray, principal_point: Sequence[float]) -> float:
+    """Image length of a short vertical segment at a face point over that of an equal segment across the view.
+
+    For the default cell about ``cos 30 deg = 0.87``. From the face homography alone (focal
+    length estimated with :func:`estimate_focal_px`, principal point at the image centre):
+    the face normal's direction in the camera frame gives the angle between the vertical and
+    the line of sight at ``uv``. Used to find the contact point of the round LED
+    (:meth:`pinsert.vision.LedBlob.contact`).
+
+    Returns:
+        The ratio, or ``nan`` when the focal length cannot be estimated.
+    """
+    hm = np.asarray(h, dtype=float)
+    f = estimate_focal_px(hm, principal_point)
+    if not math.isfinite(f):
+        return math.nan
+    cx, cy = float(principal_point[0]), float(principal_point[1])
+    kinv = np.array([[1.0 / f, 0.0, -cx / f], [0.0, 1.0 / f, -cy / f], [0.0, 0.0, 1.0]])
+    m = kinv @ hm
+    up = -np.cross(m[:, 0], m[:, 1])
+    up /= np.linalg.norm(up)
+    p = m @ np.array([uv[0], uv[1], 1.0])
+    ray = p / np.linalg.norm(p)
+    return float(math.sqrt(max(0.0, 1.0 - float(up @ ray) ** 2)))

@@ -519,11 +519,12 @@ class LedBlob:
 
     Attributes:
         centroid: Area centroid of the blob.
-        bottom: Sub-pixel lowest point of the blob (the reference point): the lowest point
-            of the ellipse with the blob's area moments.
+        bottom: Sub-pixel lowest point of the blob (the reference point): its lower edge at
+            half height below the centroid.
         area: Blob area, px (coverage-weighted).
         peak: Brightest grey level in the blob.
         saturated: Whether the blob's core is saturated.
+        radius_px: Distance from the centroid down to the lower edge, px.
     """
 
     centroid: Point
@@ -531,6 +532,18 @@ class LedBlob:
     area: float
     peak: float
     saturated: bool
+    radius_px: float = math.nan
+
+    def contact(self, vertical_ratio: float) -> Point:
+        """Image of the LED's lowest *physical* point (where it touches the surface).
+
+        A round LED of radius ``r`` centred ``r`` above its contact point has a silhouette of
+        radius ``r_px`` but its contact point appears only ``vertical_ratio * r_px`` below the
+        centre, ``vertical_ratio`` being the image length of a vertical segment over that of
+        an equal segment across the line of sight there (``cos`` of the view's elevation; see
+        :func:`pinsert.geometry.vertical_ratio`, measured from the face homography).
+        """
+        return (self.centroid[0], self.centroid[1] + vertical_ratio * self.radius_px)
 
 
 def find_led(image: Image, *, roi: Window | None = None) -> LedBlob | None:
@@ -538,12 +551,14 @@ def find_led(image: Image, *, roi: Window | None = None) -> LedBlob | None:
 
     The threshold sits halfway between the region's median (background) and its peak. The
     blob's coverage-weighted moments (weights ``(I - background) / (peak - background)``,
-    clipped to [0, 1]) give its centroid and covariance ``S``; its lowest point is that of
-    the ellipse with those moments, ``centroid + 2 S e_y / sqrt(S_yy)``, exact for a uniformly
-    bright ellipse (a saturated LED).
+    clipped to [0, 1]) give its centroid.
 
     Returns:
         The LED, or ``None`` if no blob stands clearly above the background.
+
+    The lowest point is where the three columns through the centroid fall to half the blob's
+    height (background to peak), or, for a saturated LED, below the clipped core, interpolated
+    between rows.
     """
     img = _check_image(image)
     sub, ox, oy = _roi(img, roi)
@@ -560,7 +575,10 @@ def find_led(image: Image, *, roi: Window | None = None) -> LedBlob | None:
         return None
     py, px = np.unravel_index(int(np.argmax(sub)), sub.shape)
     lab = int(labels[py, px]) or 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    x0, y0, bw, bh, _ = (int(v) for v in stats[lab])
+    x0, y0, bw, bh, npx = (int(v) for v in stats[lab])
+    # An LED is a compact, round blob, not a lit surface.
+    if npx > 0.02 * sub.size or not (0.5 <= bw / max(bh, 1) <= 2.0) or npx < 0.5 * bw * bh:
+        return None
     m = 2
     c0, r0 = max(x0 - m, 0), max(y0 - m, 0)
     c1, r1 = min(x0 + bw + m, sub.shape[1]), min(y0 + bh + m, sub.shape[0])
@@ -575,18 +593,28 @@ def find_led(image: Image, *, roi: Window | None = None) -> LedBlob | None:
     ys, xs = np.mgrid[r0:r1, c0:c1]
     cx = float((wts * xs).sum()) / area
     cy = float((wts * ys).sum()) / area
-    syy = float((wts * (ys - cy) ** 2).sum()) / area
-    sxy = float((wts * (xs - cx) * (ys - cy)).sum()) / area
-    if syy <= 0:
-        return None
-    bx = cx + 2.0 * sxy / math.sqrt(syy)
-    by = cy + 2.0 * math.sqrt(syy)
+    # Lowest point: where the columns through the centroid fall below half the blob's height.
+    # For a saturated LED the edge of the clipped core is where the disc covers about half a
+    # pixel (the glow and the clipping widen the half-height contour instead).
+    half = 0.98 * peak if peak >= 254 else bg + 0.5 * (peak - bg)
+    xc = round(cx) - c0
+    cols = a[:, max(xc - 1, 0) : xc + 2].mean(axis=1)
+    start = min(max(round(cy) - r0, 0), cols.size - 1)
+    last = start
+    while last + 1 < cols.size and cols[last + 1] >= half:
+        last += 1
+    if last + 1 < cols.size and cols[last] > cols[last + 1]:
+        by = r0 + last + (cols[last] - half) / (cols[last] - cols[last + 1])
+    else:
+        by = r0 + last + 0.5
+    bx = cx
     return LedBlob(
         centroid=(cx + ox, cy + oy),
         bottom=(bx + ox, by + oy),
         area=area,
         peak=peak,
         saturated=peak >= 254,
+        radius_px=float(by - cy),
     )
 
 
@@ -700,18 +728,28 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     xp = int(top.argmax())
     peak = float(top[xp]) * 0.5
     sigma = _noise_sigma(a)
-    if background is None:
-        bg = min(float(left[0:2, xp].mean()), float(right[0:2, xp].mean()))
-    else:
-        bg = float(background)
-    # A pin is a specular bar, much brighter than the diffuse surfaces around it; a wire seen
-    # against a dark background is a wide, faintly shaded bar, which this rejects.
+    side_l, side_r = float(left[0:2, xp].mean()), float(right[0:2, xp].mean())
+    bg = min(side_l, side_r) if background is None else float(background)
+    bg_hi = max(side_l, side_r) if background is None else float(background)
+    # A pin is a specular bar, much brighter than the diffuse surfaces around it: brighter than
+    # its brighter side by as much again. A wire's lit stripe on a dark background, a sliver of
+    # face between a wire and the rim, or the gap between two wires are not.
     thr = max(6.0 * sigma, 0.4 * bg, 3.0)
     if peak < thr:
         return StripReading(False, noise=sigma)
-    level = float(mid[0:2, xp].mean()) - bg
-    if level < max(thr, 0.8 * bg):
+    centre = float(mid[0:2, xp].mean())
+    level = centre - bg
+    if centre - bg_hi < max(thr, bg_hi):
         return StripReading(False, noise=sigma)
+    # A pin's tip hangs from a long body: the bar must continue well above the rows read
+    # (a highlight on a chamfer, or a sliver of face between a wire and the rim, does not).
+    xa = c0 + k + xp
+    above = [r for r in (r0 - 8, r0 - 16, r0 - 24) if r >= 0]
+    if above and 3 + k <= xa < w - 3 - k:
+        rows_a = image[above, xa - 3 - k : xa + 4 + k].astype(np.int16)
+        resp_a = rows_a[:, k:-k] - np.maximum(rows_a[:, : -2 * k], rows_a[:, 2 * k :])
+        if float(resp_a.max(axis=1).min()) < 0.5 * peak:
+            return StripReading(False, noise=sigma)
     # Bar strength (twice, linear background from the two sides) around the pin's column.
     wlo, whi = max(xp - (k - 1), 0), min(xp + k, mid.shape[1])
     lin = 2 * mid[:, wlo:whi] - left[:, wlo:whi] - right[:, wlo:whi]
@@ -770,7 +808,8 @@ class PinObservation:
         lean_deg: Lean of the pin's image from the image vertical, degrees (positive: the
             tip is to the right of the top).
         contrast: Pin's brightness above the local background, grey levels.
-        width_px: Pin's apparent width, px.
+        width_px: Pin's equivalent width (its brightness profile's area over its peak), px;
+            smaller than the silhouette for a rounded, specular pin.
         length_px: Length of pin seen, px.
     """
 
@@ -806,9 +845,12 @@ def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> Pi
     bg = float(np.median(a[::2, ::2]))
     thr = max(6.0 * sigma, 0.08 * bg, 3.0)
     xs = resp.argmax(axis=1)
-    peaks = resp[np.arange(resp.shape[0]), xs]
-    rows = np.nonzero(peaks > thr)[0]
-    if rows.size < 4:
+    ar = np.arange(resp.shape[0])
+    peaks = resp[ar, xs]
+    side_hi = np.maximum(a[ar, xs], a[ar, xs + 2 * k])
+    # As in measure_strip: a pin is brighter than its brighter side by as much again.
+    rows = np.nonzero((peaks > thr) & (peaks >= side_hi))[0]
+    if rows.size < 8:
         return None
     # Longest run of rows whose column moves by at most 2 px from row to row.
     best: tuple[int, int] = (0, 0)
@@ -819,7 +861,7 @@ def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> Pi
                 best = (start, i)
             start = i
     run = rows[best[0] : best[1]]
-    if run.size < 4:
+    if run.size < 8:
         return None
     # Sub-pixel centre of each row (linear background from the sides).
     cx = np.empty(run.size)
@@ -876,8 +918,9 @@ class Lighting:
         contrast: Feature contrast, grey levels (pin above background; for a back-lit frame,
             holes above the face).
         ok: Contrast high enough, not dark, not saturated.
-        suggested_gain: Multiplicative exposure/light change that would bring the contrast to
-            the target without saturating the bright features (1.0 when fine).
+        suggested_gain: Multiplicative exposure/light change: 1.0 when fine, below 1 when
+            bright features clip, otherwise what brings the contrast to the target without
+            saturating the brightest features (at most 8).
         saturated_fraction: Fraction of pixels at 255.
         dark: The frame is black (nothing above the sensor floor).
         level: Mean grey level.
@@ -936,16 +979,15 @@ def lighting_quality(
         else:
             contrast = p999 - p50
             bright = p999
-    if contrast <= 0:
-        gain = 4.0 if not dark else 8.0
-    else:
-        gain = target_contrast / contrast
-    headroom = 250.0 / max(bright, 1.0)
-    gain = float(min(gain, max(headroom, 1.0) if gain > 1 else gain, 8.0))
-    if sat > 0.001 and gain >= 1.0:
-        gain = min(gain, 0.8)
-    gain = max(gain, 0.125)
     ok = (not dark) and contrast >= min_contrast and sat < 0.02
-    if ok and 0.8 <= target_contrast / max(contrast, 1e-9) <= 1.25:
+    headroom = 250.0 / max(bright, 1.0)
+    if sat >= 0.001 or bright >= 254.0:
+        gain = 0.7  # bright features clip: less light
+    elif ok:
         gain = 1.0
+    elif contrast <= 0:
+        gain = min(8.0, max(headroom, 1.0))
+    else:
+        gain = min(target_contrast / contrast, max(headroom, 1.0), 8.0)
+    gain = float(max(gain, 0.125))
     return Lighting(contrast=contrast, ok=ok, suggested_gain=gain, saturated_fraction=sat, dark=dark, level=level)

@@ -197,9 +197,10 @@ def _blob_centroid(
     peak = float(a.max()) - bg
     if peak <= 0:
         return None
-    # Weights above half the blob's height: the bright chamfer crescent that the front light
-    # puts on one side of a hole (and any glow) stays below it, a symmetric blob stays unbiased.
-    wts = a - (bg + 0.5 * peak)
+    # Weights above a fifth of the blob's height: the faint chamfer crescent that the front
+    # light puts on one side of a hole stays below it, and a symmetric blob stays unbiased
+    # (0.15-0.2 gave the smallest errors in the simulated cell, 0.5 about twice as large).
+    wts = a - (bg + 0.2 * peak)
     np.clip(wts, 0.0, None, out=wts)
     m = float(wts.sum())
     if m <= 0:

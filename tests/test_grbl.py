@@ -324,3 +324,24 @@ def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: Gr
     assert events.end_angle == pytest.approx(90.0, abs=1e-3)
     platform.zero()
     assert platform.beam_events().end_angle == pytest.approx(0.0, abs=1e-3)
+
+
+def test_moves_of_two_axes_queue_and_both_arrive(ctl: GrblController, emu: GrblEmulator) -> None:
+    x = GrblAxis(ctl, "wrist.x", AxisSpec("X"))
+    z = GrblAxis(ctl, "wrist.z", AxisSpec("Z"))
+    x.move_to(5.0)
+    z.move_to(3.0)  # queued behind x's move on the same controller
+    x.move_to(-2.0)
+    wait_for(lambda: x.state() == MotionState.IDLE and z.state() == MotionState.IDLE)
+    assert (x.position(), z.position()) == (pytest.approx(-2.0, abs=1e-3), pytest.approx(3.0, abs=1e-3))
+
+
+def test_stopping_one_axis_leaves_the_other_axis_move_to_arrive(ctl: GrblController) -> None:
+    x = GrblAxis(ctl, "wrist.x", AxisSpec("X"))
+    z = GrblAxis(ctl, "wrist.z", AxisSpec("Z"))
+    z.move_to(8.0, speed=20.0)
+    x.jog(30.0)  # queued behind z's move
+    x.stop()  # GRBL's jog cancel stops everything; the driver sends z's move again
+    wait_for(lambda: x.state() == MotionState.IDLE and z.state() == MotionState.IDLE)
+    assert z.position() == pytest.approx(8.0, abs=1e-3)
+    assert x.position() == pytest.approx(0.0, abs=1e-3)

@@ -162,6 +162,7 @@ class _Motion:
 
     owners: tuple[_Owner, ...]
     velocity: dict[int, float]
+    text: str = ""
     acked_at_request: int | None = None
     done: bool = False
     cancelled: bool = False
@@ -415,26 +416,42 @@ class GrblController:
             or state in ("Alarm", "Door", "Sleep")
         )
 
-    def send(self, text: str, owner: _Owner | None, motion: _Motion | None = None) -> None:
-        """Queue a line for the I/O thread (never blocks)."""
+    def send(
+        self, text: str, owner: _Owner | None, motion: _Motion | None = None, on_ok: Callable[[], None] | None = None
+    ) -> None:
+        """Queue a line for the I/O thread (never blocks); ``on_ok`` runs when it is acknowledged."""
         with self._lock:
             if motion is not None:
                 self._motions.append(motion)
-            self._queue.append(_Line(text, owner, motion, epoch=self._epoch))
+            self._queue.append(_Line(text, owner, motion, epoch=self._epoch, on_ok=on_ok))
 
-    def jog_cancel(self) -> None:
-        """Write the real-time jog cancel now and drop queued jogs."""
+    def jog_cancel(self, owner: _Owner | None = None) -> None:
+        """Write the real-time jog cancel now and drop queued jogs.
+
+        GRBL's jog cancel stops every jog of the controller. With ``owner``, only that
+        device's motions are meant to stop: the others' jogs (absolute targets) are sent
+        again once the controller has stopped, so they still arrive.
+        """
         with self._lock:
+            again: list[_Line] = []
             for line in list(self._queue):
                 if line.motion is not None:
-                    line.motion.cancelled = True
-                    line.motion.done = True
                     self._queue.remove(line)
+                    if owner is not None and owner not in line.motion.owners:
+                        again.append(line)
+                    else:
+                        line.motion.cancelled = True
+                        line.motion.done = True
             active = [m for m in self._motions if not m.done]
             for m in active:
-                m.cancelled = True
+                if owner is not None and owner not in m.owners and m.text and all(x.motion is not m for x in again):
+                    again.insert(0, _Line(m.text, m.owners[0], m, epoch=self._epoch))
+                    m.acked_at_request = None
+                else:
+                    m.cancelled = True
             if active or (self.status is not None and self.status.state == "Jog"):
                 self._cancel_at = self._requests
+            self._queue.extendleft(reversed(again))
         self._write(JOG_CANCEL)
 
     def write_realtime(self, data: bytes) -> None:
@@ -788,6 +805,7 @@ class GrblAxis(Axis):
         controller.register(self._owner)
         self._jog_velocity: float | None = None
         self._stopping = False
+        self._shift = 0.0  # a work offset kept by the driver (Platform.zero), never written to GRBL
         rate = controller.settings.get(110 + self.index, 500.0) / 60.0
         self._max_speed = spec.max_speed if spec.max_speed is not None else rate
         if spec.max_speed is not None and spec.max_speed > rate + 1e-9:
@@ -809,17 +827,21 @@ class GrblAxis(Axis):
     @property
     def limits(self) -> tuple[float, float]:
         """Soft travel limits (HAL units)."""
-        return self._limits
+        return (self._limits[0] + self._shift, self._limits[1] + self._shift)
+
+    def shift_zero(self, delta: float) -> None:
+        """Make every position read ``delta`` less from now on (limits move with it)."""
+        self._shift -= delta
 
     def to_machine(self, value: float) -> float:
         """HAL position -> GRBL machine position."""
-        return (value - self.spec.offset) / self.spec.sign
+        return (value - self.spec.offset - self._shift) / self.spec.sign
 
     def position(self) -> float:
         """Last reported position."""
         mpos = self.ctl.mpos
         raw = mpos[self.index] if self.index < len(mpos) else 0.0
-        return self.spec.sign * raw + self.spec.offset
+        return self.spec.sign * raw + self.spec.offset + self._shift
 
     def velocity(self) -> float:
         """Velocity estimated from successive status reports."""
@@ -841,7 +863,7 @@ class GrblAxis(Axis):
         return MotionState.IDLE
 
     def _check_target(self, target: float) -> None:
-        lo, hi = self._limits
+        lo, hi = self.limits
         if not lo - 1e-9 <= target <= hi + 1e-9:
             raise SafetyStop(self.name, f"target {target:.3f} outside the soft limits [{lo:g}, {hi:g}]")
 
@@ -860,13 +882,14 @@ class GrblAxis(Axis):
 
     def _start(self, targets: dict[GrblAxis, float], speed: float, jog_velocity: float | None) -> None:
         if self.ctl.moving(self._owner) or self._stopping:
-            self.ctl.jog_cancel()
+            self.ctl.jog_cancel(self._owner)
         words = " ".join(f"{a.spec.letter}{a.to_machine(t):.4f}" for a, t in targets.items())
-        motion = _Motion(tuple(a.owner for a in targets), {a.index: 0.0 for a in targets})
+        text = f"$J=G53G21{words.replace(' ', '')}F{speed * 60:.3f}"
+        motion = _Motion(tuple(a.owner for a in targets), {a.index: 0.0 for a in targets}, text)
         for a in targets:
             a._stopping = False
             a._jog_velocity = jog_velocity if a is self else None
-        self.ctl.send(f"$J=G53G21{words.replace(' ', '')}F{speed * 60:.3f}", self._owner, motion)
+        self.ctl.send(text, self._owner, motion)
 
     def jog(self, velocity: float) -> None:
         """Jog at ``velocity`` towards the soft limit in its direction until stopped."""
@@ -877,7 +900,7 @@ class GrblAxis(Axis):
         v = max(-self._max_speed, min(self._max_speed, velocity))
         if self._jog_velocity is not None and abs(v - self._jog_velocity) < 1e-9 and self.ctl.moving(self._owner):
             return
-        target = self._limits[1] if v > 0 else self._limits[0]
+        target = self.limits[1] if v > 0 else self.limits[0]
         self._start({self: target}, abs(v), jog_velocity=v)
 
     def stop(self) -> None:
@@ -885,7 +908,7 @@ class GrblAxis(Axis):
         self._jog_velocity = None
         if self.ctl.moving(self._owner):
             self._stopping = True
-        self.ctl.jog_cancel()
+        self.ctl.jog_cancel(self._owner)
 
     def reset(self) -> None:
         """Clear the controller's alarm or fault (soft reset if needed, then ``$X``)."""
@@ -948,20 +971,24 @@ class GrblWrist(Wrist):
 class GrblPlatform(Platform):
     """The rotating platform on a GRBL axis (degrees), beams on input pins of the status report.
 
-    Beam interruptions are recorded from the ``Pn:`` field of status reports: the angle is the
-    midpoint of the last report with the beam clear and the first with it blocked, so its
-    resolution is the angle turned between two reports (speed / poll rate).
+    A beam's angle is the centre of the interval in which it was blocked (where the pin's
+    axis crosses the beam, whatever the pin's width); each edge is dated at the midpoint of
+    the two status reports around it, so the resolution is the angle turned between two
+    reports (speed / poll rate). A turn that ends with the beam still blocked gives the
+    entry edge.
     """
 
     def __init__(self, name: str, axis: GrblAxis, beams: tuple[str, str], radius: float) -> None:
         self.name = name
         self.axis = axis
+        self._grbl_axis = axis
         self._beam_pins = beams
         self._radius = radius
-        self._zero = 0.0
         self._blocked = (False, False)
         self._prev_angle: float | None = None
+        self._entry: list[float | None] = [None, None]
         self._events: list[float | None] = [None, None]
+        self._armed = False
         self._start_angle = 0.0
         self._end_angle = 0.0
         self._lock = threading.Lock()
@@ -971,13 +998,21 @@ class GrblPlatform(Platform):
         angle = self.axis.position()
         blocked = (self._beam_pins[0] in status.pins, self._beam_pins[1] in status.pins)
         with self._lock:
-            for i in (0, 1):
-                if blocked[i] and not self._blocked[i] and self._events[i] is None:
-                    prev = self._prev_angle if self._prev_angle is not None else angle
-                    self._events[i] = (prev + angle) / 2
+            prev = self._prev_angle if self._prev_angle is not None else angle
+            edge = (prev + angle) / 2
+            if self._armed:
+                for i in (0, 1):
+                    if self._events[i] is not None:
+                        continue
+                    if blocked[i] and not self._blocked[i]:
+                        self._entry[i] = edge
+                    elif not blocked[i] and self._blocked[i] and self._entry[i] is not None:
+                        entry = self._entry[i]
+                        assert entry is not None
+                        self._events[i] = (entry + edge) / 2
+                self._end_angle = angle
             self._blocked = blocked
             self._prev_angle = angle
-            self._end_angle = angle
 
     @property
     def radius(self) -> float:
@@ -985,18 +1020,18 @@ class GrblPlatform(Platform):
         return self._radius
 
     def beam_events(self) -> BeamEvents:
-        """Interruption angles since :meth:`arm_beams`, relative to the platform's zero."""
+        """Interruption angles since :meth:`arm_beams` (the axis's angles)."""
         with self._lock:
-            z = self._zero
-            ev = [None if e is None else e - z for e in self._events]
-            return BeamEvents(self._start_angle - z, self._end_angle - z, ev[0], ev[1])
+            ev = [e if e is not None else self._entry[i] for i, e in enumerate(self._events)]
+            return BeamEvents(self._start_angle, self._end_angle, ev[0], ev[1])
 
     def arm_beams(self) -> None:
-        """Forget recorded interruptions."""
+        """Forget recorded interruptions; record anew from the current angle."""
         with self._lock:
             self._events = [None, None]
+            self._entry = [None, None]
+            self._armed = True
             self._start_angle = self._end_angle = self.axis.position()
-            self._prev_angle = None
 
     def beams_blocked(self) -> tuple[bool, bool]:
         """Beams blocked at the last status report."""
@@ -1004,7 +1039,15 @@ class GrblPlatform(Platform):
 
     def zero(self) -> None:
         """Declare the current angle zero (a work offset kept by the driver, not ``G10``)."""
-        self._zero = self.axis.position()
+        with self._lock:
+            delta = self.axis.position()
+            self._grbl_axis.shift_zero(delta)
+            self._start_angle -= delta
+            self._end_angle -= delta
+            self._events = [None if e is None else e - delta for e in self._events]
+            self._entry = [None if e is None else e - delta for e in self._entry]
+            if self._prev_angle is not None:
+                self._prev_angle -= delta
 
     def describe(self) -> dict[str, Any]:
         """Axis and beam pins."""
@@ -1021,21 +1064,28 @@ class _Output:
         self.ctl, self.kind, self.owner = ctl, kind, owner
         self.on = False
         self.level = 1.0
+        self.acked_at: float | None = 0.0  # controller time the last switch took effect; None: pending
+
+    def _acked(self) -> None:
+        self.acked_at = self.ctl._now()
 
     def set(self, on: bool, level: float, peers: list[_Output]) -> None:
         self.ctl.check(self.owner)
         self.on, self.level = on, level
         if self.kind == "spindle":
             smax = self.ctl.settings.get(30, 1000.0)
-            self.ctl.send(f"M3S{level * smax:.0f}" if on else "M5", self.owner)
+            self.acked_at = None
+            self.ctl.send(f"M3S{level * smax:.0f}" if on else "M5", self.owner, on_ok=self._acked)
             return
         other_on = any(p is not self and p.kind in ("flood", "mist") and p.on for p in peers)
         if not on and other_on:
             # M9 would switch the other coolant output off too (a glitch of the gripper):
             # the real-time coolant toggle switches this one alone (Idle, Run, Hold states).
             self.ctl.write_realtime(TOGGLE_FLOOD if self.kind == "flood" else TOGGLE_MIST)
+            self.acked_at = self.ctl._now()
             return
-        self.ctl.send(_OUTPUTS[self.kind][0] if on else "M9", self.owner)
+        self.acked_at = None
+        self.ctl.send(_OUTPUTS[self.kind][0] if on else "M9", self.owner, on_ok=self._acked)
 
 
 class GrblGripper(Gripper):
@@ -1061,8 +1111,9 @@ class GrblGripper(Gripper):
         self._switch(True)
 
     def state(self) -> GripperState:
-        """MOVING for ``settle`` seconds after a switch, then OPEN or CLOSED."""
-        if self._now() - self._changed < self._settle:
+        """MOVING until the controller acknowledged the switch and ``settle`` seconds passed."""
+        acked = self._out.acked_at
+        if acked is None or self._now() - max(acked, self._changed) < self._settle:
             return GripperState.MOVING
         return GripperState.CLOSED if self._closed else GripperState.OPEN
 

@@ -754,9 +754,12 @@ class GrblEmulator:
         if target or jog:
             if motion is None and not jog:
                 motion = 0 if not self._feed else 1
-            dest = list(self.mpos)
+            # The parser's position is where the planned blocks end, not where the machine is.
+            tail = self._planner[-1] if self._planner else None
+            here = list(tail.target) if isinstance(tail, _Block) else list(self.mpos)
+            dest = list(here)
             for i, v in target.items():
-                dest[i] = (self.mpos[i] if g91 else (0.0 if g53 else self.wco[i])) + v * scale
+                dest[i] = (here[i] if g91 else (0.0 if g53 else self.wco[i])) + v * scale
             if self.settings[20]:
                 for i in range(3):
                     if not -self.settings[130 + i] <= dest[i] <= 0.0 + 1e-9:
@@ -773,9 +776,7 @@ class GrblEmulator:
                     return "error:22"
                 rate = self._feed
             rate = min(rate, min(self.settings[110 + i] for i in target) / 60)
-            tail = self._planner[-1] if self._planner else None
-            start_from = tail.target if isinstance(tail, _Block) else self.mpos
-            if math.dist(start_from, dest) > 1e-9 and rate > 0:
+            if math.dist(here, dest) > 1e-9 and rate > 0:
                 self._planner.append(_Block(dest, rate, jog))
                 if self._state == "Idle":  # GRBL enters Run/Jog as soon as a block is planned
                     self._state = "Jog" if jog else "Run"

@@ -537,12 +537,12 @@ class GrblController:
         """Stream queued lines, ask for a status report when one is due, watch the controller."""
         if not self.connected:
             return
-        with self._lock:
-            self._stream(now)
-        if now - self._last_poll >= self.poll_period:
+        poll = now - self._last_poll >= self.poll_period
+        if poll:
             self._last_poll = now
             self._requests += 1
-            self._write(b"?")
+        with self._lock:
+            self._stream(now, poll)  # lines and the status request in one write
         self._watchdog(now)
 
     def read_exactly(self, total: int, timeout: float = 1.0) -> bool:
@@ -578,9 +578,12 @@ class GrblController:
                 with self._lock:
                     self._handle(line)
 
-    def _stream(self, now: float) -> None:
+    def _stream(self, now: float, poll: bool = False) -> None:
+        out = bytearray()
         used = sum(len(x.text) + 1 for x in self._inflight)
         if self._expect_reset and not self._banner.is_set():
+            if poll:
+                self._write(b"?")
             return  # a reset is under way: whatever we send now would be flushed
         while self._queue and self._cancel_at is None:
             line = self._queue[0]
@@ -591,7 +594,11 @@ class GrblController:
             line.sent_at = now
             self._inflight.append(line)
             used += size
-            self._write(line.text.encode("ascii") + b"\n")
+            out.extend(line.text.encode("ascii") + b"\n")
+        if poll:
+            out.extend(b"?")
+        if out:
+            self._write(bytes(out))
 
     def _handle(self, line: str) -> None:
         if line == "ok" or line.startswith("error:"):

@@ -119,7 +119,7 @@ class ForceEmulator:
                 message = self.messages[n]
                 f = max(-32.768, min(32.767, force))
                 data = message.encode({"Force": f, "Counter": self._counter, "Overload": int(abs(f) > 30.0),
-                                       "SensorFault": int(self.faults[n])})
+                                       "SensorFault": int(self.faults[n])}, strict=False)
                 self.bus.send(can.Message(arbitration_id=message.frame_id, data=data, is_extended_id=False))
                 self.sent += 1
 

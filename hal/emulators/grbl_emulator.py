@@ -155,6 +155,7 @@ class GrblEmulator:
         self.lines_received: list[str] = []
         self.overflows = 0
         self.homing_time = 0.3
+        self._batch: bytearray | None = None  # lock-step: replies of one pump go out in one write
         self.write_chunk = 0
         """When > 0, replies are written in pieces of this many bytes (lines split across reads)."""
         self._manipulator: Callable[[bytes], bytes] | None = None
@@ -284,6 +285,18 @@ class GrblEmulator:
 
     def _send(self, line: str) -> None:
         data = (line + "\r\n").encode("ascii", "replace")
+        if self._batch is not None:
+            self._batch.extend(data)
+            return
+        self._write_out(data)
+
+    def _flush(self) -> None:
+        if self._batch:
+            data = bytes(self._batch)
+            self._batch.clear()
+            self._write_out(data)
+
+    def _write_out(self, data: bytes) -> None:
         if self._manipulator is not None:
             data = self._manipulator(data)
         if self._master < 0 or not data:
@@ -391,6 +404,8 @@ class GrblEmulator:
             False when the bytes did not arrive within ``timeout`` wall seconds.
         """
         deadline = time.monotonic() + timeout
+        if self._batch is None:
+            self._batch = bytearray()
         while self.bytes_in < total:
             if time.monotonic() > deadline:
                 return False
@@ -404,10 +419,13 @@ class GrblEmulator:
         received have been acted on in :meth:`receive_exactly`.
         """
         with self._lock:
+            if self._batch is None:
+                self._batch = bytearray()
             last = getattr(self, "_pump_last", now)
             self._step(max(0.0, now - last), now)
             self._parse_one(now)
             self._pump_last = now
+            self._flush()
 
     def _receive(self, data: bytes) -> None:
         for byte in data:

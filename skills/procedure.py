@@ -246,14 +246,16 @@ class ReturnPin(_StationMove):
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def start(self) -> None:
-        """Turn the pin back to its fed orientation and plan the move to the station."""
+        """Turn the pin back to its fed orientation, centre the wrist, plan the move to the station."""
         self.motion.move_to(self.c.platform.axis, 0.0)
+        self.motion.move_to(self.c.wrist.x, 0.0)
+        self.motion.move_to(self.c.wrist.z, 0.0)
         self._plan(self._station(self.params["which"]), "open")
         self.set_phase("preparing", 5.0)
 
     def step(self) -> Status:
         """Move, release, lift."""
-        if self.c.platform.axis.state() is not MotionState.IDLE:
+        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
             return Status.RUNNING
         done = self._step_moves()
         return Status.RUNNING if done is None else Status.SUCCESS
@@ -351,6 +353,8 @@ class LedTouch(CellSkill):
         "contact_force": Param(float, 0.4, "mean total fingertip force over 5 ms that means contact, N",
                                min=0.05),
         "max_force": Param(float, 3.0, "force at which the touch is aborted, N", min=0.1),
+        "release_force": Param(float, 0.08, "after contact, back off until the force is below this, N", min=0.0),
+        "backoff_speed": Param(float, 0.2, "speed of the back-off after contact, mm/s", min=0.01),
         "clearance": Param(float, 4.0, "start this far above the highest possible face, mm", min=0.5),
         "strip_offset_px": Param(float, 30.0, "strip 1 lies this many px above the reference", min=4.0),
         "probe_mm": Param(float, 2.0, "distance of the wrist gain-measuring moves, mm", min=0.2),
@@ -375,13 +379,14 @@ class LedTouch(CellSkill):
         height_tol = float(self.options("surface_height_tolerance_mm", 2.0))
         highest_touch = poses.fixture.y + height_tol + led_len
         self._start_y = highest_touch + self.params["clearance"]
-        self._slow_y = highest_touch + 0.5
+        self._slow_y = highest_touch + 2.0
         self._lowest_y = poses.fixture.y - 2 * height_tol + led_len - 3.0
         target = Vec3(self._axis_x, self._start_y, self._axis_z - grasp.offset_mm)
         here = self.c.robot.position()
         self._plan = [Vec3(here.x, max(here.y, self._start_y), here.z), target]
         self._track = AxisTrack(self.c.robot.y)
         self._descent: list[tuple[float, float]] = []
+        self.want_frame_after()
         self._probe: list[tuple[str, float, float]] = []
         for f in self.c.forces:
             f.tare()
@@ -417,23 +422,37 @@ class LedTouch(CellSkill):
                 robot.y.stop()
                 self.set_phase("stopping on contact", 2.0)
                 return Status.RUNNING
-            if phase == "approaching":
-                if robot.y.state() is MotionState.IDLE:
-                    self.want_frame_after()
-                    self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
-                    self.set_phase("touching", 30.0)
-                return Status.RUNNING
             frame = self.fresh_frame()
             if frame is not None:
                 point = _led_point(frame, "centroid")
                 if point is not None:
                     self._descent.append((self._track.at(frame.timestamp), point[1]))
+            if phase == "approaching":
+                if robot.y.state() is MotionState.IDLE:
+                    self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
+                    self.set_phase("touching", 30.0)
+                return Status.RUNNING
             if robot.y.state() is MotionState.IDLE:
                 return self.fail("the LED pin never touched the face within its travel (connector missing?)")
             return Status.RUNNING
         if phase == "stopping on contact":
             if self._mean_force(0.002) > self.params["max_force"]:
                 return self.fail(f"contact force {self._mean_force(0.002):.2f} N above {self.params['max_force']} N")
+            if robot.y.state() is not MotionState.IDLE:
+                return Status.RUNNING
+            # the contact force deflects the fingertips and the face: back off until it is just touching
+            self.motion.move_to(robot.y, robot.y.position() + 1.0, self.params["backoff_speed"])
+            self.set_phase("backing off", 10.0)
+            return Status.RUNNING
+        if phase == "backing off":
+            if robot.y.state() is MotionState.IDLE:
+                return self.fail("the force never dropped while backing off the face")
+            if self._mean_force(0.003) > self.params["release_force"]:
+                return Status.RUNNING
+            robot.y.stop()
+            self.set_phase("just touching", 2.0)
+            return Status.RUNNING
+        if phase == "just touching":
             if robot.y.state() is not MotionState.IDLE:
                 return Status.RUNNING
             self._contact_y = robot.y.position()
@@ -501,7 +520,7 @@ class LedTouch(CellSkill):
             return None
         ys = np.array([p[0] for p in pts])
         rows = np.array([p[1] for p in pts])
-        if ys.max() - ys.min() < 1.0:
+        if ys.max() - ys.min() < 1.5:
             return None
         slope = float(np.polyfit(ys, rows, 1)[0])
         return -slope
@@ -640,7 +659,15 @@ class MoveAboveReference(CellSkill):
 # --------------------------------------------------------------------------------------
 # servo skills (steps 7-9)
 # --------------------------------------------------------------------------------------
-def _tip_row(frame: Frame, column: float, half_width: float, max_row: float) -> float | None:
+def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, target: float,
+             strip_px: float = 4.0) -> float | None:
+    """The pin tip's image row near ``column``: coarse from the pin, fine from a strip at the target.
+
+    Far from the target the whole pin is found in a column band (:func:`vision.find_pin`);
+    within ``strip_px`` of it, the row comes from the window strip itself
+    (:func:`vision.measure_strip`), whose bar test compares each pixel with its two sides
+    and so does not depend on what lies behind the tip (dark background or connector face).
+    """
     h, w = frame.image.shape
     x0, x1 = max(0.0, column - half_width), min(w - 1.0, column + half_width)
     y1 = min(h - 1.0, max_row)
@@ -649,7 +676,12 @@ def _tip_row(frame: Frame, column: float, half_width: float, max_row: float) -> 
     obs = vision.find_pin(frame.image, roi=vision.Window(x0, 0.0, x1, y1))
     if obs is None:
         return None
-    return float(obs.tip[1])
+    coarse = float(obs.tip[1])
+    if abs(coarse - target) > strip_px:
+        return coarse
+    strip = vision.Strip(y=target - strip_px, height=2 * strip_px, x0=x0, x1=x1)
+    reading = vision.measure_strip(frame.image, strip)
+    return float(reading.tip_y) if reading.tip_y is not None else coarse
 
 
 class _ServoSkill(CellSkill):
@@ -734,7 +766,7 @@ class DescendToStrip(_ServoSkill):
         self._col = col
 
         def measure(frame: Frame) -> float | None:
-            return _tip_row(frame, col, self.params["window_px"], target + 25)
+            return _tip_row(frame, col, self.params["window_px"], target + 25, target)
 
         self.servo = ImageServo(
             self.c.robot.y,
@@ -833,15 +865,7 @@ class AdvanceToStrip(_ServoSkill):
         self._col = strip1.tip[0] if strip1 is not None else ref.image[0]
 
         def measure(frame: Frame) -> float | None:
-            h, w = frame.image.shape
-            half = self.params["window_px"]
-            roi = vision.Window(max(0.0, self._col - half), 0.0, min(w - 1.0, self._col + half),
-                                min(h - 1.0, self._target + 25))
-            obs = vision.find_pin(frame.image, roi=roi)
-            if obs is None:
-                return None
-            self._col = float(obs.tip[0])
-            return float(obs.tip[1])
+            return _tip_row(frame, self._col, self.params["window_px"], self._target + 25, self._target)
 
         self.servo = ImageServo(
             self.c.wrist.z,

@@ -283,7 +283,7 @@ class ImageServo:
             self.state = ServoState.DONE
             return self.state
         if self.corrections >= self.s.max_corrections:
-            if abs(error) <= 3 * self.s.tolerance_px:
+            if abs(error) <= max(3 * self.s.tolerance_px, 0.5):
                 self.state = ServoState.DONE
                 self.reason = f"residual {error:+.2f} px after {self.corrections} corrections"
                 return self.state

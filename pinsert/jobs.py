@@ -207,8 +207,12 @@ def run_job(
     overrides: dict[str, Any] | None = None,
     max_time_per_wire: float = 120.0,
     ticklog: bool = True,
+    post_tick: list[Any] | None = None,
 ) -> dict[str, Any]:
     """Run a harness job on a cell; return the results (also written to ``out_dir/results.json``).
+
+    ``post_tick`` handlers are called with the runner after every tick (observers: a test's
+    fault injection, a benchmark's probe).
 
     Raises:
         ConfigError: a bad job, tree or cell file.
@@ -254,13 +258,14 @@ def run_job(
                 float(cell.options.get("tick_hz", 1000.0)),
                 cell=cell,
                 pre_tick=[watchdog],
-                post_tick=[count],
+                post_tick=[count, *(post_tick or [])],
                 max_time=max_time_per_wire * len(job.wires) + 120.0,
                 ticklog=log_ctx,
                 own_cell=False,
                 setup=False,
             )
             result = runner.run()
+            journal.close_open(result.reason)
         finally:
             bar.close()
             if log_ctx is not None:

@@ -88,6 +88,11 @@ class Journal:
         for cb in self.on_wire_end:
             cb(cur)
 
+    def close_open(self, reason: str) -> None:
+        """Close a wire left open when the run ended (its branch never recorded an outcome)."""
+        if self.current is not None:
+            self.finish_wire(False, self.last_failure() or f"run ended: {reason}", None)
+
     def note_failure(self, skill: str, reason: str) -> None:
         """Remember a skill's failure (the reason a hole is skipped)."""
         self.failures.append((self.clock.now(), skill, reason))

@@ -701,7 +701,17 @@ class _ServoSkill(CellSkill):
         )
 
     def run_servo(self) -> Status:
-        """Step the servo; SUCCESS/FAILURE when it ends."""
+        """Step the servo; SUCCESS/FAILURE when it ends. Any touch stops it at once.
+
+        The pin is servoed in the air, above the face: a fingertip force means it met
+        something it should not have (a tip not seen, a pin longer than allowed, a wire).
+        """
+        touch = float(self.options("servo_touch_force_n", 0.5))
+        force = sum(f.latest().force for f in self.c.forces)
+        if force >= touch:
+            self.motion.stop_all()
+            return self.fail(self.servo_failure(
+                f"the pin touched something ({force:.2f} N) before reaching the target (tip not seen?)"))
         frame = self.fresh_frame()
         state = self.servo.step(self.now(), frame)
         if state is ServoState.DONE:
@@ -713,6 +723,15 @@ class _ServoSkill(CellSkill):
             f" -> target {self.servo.target:.2f} px"
         )
         return Status.RUNNING
+
+    def start(self) -> None:
+        """Tare the force sensors (the pin is in the air), then the subclass starts its servo."""
+        for f in self.c.forces:
+            f.tare()
+        self.start_servo()
+
+    def start_servo(self) -> None:
+        raise NotImplementedError
 
     def servo_failure(self, reason: str) -> str:
         return reason
@@ -756,7 +775,7 @@ class DescendToStrip(_ServoSkill):
     }
     OUTPUT_PORTS = {"strip1": _port(ServoPoint, "where the tip reached strip 1")}
 
-    def start(self) -> None:
+    def start_servo(self) -> None:
         """Start seeking downward."""
         ref: Reference = self.get_input("reference")
         self._ref = ref
@@ -848,7 +867,7 @@ class AdvanceToStrip(_ServoSkill):
     }
     OUTPUT_PORTS = {"strip2": _port(ServoPoint, "where the tip reached strip 2")}
 
-    def start(self) -> None:
+    def start_servo(self) -> None:
         """Start the forward servo."""
         ref: Reference = self.get_input("reference")
         holes: vision.HoleAnalysis = self.get_input("holes")
@@ -910,7 +929,7 @@ class SidestepToHole(_ServoSkill):
     }
     OUTPUT_PORTS = {"aligned": _port(ServoPoint, "where the pin ended, over the hole")}
 
-    def start(self) -> None:
+    def start_servo(self) -> None:
         """Start the sideways servo."""
         ref: Reference = self.get_input("reference")
         holes: vision.HoleAnalysis = self.get_input("holes")

@@ -234,10 +234,10 @@ subtrees:
                           now_occupied: "{occupied}"}
             - name: Skip
               sequence:
+                - skill: skip_hole
                 - skill: retract
                 - skill: return_pin
                   params: {which: production}
-                - skill: skip_hole
         - name: Reference still good
           fallback:
             - skill: check_detent_depth

@@ -331,6 +331,68 @@ def cmd_hal(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------------
+# trials
+# --------------------------------------------------------------------------------------------
+
+
+def _parse_only(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    out: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        try:
+            out.extend(range(int(lo), int(hi) + 1) if sep else [int(lo)])
+        except ValueError:
+            raise UsageError(f"--only takes trial indices like 137 or 3,5,10-12, got '{text}'") from None
+    return out
+
+
+def cmd_trials(args: argparse.Namespace) -> int:
+    """Monte Carlo robustness trials on the simulated cell (pinsert.trials)."""
+    from pinsert import trials
+
+    only = _parse_only(args.only)
+    out = Path(args.out) if args.out else Path("runs") / (
+        f"trials-seed{args.seed}" + (f"-only{args.only}" if only is not None else ""))
+    report = trials.run_trials(
+        args.n,
+        args.seed,
+        vary=args.vary,
+        workers=args.workers,
+        out_dir=out,
+        scheduler=args.scheduler,
+        only=only,
+        progress=not args.quiet and not args.json,
+        plots=not args.no_plots,
+        keep=args.keep,
+        cell=Path(args.cell) if args.cell else None,
+    )
+    if args.json:
+        print(json.dumps({k: report[k] for k in trials.SUMMARY_KEYS}, indent=2))
+        return EXIT_OK if not report["failed_trials"] else EXIT_FAILED
+    lat, cyc = report["lateral_error_mm"], report["cycle_time_s"]
+
+    def f(v: Any, spec: str = ".3f") -> str:
+        return "-" if v is None else format(v, spec)
+
+    lo, hi = report["ci95"]
+    print(f"{report['n']} trials (seed {args.seed}, varying {', '.join(report['vary']) or 'nothing'}): "
+          f"success {100 * report['success_rate']:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %)")
+    print(f"lateral error mm: p50 {f(lat['p50'])}  p95 {f(lat['p95'])}  p99 {f(lat['p99'])}  max {f(lat['max'])}")
+    print(f"cycle time s: p50 {f(cyc['p50'], '.2f')}  p95 {f(cyc['p95'], '.2f')};  "
+          f"peak force max {f(report['peak_force_n']['max'], '.2f')} N;  wall {report['wall_time_s']:.0f} s")
+    for cause, count in report["failures"].items():
+        print(f"  failed {count}x: {cause}")
+    for t in report["failed_trials"][:20]:
+        print(f"  trial {t['index']}: {t['cause']}  (rerun: {t['rerun']})")
+    if len(report["failed_trials"]) > 20:
+        print(f"  ... and {len(report['failed_trials']) - 20} more (see trials.csv)")
+    print(f"results: {out / 'trials.csv'}, {out / 'summary.json'}")
+    return EXIT_OK if not report["failed_trials"] else EXIT_FAILED
+
+
+# --------------------------------------------------------------------------------------------
 # main
 # --------------------------------------------------------------------------------------------
 
@@ -401,6 +463,30 @@ def build_parser() -> argparse.ArgumentParser:
     hc.add_argument("--move", action="store_true", help="also make small, safe moves")
     hc.add_argument("--seed", type=int, default=0, metavar="N", help="seed of simulated devices (default 0)")
     hc.set_defaults(func=cmd_hal)
+
+    t = sub.add_parser(
+        "trials",
+        help="Monte Carlo robustness trials on the simulated cell",
+        description="Run N randomised insertions (one wire each, a random hole) on the simulated cell, "
+        "varying the brief's uncertainties plus lighting, pin finish, pin length and frame rate; write "
+        "trials.csv, summary.json and plots. Each trial has its own seed: rerun one with --only INDEX.",
+    )
+    t.add_argument("--n", type=int, default=100, metavar="N", help="number of trials (default 100)")
+    t.add_argument("--seed", type=int, default=0, metavar="S", help="the run's seed (default 0)")
+    t.add_argument("--vary", metavar="NAMES",
+                   help="comma-separated: light_level, light_direction, finish, pin_length, frame_rate, "
+                   "or all (default), none")
+    t.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes (default 1)")
+    t.add_argument("--out", metavar="DIR", help="output directory (default runs/trials-seedS)")
+    t.add_argument("--json", action="store_true", help="print the JSON summary only")
+    t.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler (tcp://host:port)")
+    t.add_argument("--only", metavar="INDICES", help="run only these trials (e.g. 137 or 3,5,10-12)")
+    t.add_argument("--cell", metavar="CELL", help="simulated cell config (default configs/cells/sim.yaml)")
+    t.add_argument("--keep", choices=["failures", "all", "none"], default="failures",
+                   help="which trials keep their tick log and frames (default failures)")
+    t.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    t.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    t.set_defaults(func=cmd_trials)
     return p
 
 

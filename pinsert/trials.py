@@ -1,0 +1,593 @@
+"""Monte Carlo robustness trials: many randomised insertions on the simulated cell.
+
+A *trial* is one harness job with a single wire into a random hole of the 13-hole
+connector (the cell teaches its reference, then inserts that wire). The simulated world
+already draws the fixture pose, the grasp and the pin's protrusion from its seed; a trial
+also varies the quantities of :data:`VARIATIONS` (lighting, pin finish, pin length, frame
+rate), through ``open_cell(..., overrides={"sim": ...})`` and the job's pin type.
+
+Every trial has its own seed, derived from the run's seed and the trial's index
+(:func:`trial_seed`), so any one trial can be rerun alone::
+
+    pinsert trials --n 2000 --seed 7 --workers 2 --out runs/trials
+    pinsert trials --seed 7 --only 137 --out runs/t137     # the same trial 137, alone
+
+:func:`run_trials` writes ``trials.csv`` (one row a trial), ``summary.json`` (the keys of
+:func:`summarise`) and PNG plots of error and success against each varied quantity
+(:mod:`pinsert.trials_plot`). Trials run in parallel over processes, or on a Dask
+distributed cluster (``scheduler="tcp://host:port"``; needs ``pip install 'pinsert[cluster]'``).
+The trials never influence what the skills know: only the run report reads the oracle.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import json
+import logging
+import math
+import shutil
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pinsert.errors import ConfigError, PinsertError
+
+log = logging.getLogger(__name__)
+
+ROOT = Path(__file__).resolve().parent.parent
+"""The project's root (trees/ and configs/ live here in a checkout)."""
+
+FORCE_LIMIT_N = 10.0
+"""The force the cell must never exceed (BRIEF), N; a trial above it is a failure."""
+
+__all__ = [
+    "CSV_COLUMNS",
+    "SUMMARY_KEYS",
+    "VARIATIONS",
+    "TrialSpec",
+    "Variation",
+    "make_specs",
+    "percentile",
+    "rerun_command",
+    "run_trial",
+    "run_trials",
+    "summarise",
+    "trial_seed",
+    "wilson",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# statistics
+# --------------------------------------------------------------------------------------------
+
+
+def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (default 95 %).
+
+    Args:
+        successes: Number of successes, ``0 <= successes <= n``.
+        n: Number of trials.
+        z: Normal quantile (1.96 for 95 %).
+
+    Returns:
+        ``(lo, hi)`` within ``[0, 1]``; ``(0.0, 1.0)`` when ``n`` is 0.
+
+    Raises:
+        ValueError: ``successes`` outside ``[0, n]``.
+    """
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must lie in [0, n], got {successes} of {n}")
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n)) / denom
+    lo, hi = max(0.0, centre - half), min(1.0, centre + half)
+    if successes == 0:
+        lo = 0.0
+    if successes == n:
+        hi = 1.0
+    return (lo, hi)
+
+
+def percentile(values: Iterable[float], q: float) -> float | None:
+    """The ``q``-th percentile (0-100, linear interpolation as numpy's default), None if empty.
+
+    Raises:
+        ValueError: ``q`` outside ``[0, 100]``.
+    """
+    if not 0.0 <= q <= 100.0:
+        raise ValueError(f"percentile q must lie in [0, 100], got {q}")
+    data = sorted(float(v) for v in values if v is not None and math.isfinite(v))
+    if not data:
+        return None
+    pos = (len(data) - 1) * q / 100.0
+    lo = math.floor(pos)
+    hi = min(lo + 1, len(data) - 1)
+    return data[lo] + (data[hi] - data[lo]) * (pos - lo)
+
+
+# --------------------------------------------------------------------------------------------
+# what a trial varies
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Variation:
+    """One randomised quantity of a trial.
+
+    Attributes:
+        name: The name given to ``--vary`` and the CSV column.
+        doc: What it is, with its unit and range.
+        sample: Draws a value from a numpy Generator.
+        apply: Writes a value into ``(sim_overrides, job)``; ``job`` holds ``pin_type``.
+        numeric: Whether the value is a number (plots bin it) or a category.
+    """
+
+    name: str
+    doc: str
+    sample: Callable[[np.random.Generator], Any]
+    apply: Callable[[Any, dict[str, Any], dict[str, Any]], None]
+    numeric: bool = True
+
+
+def _set(d: dict[str, Any], path: Sequence[str], value: Any) -> None:
+    for key in path[:-1]:
+        d = d.setdefault(key, {})
+    d[path[-1]] = value
+
+
+def _apply_finish(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
+    job["pin_type"] = f"{value}_064"
+
+
+def _apply_length(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
+    # The job (what the skills are told) keeps the full range [10, 40]; only the world knows L.
+    job["pin_length_mm"] = float(value)
+
+
+VARIATIONS: dict[str, Variation] = {
+    v.name: v
+    for v in (
+        Variation("light_level", "front light level, fraction 0.25-1.0",
+                  lambda r: float(r.uniform(0.25, 1.0)),
+                  lambda v, s, j: _set(s, ("lights", "front", "level"), float(v))),
+        Variation("light_direction", "front light azimuth about yw, deg -30..+30 (0 = camera side)",
+                  lambda r: float(r.uniform(-30.0, 30.0)),
+                  lambda v, s, j: _set(s, ("lights", "front", "azimuth"), float(v))),
+        Variation("finish", "pin finish, silver or gold", lambda r: str(r.choice(["silver", "gold"])),
+                  _apply_finish, numeric=False),
+        Variation("pin_length", "pin protrusion from the fingertips, mm 10-40",
+                  lambda r: float(r.uniform(10.0, 40.0)), _apply_length),
+        Variation("frame_rate", "camera frame rate, frames/s 30-120",
+                  lambda r: float(r.uniform(30.0, 120.0)),
+                  lambda v, s, j: _set(s, ("camera", "frame_rate"), float(v))),
+    )
+}
+"""Every quantity a trial can vary, by name (all of them by default)."""
+
+HOLES = tuple(range(1, 14))
+"""The holes of the brief's connector (``circular13``): each trial picks one at random."""
+
+SUMMARY_KEYS = ("n", "success_rate", "ci95", "lateral_error_mm", "failures", "cycle_time_s", "peak_force_n")
+"""The keys of the JSON summary (issue 7), in order."""
+
+CSV_COLUMNS = [
+    "index", "seed", "hole", *VARIATIONS, "outcome", "cause", "lateral_error_mm", "peak_force_n",
+    "cycle_time_s", "cell_time_s", "wall_time_s",
+]
+"""The columns of ``trials.csv`` (a variation not varied is left empty)."""
+
+
+def parse_vary(text: str | Sequence[str] | None) -> tuple[str, ...]:
+    """The variation names of ``--vary`` (comma-separated; ``all``, ``none`` or None).
+
+    Raises:
+        ConfigError: an unknown name (the message lists the known ones).
+    """
+    if text is None:
+        return tuple(VARIATIONS)
+    items = [t.strip() for t in (text.split(",") if isinstance(text, str) else text) if t.strip()]
+    if items in (["all"], []):
+        return tuple(VARIATIONS) if items == ["all"] else ()
+    if items == ["none"]:
+        return ()
+    for name in items:
+        if name not in VARIATIONS:
+            raise ConfigError(f"unknown variation '{name}'; known: {', '.join(VARIATIONS)} (or all, none)")
+    return tuple(dict.fromkeys(items))
+
+
+def trial_seed(seed: int, index: int) -> int:
+    """The world seed of trial ``index`` of a run with ``seed`` (independent streams, 31 bits)."""
+    state = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(index)]).generate_state(1)
+    return int(state[0]) & 0x7FFFFFFF
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """Everything one trial needs (picklable: it travels to worker processes).
+
+    Attributes:
+        index: The trial's index in its run.
+        seed: The world seed (:func:`trial_seed`).
+        hole: The hole the wire goes into.
+        values: The varied quantities, by variation name.
+        out_dir: The trial's own directory (job file, results, tick log, frames).
+        cell: The cell config file.
+        tree: The harness tree file.
+        keep: ``"failures"``: delete the tick log and frames of a success; ``"all"``; ``"none"``.
+    """
+
+    index: int
+    seed: int
+    hole: int
+    values: dict[str, Any]
+    out_dir: str
+    cell: str
+    tree: str
+    keep: str = "failures"
+
+
+def make_specs(
+    n: int,
+    seed: int,
+    vary: Sequence[str],
+    out_dir: Path,
+    *,
+    only: Sequence[int] | None = None,
+    cell: Path | None = None,
+    tree: Path | None = None,
+    keep: str = "failures",
+) -> list[TrialSpec]:
+    """The trials of a run: indices ``0..n-1`` (or ``only``), each from its own random stream.
+
+    A trial's hole and varied values depend only on ``(seed, index)``, never on ``n`` or on
+    which variations are varied, so ``--only 137`` reproduces trial 137 exactly.
+
+    Raises:
+        ConfigError: ``n`` < 1, an index outside ``[0, n)`` when ``n`` is given, a bad ``keep``.
+    """
+    if keep not in ("failures", "all", "none"):
+        raise ConfigError(f"keep must be failures, all or none, got '{keep}'")
+    if only is None:
+        if n < 1:
+            raise ConfigError(f"--n must be at least 1, got {n}")
+        indices: Sequence[int] = range(n)
+    else:
+        indices = list(only)
+        bad = [i for i in indices if i < 0]
+        if bad:
+            raise ConfigError(f"trial indices must be >= 0, got {bad}")
+    cell_file = (cell or ROOT / "configs" / "cells" / "sim.yaml").resolve()
+    tree_file = (tree or ROOT / "trees" / "harness.yaml").resolve()
+    if not cell_file.exists():
+        raise ConfigError(f"cell config '{cell_file}' not found")
+    if not tree_file.exists():
+        raise ConfigError(f"tree file '{tree_file}' not found")
+    specs = []
+    for i in indices:
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, int(i), 1]))
+        hole = int(rng.choice(HOLES))
+        drawn = {name: v.sample(rng) for name, v in VARIATIONS.items()}  # always all: streams stay aligned
+        values = {name: drawn[name] for name in vary}
+        specs.append(TrialSpec(i, trial_seed(seed, i), hole, values, str(out_dir / "trials" / f"t{i:05d}"),
+                               str(cell_file), str(tree_file), keep))
+    return specs
+
+
+def rerun_command(seed: int, index: int, vary: Sequence[str]) -> str:
+    """The command that reruns one trial alone."""
+    extra = "" if tuple(vary) == tuple(VARIATIONS) else f" --vary {','.join(vary) or 'none'}"
+    return f"pinsert trials --seed {seed} --only {index}{extra}"
+
+
+# --------------------------------------------------------------------------------------------
+# one trial
+# --------------------------------------------------------------------------------------------
+
+
+def _job_text(spec: TrialSpec, pin_type: str) -> str:
+    return (
+        "pinsert_job: 1\n"
+        f"job: trial{spec.index}\n"
+        "connector: circular13\n"
+        f"tree: {json.dumps(spec.tree)}\n"
+        "order: as_given\n"
+        f"pin: {{type: {pin_type}, protrusion_mm: [10, 40]}}\n"
+        "wires:\n"
+        f"  - {{wire: W1, hole: {spec.hole}}}\n"
+    )
+
+
+def trial_overrides(spec: TrialSpec) -> tuple[dict[str, Any], str]:
+    """The simulator overrides and the job's pin type for a trial's varied values."""
+    sim: dict[str, Any] = {}
+    job: dict[str, Any] = {"pin_type": "silver_064"}
+    for name, value in spec.values.items():
+        VARIATIONS[name].apply(value, sim, job)
+    if "pin_length_mm" in job:
+        length = job["pin_length_mm"]
+        _set(sim, ("pin_types", job["pin_type"], "protrusion"), [length, length])
+    return sim, str(job["pin_type"])
+
+
+def run_trial(spec: TrialSpec) -> dict[str, Any]:
+    """Run one trial; return its CSV row (a dict of :data:`CSV_COLUMNS`).
+
+    Never raises for a failed insertion: a failure is an outcome with a cause. A
+    configuration or HAL error (a :class:`PinsertError`) is recorded as outcome ``error``.
+    """
+    from pinsert.jobs import run_job
+
+    out = Path(spec.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sim, pin_type = trial_overrides(spec)
+    job_file = out / "job.yaml"
+    job_file.write_text(_job_text(spec, pin_type))
+    row: dict[str, Any] = {c: "" for c in CSV_COLUMNS}
+    row.update(index=spec.index, seed=spec.seed, hole=spec.hole, **spec.values)
+    wall0 = time.perf_counter()
+    try:
+        res = run_job(job_file, spec.cell, spec.seed, out, progress=False, overrides={"sim": sim},
+                      ticklog=spec.keep != "none")
+    except PinsertError as exc:
+        row.update(outcome="error", cause=f"error: {exc}", wall_time_s=time.perf_counter() - wall0)
+        return row
+    wall = time.perf_counter() - wall0
+    wire = res["wires"][0]
+    summ = res["summary"]
+    peak = float(summ.get("true_peak_force_n", wire["peak_force_n"]))
+    lat = wire["lateral_error_mm"]
+    if not wire["inserted"]:
+        outcome, cause = "failed", str(wire["reason"] or summ.get("reason") or "unknown")
+    elif lat is None:
+        outcome, cause = "failed", "reported inserted, but no pin went in (truth)"
+    elif peak > FORCE_LIMIT_N:
+        outcome, cause = "failed", f"force limit exceeded ({peak:.2f} N > {FORCE_LIMIT_N:g} N)"
+    else:
+        outcome, cause = "inserted", ""
+    row.update(outcome=outcome, cause=cause, lateral_error_mm=lat, peak_force_n=peak,
+               cycle_time_s=wire["cycle_time_s"], cell_time_s=summ["cell_time_s"], wall_time_s=wall)
+    if outcome == "inserted" and spec.keep == "failures":
+        (out / "ticks.jsonl").unlink(missing_ok=True)
+        shutil.rmtree(out / "frames", ignore_errors=True)
+    return row
+
+
+# --------------------------------------------------------------------------------------------
+# summary
+# --------------------------------------------------------------------------------------------
+
+
+def cause_key(cause: str) -> str:
+    """A failure cause without its per-trial numbers, so that alike failures count together."""
+    import re
+
+    return re.sub(r"-?\d+(\.\d+)?", "#", cause).strip() or "unknown"
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The JSON summary of issue 7 over trial rows.
+
+    Returns:
+        ``{"n", "success_rate", "ci95": [lo, hi], "lateral_error_mm": {"p50", "p95", "p99", "max"},
+        "failures": {cause: count}, "cycle_time_s": {"p50", "p95"}, "peak_force_n": {"max"}}``;
+        a statistic of no value (no insertion) is None.
+    """
+    n = len(rows)
+    ok = [r for r in rows if r["outcome"] == "inserted"]
+    lo, hi = wilson(len(ok), n)
+    lat = [float(r["lateral_error_mm"]) for r in ok]
+    cyc = [float(r["cycle_time_s"]) for r in ok]
+    peaks = [float(r["peak_force_n"]) for r in rows if r["peak_force_n"] not in ("", None)]
+    fails = Counter(cause_key(str(r["cause"])) for r in rows if r["outcome"] != "inserted")
+    return {
+        "n": n,
+        "success_rate": len(ok) / n if n else 0.0,
+        "ci95": [lo, hi],
+        "lateral_error_mm": {
+            "p50": percentile(lat, 50), "p95": percentile(lat, 95), "p99": percentile(lat, 99),
+            "max": max(lat) if lat else None,
+        },
+        "failures": dict(fails.most_common()),
+        "cycle_time_s": {"p50": percentile(cyc, 50), "p95": percentile(cyc, 95)},
+        "peak_force_n": {"max": max(peaks) if peaks else None},
+    }
+
+
+def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
+    """Write the trial rows (sorted by index) as CSV with :data:`CSV_COLUMNS`."""
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, CSV_COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in sorted(rows, key=lambda r: int(r["index"])):
+            w.writerow({k: _fmt(r.get(k, "")) for k in CSV_COLUMNS})
+
+
+def _fmt(v: Any) -> Any:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return "" if v is None else v
+
+
+# --------------------------------------------------------------------------------------------
+# a run of trials
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Progress:
+    """A status line at most every few seconds (plain lines without a TTY, at most every 5 %)."""
+
+    total: int
+    enabled: bool
+    done: int = 0
+    ok: int = 0
+    t0: float = field(default_factory=time.monotonic)
+    _last: float = 0.0
+    _last_pct: int = -1
+
+    def update(self, row: dict[str, Any]) -> None:
+        self.done += 1
+        self.ok += row["outcome"] == "inserted"
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        tty = sys.stderr.isatty()
+        pct = 100 * self.done // self.total
+        if self.done < self.total:
+            if tty and now - self._last < 1.0:
+                return
+            if not tty and (pct // 5 == self._last_pct // 5 or now - self._last < 10.0):
+                return
+        self._last, self._last_pct = now, pct
+        rate = self.done / max(now - self.t0, 1e-9)
+        eta = (self.total - self.done) / rate if rate > 0 else 0.0
+        text = (f"trials {self.done}/{self.total} ({pct} %): {self.ok} inserted, {self.done - self.ok} failed; "
+                f"{rate * 60:.1f}/min, about {eta / 60:.0f} min left")
+        sys.stderr.write(("\r" + text + " " * 8) if tty else text + "\n")
+        if tty and self.done == self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _run_local(specs: Sequence[TrialSpec], workers: int, on_row: Callable[[dict[str, Any]], None]) -> None:
+    if workers <= 1:
+        for s in specs:
+            on_row(run_trial(s))
+        return
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run_trial, s) for s in specs]
+        try:
+            for fut in concurrent.futures.as_completed(futures):
+                on_row(fut.result())
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+
+
+def _run_dask(specs: Sequence[TrialSpec], address: str, on_row: Callable[[dict[str, Any]], None]) -> None:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise PinsertError("--scheduler needs Dask: pip install 'pinsert[cluster]'") from None
+    try:
+        client = Client(address, timeout=10)
+    except (OSError, TimeoutError) as exc:
+        raise PinsertError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    try:
+        futures = client.map(run_trial, list(specs), pure=False)
+        for fut in as_completed(futures):
+            on_row(fut.result())
+    finally:
+        client.close()
+
+
+def run_trials(
+    n: int,
+    seed: int,
+    *,
+    vary: Sequence[str] | None = None,
+    workers: int = 1,
+    out_dir: str | Path = "runs/trials",
+    scheduler: str | None = None,
+    only: Sequence[int] | None = None,
+    progress: bool = True,
+    plots: bool = True,
+    keep: str = "failures",
+    cell: Path | None = None,
+    tree: Path | None = None,
+) -> dict[str, Any]:
+    """Run trials; write ``trials.csv``, ``summary.json`` and plots to ``out_dir``; return the summary.
+
+    Args:
+        n: Number of trials (indices ``0..n-1``), ignored when ``only`` is given.
+        seed: The run's seed (each trial's seed derives from it and the index).
+        vary: Variation names (default: all of :data:`VARIATIONS`).
+        workers: Worker processes (1: in this process).
+        out_dir: Output directory.
+        scheduler: A Dask scheduler address (``tcp://127.0.0.1:8786``) to run on instead.
+        only: Run only these trial indices.
+        progress: Show progress on stderr.
+        plots: Write PNG plots (needs matplotlib).
+        keep: Which trials keep their tick log and frames: ``failures``, ``all`` or ``none``.
+        cell: The cell config (default ``configs/cells/sim.yaml``).
+        tree: The harness tree (default ``trees/harness.yaml``).
+
+    Returns:
+        The summary (:func:`summarise`) plus ``"seed"``, ``"vary"``, ``"wall_time_s"``,
+        ``"failed_trials"`` (index and rerun command of each failure) and ``"files"``.
+
+    Raises:
+        ConfigError: bad arguments.
+        PinsertError: the Dask scheduler cannot be reached.
+    """
+    names = parse_vary(vary if vary is None or isinstance(vary, str) else list(vary))
+    if workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    specs = make_specs(n, seed, names, out, only=only, cell=cell, tree=tree, keep=keep)
+    rows: list[dict[str, Any]] = []
+    bar = _Progress(len(specs), progress)
+    partial = (out / "trials.partial.csv").open("w", newline="")
+    writer = csv.DictWriter(partial, CSV_COLUMNS, extrasaction="ignore")
+    writer.writeheader()
+
+    def on_row(row: dict[str, Any]) -> None:
+        rows.append(row)
+        writer.writerow({k: _fmt(row.get(k, "")) for k in CSV_COLUMNS})
+        partial.flush()
+        if row["outcome"] != "inserted":
+            log.warning("trial %s failed: %s (rerun: %s)", row["index"], row["cause"],
+                        rerun_command(seed, int(row["index"]), names))
+        bar.update(row)
+
+    wall0 = time.perf_counter()
+    try:
+        if scheduler:
+            _run_dask(specs, scheduler, on_row)
+        else:
+            _run_local(specs, workers, on_row)
+    finally:
+        partial.close()
+    wall = time.perf_counter() - wall0
+    write_csv(out / "trials.csv", rows)
+    (out / "trials.partial.csv").unlink(missing_ok=True)
+    summary = summarise(rows)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    files = [str(out / "trials.csv"), str(out / "summary.json")]
+    if plots:
+        from pinsert.trials_plot import plot_trials
+
+        files += [str(p) for p in plot_trials(rows, names, out)]
+    failed = sorted((r for r in rows if r["outcome"] != "inserted"), key=lambda r: int(r["index"]))
+    report = dict(summary)
+    report.update(
+        seed=seed,
+        vary=list(names),
+        workers=workers,
+        scheduler=scheduler,
+        wall_time_s=wall,
+        failed_trials=[{"index": int(r["index"]), "seed": int(r["seed"]), "cause": r["cause"],
+                        "rerun": rerun_command(seed, int(r["index"]), names)} for r in failed],
+        files=files,
+    )
+    return report
+
+
+def spec_dict(spec: TrialSpec) -> dict[str, Any]:
+    """A trial spec as a plain dict (for logs and reports)."""
+    return asdict(spec)

@@ -345,3 +345,15 @@ def test_stopping_one_axis_leaves_the_other_axis_move_to_arrive(ctl: GrblControl
     wait_for(lambda: x.state() == MotionState.IDLE and z.state() == MotionState.IDLE)
     assert z.position() == pytest.approx(8.0, abs=1e-3)
     assert x.position() == pytest.approx(0.0, abs=1e-3)
+
+
+def test_a_move_to_where_the_axis_is_finishes(ctl: GrblController) -> None:
+    x = GrblAxis(ctl, "x", AxisSpec("X"))
+    x.move_to(0.0)
+    wait_for(idle(x))
+    x.move_to(4.0, speed=40.0)
+    x.move_to(6.0, speed=40.0)  # further along: extends the running move, no stop
+    wait_for(lambda: x.position() > 4.5)
+    assert x.state() == MotionState.MOVING
+    wait_for(idle(x))
+    assert x.position() == pytest.approx(6.0, abs=1e-3)

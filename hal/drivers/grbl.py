@@ -166,6 +166,18 @@ class _Motion:
     acked_at_request: int | None = None
     done: bool = False
     cancelled: bool = False
+    # A single-axis motion streamed as short jogs (GRBL's jogging.md): new targets further
+    # along the way extend it without a stop.
+    letter: str = ""
+    index: int = -1
+    final: float = 0.0  # machine target
+    rate: float = 0.0  # units/s
+    sent_to: float | None = None  # end of the last segment sent (None: start from the position)
+    final_line: _Line | None = None
+
+    @property
+    def segmented(self) -> bool:
+        return self.index >= 0
 
 
 class _Owner:
@@ -444,7 +456,12 @@ class GrblController:
                         line.motion.done = True
             active = [m for m in self._motions if not m.done]
             for m in active:
-                if owner is not None and owner not in m.owners and m.text and all(x.motion is not m for x in again):
+                if owner is not None and owner not in m.owners and m.segmented:
+                    again = [x for x in again if x.motion is not m]
+                    m.sent_to = None  # resumes from wherever the cancel left it
+                    m.final_line = None
+                    m.acked_at_request = None
+                elif owner is not None and owner not in m.owners and m.text and all(x.motion is not m for x in again):
                     again.insert(0, _Line(m.text, m.owners[0], m, epoch=self._epoch))
                     m.acked_at_request = None
                 else:
@@ -585,6 +602,8 @@ class GrblController:
             if poll:
                 self._write(b"?")
             return  # a reset is under way: whatever we send now would be flushed
+        if self._cancel_at is None:
+            self._segments()
         while self._queue and self._cancel_at is None:
             line = self._queue[0]
             size = len(line.text) + 1
@@ -599,6 +618,65 @@ class GrblController:
             out.extend(b"?")
         if out:
             self._write(bytes(out))
+
+    SEGMENT_TIME = 0.025
+    """Seconds of motion per streamed jog segment (jogging.md: 25-60 ms)."""
+    LOOKAHEAD = 4
+    """Segments kept planned ahead of the axis (latency of a change: about this many segments)."""
+
+    def _segments(self) -> None:
+        """Queue the next short jogs of segmented motions, keeping a few planned ahead."""
+        for m in self._motions:
+            if not m.segmented or m.done or m.cancelled:
+                continue
+            if any(x.motion is not None and x.motion is not m for x in self._queue):
+                return  # another motion waits its turn: this one pauses at its last segment
+            pos = self.mpos[m.index] if m.index < len(self.mpos) else 0.0
+            start = pos if m.sent_to is None else m.sent_to
+            direction = 1.0 if m.final >= start else -1.0
+            accel = self.settings.get(120 + m.index, 100.0)
+            seg = max(m.rate * self.SEGMENT_TIME, 0.005)
+            ahead = max(self.LOOKAHEAD * seg, 1.2 * m.rate * m.rate / (2 * accel))
+            queued = sum(1 for x in self._queue if x.motion is m)
+            while queued < 2 and abs(m.final - start) > 1e-6 and (start - pos) * direction < ahead:
+                end = m.final if abs(m.final - start) <= seg * 1.5 else start + direction * seg
+                line = _Line(f"$J=G53G21{m.letter}{end:.4f}F{m.rate * 60:.3f}", m.owners[0], m, epoch=self._epoch)
+                self._queue.append(line)
+                queued += 1
+                m.sent_to = start = end
+                m.acked_at_request = None
+                if abs(end - m.final) <= 1e-6:
+                    m.final_line = line
+            if (
+                abs(m.final - start) <= 1e-6
+                and m.final_line is None
+                and m.acked_at_request is None
+                and not any(x.motion is m for x in self._queue)
+                and not any(x.motion is m for x in self._inflight)
+            ):
+                m.sent_to = start  # nothing (more) to send: done at the next Idle report
+                m.acked_at_request = self._requests
+
+    def extend(self, motion: _Motion, final: float, rate: float) -> bool:
+        """Move a segmented motion's target further along its way (no stop); False if not possible."""
+        with self._lock:
+            if motion.done or motion.cancelled or motion.sent_to is None or self._cancel_at is not None:
+                return False
+            pos = self.mpos[motion.index]
+            direction = 1.0 if motion.final >= pos else -1.0
+            if (final - motion.sent_to) * direction < 0 or (motion.final - pos) * direction <= 0:
+                return False  # the new target is behind what was already sent: a cancel is needed
+            motion.final, motion.rate = final, rate
+            motion.final_line = None
+            motion.acked_at_request = None
+            return True
+
+    def start_segmented(self, owner: _Owner, letter: str, index: int, final: float, rate: float) -> _Motion:
+        """Start a single-axis motion streamed as short jogs."""
+        with self._lock:
+            motion = _Motion((owner,), {index: 0.0}, "", letter=letter, index=index, final=final, rate=rate)
+            self._motions.append(motion)
+            return motion
 
     def _handle(self, line: str) -> None:
         if line == "ok" or line.startswith("error:"):
@@ -619,7 +697,7 @@ class GrblController:
                     log.warning("%s", err)
                 if item.motion is not None:
                     item.motion.done = True
-            elif item.motion is not None:
+            elif item.motion is not None and (not item.motion.segmented or item is item.motion.final_line):
                 item.motion.acked_at_request = self._requests
             if item.on_ok is not None:
                 item.on_ok()
@@ -716,6 +794,8 @@ class GrblController:
                 for m in self._motions:
                     if m.acked_at_request is not None and self._reports > m.acked_at_request:
                         m.done = True
+                    elif m.cancelled and self._cancel_at is None:
+                        m.done = True  # the jog cancel it was part of has completed
                 # Responses lost on the wire: the controller is idle with nothing buffered.
                 overdue = [x for x in self._inflight if now - x.sent_at > self.timeout]
                 if overdue and (status.buffer is None or status.buffer[1] >= RX_BUFFER_SIZE - 1):
@@ -811,6 +891,7 @@ class GrblAxis(Axis):
         self._owner = _Owner(name)
         controller.register(self._owner)
         self._jog_velocity: float | None = None
+        self._motion: _Motion | None = None
         self._stopping = False
         self._shift = 0.0  # a work offset kept by the driver (Platform.zero), never written to GRBL
         rate = controller.settings.get(110 + self.index, 500.0) / 60.0
@@ -881,11 +962,21 @@ class GrblAxis(Axis):
         return min(s, self._max_speed)
 
     def move_to(self, target: float, speed: float | None = None) -> None:
-        """Start a jog to ``target``."""
+        """Start a move to ``target`` (streamed as short jogs; a new target further along extends it)."""
         self.ctl.check(self._owner)
         self._check_target(target)
         s = self._speed(speed)
-        self._start({self: target}, s, jog_velocity=None)
+        self._jog_velocity = None
+        self._go(self.to_machine(target), s)
+
+    def _go(self, final: float, rate: float) -> None:
+        m = self._motion
+        if m is not None and not self._stopping and self.ctl.extend(m, final, rate):
+            return
+        if self.ctl.moving(self._owner) or self._stopping:
+            self.ctl.jog_cancel(self._owner)
+        self._stopping = False
+        self._motion = self.ctl.start_segmented(self._owner, self.spec.letter, self.index, final, rate)
 
     def _start(self, targets: dict[GrblAxis, float], speed: float, jog_velocity: float | None) -> None:
         if self.ctl.moving(self._owner) or self._stopping:
@@ -896,6 +987,7 @@ class GrblAxis(Axis):
         for a in targets:
             a._stopping = False
             a._jog_velocity = jog_velocity if a is self else None
+            a._motion = None
         self.ctl.send(text, self._owner, motion)
 
     def jog(self, velocity: float) -> None:
@@ -908,7 +1000,8 @@ class GrblAxis(Axis):
         if self._jog_velocity is not None and abs(v - self._jog_velocity) < 1e-9 and self.ctl.moving(self._owner):
             return
         target = self.limits[1] if v > 0 else self.limits[0]
-        self._start({self: target}, abs(v), jog_velocity=v)
+        self._go(self.to_machine(target), abs(v))
+        self._jog_velocity = v
 
     def stop(self) -> None:
         """Real-time jog cancel (0x85)."""
@@ -1337,7 +1430,12 @@ class GrblBackend(Backend):
             ctl = self._controller(url)
             axes = {k: GrblAxis(ctl, f"{role}.{k}", self._spec(f"{role}.{k}", ltr, sg, url, "mm"))
                     for k, (ltr, sg) in mapping.items()}
-            return GrblRobot(role, axes) if role == "robot" else GrblWrist(role, axes)
+            device: Device = GrblRobot(role, axes) if role == "robot" else GrblWrist(role, axes)
+            if self._world_axes.get(url.target):
+                # Behind an emulator bound to the simulated world: where the run report's oracle
+                # (pinsert.hal.sim.oracle.oracle_for) finds the truth. Skills never look here.
+                device._world = self.ctx.backends["sim"].world  # type: ignore[attr-defined]
+            return device
         if role == "platform":
             letter = url.option("axis", str, "Y").upper()
             sign = -1.0 if letter.startswith("-") else 1.0

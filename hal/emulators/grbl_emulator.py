@@ -23,6 +23,7 @@ Example::
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import math
 import os
@@ -97,7 +98,7 @@ class AxisDrive(Protocol):
         ...
 
 
-@dataclass
+@dataclass(eq=False)
 class _Block:
     target: list[float]
     rate: float  # units/s
@@ -170,6 +171,8 @@ class GrblEmulator:
         self._home_until = 0.0
         self._pending_sync: _Sync | None = None
         self._held_line: str | None = None
+        self._driven_target: list[float] | None = None
+        self._stop_sent = False
         self._modal_g91 = False
         self._modal_inch = False
         self._feed = 0.0
@@ -501,6 +504,32 @@ class GrblEmulator:
 
     # -- motion ------------------------------------------------------------------------------
 
+    def _run_blocks(self) -> list[_Block]:
+        """The head block and the blocks after it that continue in the same direction.
+
+        GRBL's planner joins such blocks at speed (junction deviation); the emulator does
+        the same for straight runs and stops at corners.
+        """
+        head = self._planner[0]
+        assert isinstance(head, _Block)
+        prev = list(head.start) if head.start else list(self.mpos)
+        run: list[_Block] = []
+        d0: list[float] | None = None
+        for b in self._planner:
+            if not isinstance(b, _Block) or b.jog != head.jog:
+                break
+            vec = [t - s for t, s in zip(b.target, prev, strict=True)]
+            length = math.sqrt(sum(v * v for v in vec))
+            if length > 1e-12:
+                u = [v / length for v in vec]
+                if d0 is None:
+                    d0 = u
+                elif any(abs(a - c) > 1e-6 for a, c in zip(u, d0, strict=True)):
+                    break
+            run.append(b)
+            prev = list(b.target)
+        return run or [head]
+
     def _step(self, dt: float, now: float) -> None:
         if self._state == "Home":
             if now >= self._home_until:
@@ -539,7 +568,8 @@ class GrblEmulator:
             self._state = "Jog" if head.jog else "Run"
         accel = min(self.settings[120 + i] for i in range(3))
         stopping = self._hold or self._cancel
-        remaining = head.length - head.done
+        run = self._run_blocks()
+        remaining = head.length - head.done + sum(math.dist(a.target, b.target) for a, b in itertools.pairwise(run))
         if stopping:
             head.speed = max(0.0, head.speed - accel * dt)
         else:
@@ -563,6 +593,10 @@ class GrblEmulator:
         if head.done >= head.length - 1e-9:
             self.mpos = list(head.target)
             self._planner.popleft()
+            if len(run) > 1:  # the next block continues the run: no stop at the junction
+                run[1].start = list(head.target)
+                run[1].length = math.dist(run[1].start, run[1].target)
+                run[1].speed = min(head.speed, run[1].rate)
             if not self._planner:
                 self._state = "Idle"
             else:
@@ -581,18 +615,38 @@ class GrblEmulator:
             if self._state in ("Run", "Jog") and drive.idle():
                 self._state = "Idle"
             return
-        if not head.start:
+        run = self._run_blocks()
+        target = list(run[-1].target)
+        if not head.start:  # a new run of blocks begins
             head.start = list(self.mpos)
-            drive.start(head.start, head.target, head.rate)
-            head.speed = head.rate
+            self._driven_target = None
             if self._state in ("Idle", "Hold"):
                 self._state = "Jog" if head.jog else "Run"
+        if self._hold or self._cancel:
+            if not self._stop_sent:
+                drive.stop()
+                self._stop_sent = True
+        elif self._driven_target != target:
+            # one world move to the end of the straight run; blocks added to it extend the move
+            drive.start(list(self.mpos), target, run[-1].rate)
+            self._driven_target = target
+            head.speed = run[-1].rate
             return
-        if (self._hold or self._cancel) and not head.done:
-            drive.stop()
-            head.done = 1.0  # marks "stop sent"
+        while self._planner and any(self._planner[0] is b for b in run[:-1]):
+            passed = self._planner[0]
+            assert isinstance(passed, _Block)
+            if not self._passed(passed):
+                break
+            self._planner.popleft()
+            nxt = self._planner[0]
+            assert isinstance(nxt, _Block)
+            nxt.start = list(passed.target)
         if not drive.idle():
             return
+        self._stop_sent = False
+        self._driven_target = None
+        head = self._planner[0]
+        assert isinstance(head, _Block)
         head.speed = 0.0
         if self._cancel:
             self._planner.clear()
@@ -601,11 +655,23 @@ class GrblEmulator:
         elif self._hold:
             self._state = "Hold"
             head.start = []  # resume: re-issue the move from where it stopped
-            head.done = 0.0
         else:
-            self._planner.popleft()
-            nxt = self._planner[0] if self._planner else None
-            self._state = ("Jog" if nxt.jog else "Run") if isinstance(nxt, _Block) else "Idle"
+            for _ in run:
+                if self._planner and isinstance(self._planner[0], _Block):
+                    self._planner.popleft()
+            nxt_block = self._planner[0] if self._planner else None
+            self._state = ("Jog" if nxt_block.jog else "Run") if isinstance(nxt_block, _Block) else "Idle"
+
+    def _passed(self, block: _Block) -> bool:
+        """Whether the machine has gone past ``block``'s end (along the block)."""
+        if not block.start:
+            return False
+        vec = [t - s for t, s in zip(block.target, block.start, strict=True)]
+        length = math.sqrt(sum(v * v for v in vec))
+        if length <= 1e-12:
+            return True
+        along = sum((m - s) * v for m, s, v in zip(self.mpos, block.start, vec, strict=True)) / length
+        return along >= length - 1e-6
 
     # -- line parsing ------------------------------------------------------------------------
 

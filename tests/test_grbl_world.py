@@ -101,3 +101,15 @@ def test_a_stalled_axis_is_an_alarm_of_its_controller() -> None:
             x.jog(5.0)
         assert cell.wrist.z.state() == MotionState.FAULT  # the whole controller is in alarm
         assert cell.robot.state() == MotionState.IDLE  # the other controller is not
+
+
+def test_full_three_wire_job_through_the_drivers(tmp_path: Path) -> None:
+    """The demo job (3 wires) on the simulated cell behind GRBL on ptys and CAN: all inserted."""
+    from pinsert.jobs import run_job
+
+    results = run_job(ROOT / "configs" / "jobs" / "demo.yaml", CELL, seed=1, out_dir=tmp_path,
+                      progress=False, ticklog=False)
+    wires = results["wires"]
+    assert [w["inserted"] for w in wires] == [True, True, True], [w["reason"] for w in wires]
+    assert all(w["peak_force_n"] < 10.0 for w in wires)  # the force the cell must never exceed
+    assert all(w["lateral_error_mm"] is not None and w["lateral_error_mm"] < 0.4 for w in wires)

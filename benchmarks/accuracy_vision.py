@@ -316,23 +316,25 @@ def main(argv: list[str] | None = None) -> int:
     ren = Renderer(cam)
     rng = np.random.default_rng(args.seed)
     t0 = time.time()
-    out = {
-        "backlit": run_backlit(cam, ren, layout, args.n, rng, wires=False),
-        "backlit_wires": run_backlit(cam, ren, layout, args.n, rng, wires=True),
-        "servo": run_servo(cam, ren, layout, args.servo, rng),
-        "no_pin": run_empty(cam, ren, layout, args.empty, rng),
-        "strip_rule": strip_rule_study(cam, layout, args.study, rng),
-        "seconds": 0.0,
-    }
+    sections: list[tuple[str, Any]] = [
+        ("backlit", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=False)),
+        ("backlit_wires", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=True)),
+        ("servo", lambda: run_servo(cam, ren, layout, args.servo, rng)),
+        ("no_pin", lambda: run_empty(cam, ren, layout, args.empty, rng)),
+        ("strip_rule", lambda: strip_rule_study(cam, layout, args.study, rng)),
+    ]
+    out: dict[str, Any] = {}
+    for name, fn in sections:
+        out[name] = fn()
+        if not args.json:
+            print(f"[{name}]")
+            for k, v in out[name].items():
+                print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}", flush=True)
     out["seconds"] = round(time.time() - t0, 1)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        for section, vals in out.items():
-            print(f"[{section}]" if isinstance(vals, dict) else f"{section}: {vals}")
-            if isinstance(vals, dict):
-                for k, v in vals.items():
-                    print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}")
+        print(f"seconds: {out['seconds']}")
     return 0
 
 

@@ -34,6 +34,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pinsert import yamlio
+from pinsert.clock import SimClock, WallClock
+from pinsert.errors import ConfigError, HalError, Location
 from pinsert.hal.interfaces import (
     Camera,
     Cell,
@@ -47,10 +50,6 @@ from pinsert.hal.interfaces import (
     Stations,
     Vec3,
 )
-
-from pinsert import yamlio
-from pinsert.clock import SimClock, WallClock
-from pinsert.errors import ConfigError, HalError, Location
 from pinsert.registry import Registry, RegistryError
 
 log = logging.getLogger(__name__)

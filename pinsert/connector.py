@@ -101,7 +101,7 @@ def load_connector(path: str | Path) -> ConnectorLayout:
         size = (diameter, diameter)
     else:
         size = yamlio.get_vector(d, "size", 2)  # type: ignore[assignment]
-    raw_holes = yamlio.get(d, "holes", list)
+    raw_holes = yamlio.get(d, "holes", yamlio.LocList)
     holes: list[Hole] = []
     seen: set[int] = set()
     for i, item in enumerate(raw_holes):

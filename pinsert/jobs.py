@@ -117,7 +117,7 @@ def load_job(path: str | Path) -> Job:
     if not 0 < protrusion[0] <= protrusion[1]:
         raise ConfigError(f"'protrusion_mm' must be [min, max] with 0 < min <= max, got {list(protrusion)}",
                           pin.where("protrusion_mm"))
-    raw = yamlio.get(d, "wires", list)
+    raw = yamlio.get(d, "wires", yamlio.LocList)
     if not raw:
         raise ConfigError("a job needs at least one wire", d.where("wires"))
     from pinsert.skills.procedure import resolve_connector
@@ -218,6 +218,8 @@ def run_job(
         ConfigError: a bad job, tree or cell file.
         HalError: a device could not be opened.
     """
+    import py_trees
+
     from pinsert.hal.cellconfig import open_cell
     from pinsert.loader import load_tree
     from pinsert.runner import Runner
@@ -225,6 +227,8 @@ def run_job(
     from pinsert.ticklog import TickLog
 
     job = load_job(job_path)
+    # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
+    py_trees.blackboard.Blackboard.clear()
     cell_file = Path(cell_path) if cell_path else ROOT / "configs" / "cells" / "sim.yaml"
     out = Path(out_dir) if out_dir else Path("runs") / f"{job.name}-seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
@@ -248,8 +252,6 @@ def run_job(
                 bar.tick(cell.clock.now(), _current_skill(tree.root))
 
         log_ctx = TickLog(out / "ticks.jsonl") if ticklog else None
-        import py_trees
-
         py_trees.trees.setup(tree.root, cell=cell, clock=cell.clock, journal=journal)
         try:
             runner = Runner(

@@ -133,5 +133,5 @@ class Journal:
             bgr = debugview.draw(image, holes=holes, text=f"{prefix} {phase} t={self.clock.now():.3f}s", **overlays)
             debugview.save_png(path, bgr)
             self.frames_written.append(path)
-        except Exception as exc:  # noqa: BLE001 - a debug picture never stops the cell
+        except Exception as exc:
             log.warning("could not save debug frame %s: %s", path, exc)

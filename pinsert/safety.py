@@ -7,6 +7,7 @@ once, whatever the tree is doing, and the run is told why.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from typing import Any
 
@@ -43,10 +44,8 @@ class ForceWatchdog:
             self.errors += 1
             if self.errors == 1 or self.errors % 1000 == 0:
                 log.error("force watchdog: %s; stopping the robot's vertical axis", exc)
-            try:
+            with contextlib.suppress(HalError):
                 self.cell.robot.y.stop()
-            except HalError:
-                pass
             return
         self.errors = 0
         self.seen_sample = True

@@ -88,8 +88,8 @@ def _construct_sequence(loader: _Loader, node: yaml.SequenceNode) -> LocList:
     return out
 
 
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)  # type: ignore[arg-type]
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)  # type: ignore[arg-type]
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _construct_sequence)
 
 
 def loads(text: str, source: str = "<string>") -> Any:
@@ -181,7 +181,7 @@ def get(
     if key not in d:
         if default is ...:
             raise ConfigError(f"missing '{label}'", d.where())
-        return default  # type: ignore[no-any-return]
+        return default
     value = d[key]
     types = expected if isinstance(expected, tuple) else (expected,)
     if float in types and isinstance(value, int) and not isinstance(value, bool):
@@ -190,7 +190,7 @@ def get(
     if not ok:
         names = " or ".join(_type_name(t) for t in types)
         raise ConfigError(f"'{label}' must be {names}, got {_kind(value)}", d.where(key))
-    return value  # type: ignore[no-any-return]
+    return value
 
 
 def _type_name(t: type) -> str:

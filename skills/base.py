@@ -53,7 +53,7 @@ class CellSkill(Skill):
     def c(self) -> Cell:
         """The cell (set up)."""
         assert self.cell is not None, f"{self.name}: setup(cell=...) was not called"
-        return self.cell  # type: ignore[no-any-return]
+        return self.cell
 
     def initialise(self) -> None:
         """Reset and start."""

@@ -688,6 +688,7 @@ class _ServoSkill(CellSkill):
     """Runs one :class:`ImageServo` and reports where it ended."""
 
     OUTPUT_PORTS: dict[str, PortInformation] = {}
+    servo: ImageServo
 
     def servo_settings(self, fast: float, creep: float, seek: float = 0.0, max_travel: float = 50.0) -> ServoSettings:
         p = self.params
@@ -718,10 +719,8 @@ class _ServoSkill(CellSkill):
             return self.finished()
         if state is ServoState.FAILED:
             return self.fail(self.servo_failure(self.servo.reason))
-        self.feedback_message = (
-            f"{state.value}: value {self.servo.last_value if self.servo.last_value is None else round(self.servo.last_value, 2)}"
-            f" -> target {self.servo.target:.2f} px"
-        )
+        value = "-" if self.servo.last_value is None else f"{self.servo.last_value:.2f}"
+        self.feedback_message = f"{state.value}: value {value} -> target {self.servo.target:.2f} px"
         return Status.RUNNING
 
     def start(self) -> None:
@@ -805,13 +804,20 @@ class DescendToStrip(_ServoSkill):
         return self.run_servo()
 
     def servo_failure(self, reason: str) -> str:
+        """Why the servo failed, as the skill reports it."""
         return f"the tip never settled on strip 1: {reason}"
 
     def finished(self) -> Status:
+        """Publish where the servo ended."""
         ref = self._ref
         tip = (self._col, float(self.servo.last_value or math.nan))
         self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual))
         self.feedback_message = f"tip on strip 1 (residual {self.servo.residual:+.3f} px)"
+        if self.journal is not None:
+            w = float(self.c.camera.resolution[0])
+            strip = vision.Strip(y=ref.strip1_row - 2.0, height=4.0, x0=0.0, x1=w - 1)
+            self.journal.debug_frame("strip1", self.c.camera.latest().image, tip=tip, strips=[strip],
+                                     reference=ref.image)
         return Status.SUCCESS
 
 
@@ -873,7 +879,7 @@ class AdvanceToStrip(_ServoSkill):
         holes: vision.HoleAnalysis = self.get_input("holes")
         hole = self.get_input("hole")
         try:
-            (hx, hy), st = strip_target(ref, holes, hole, self.c.camera.resolution, self.params["perspective"])
+            (_, hy), st = strip_target(ref, holes, hole, self.c.camera.resolution, self.params["perspective"])
         except KeyError:
             self.failure_reason = f"hole {hole} is not in the connector's layout"
             return
@@ -902,12 +908,18 @@ class AdvanceToStrip(_ServoSkill):
         return self.run_servo()
 
     def servo_failure(self, reason: str) -> str:
+        """Why the servo failed, as the skill reports it."""
         return f"the tip never settled on strip 2: {reason}"
 
     def finished(self) -> Status:
+        """Publish where the servo ended."""
         tip = (self._col, float(self.servo.last_value or math.nan))
         self._set_output("strip2", self.end_point(tip, (math.nan, self._target), self.servo.residual))
         self.feedback_message = f"tip on strip 2 (residual {self.servo.residual:+.3f} px)"
+        if self.journal is not None:
+            w = float(self.c.camera.resolution[0])
+            strip = vision.Strip(y=self._target - 2.0, height=4.0, x0=0.0, x1=w - 1)
+            self.journal.debug_frame("strip2", self.c.camera.latest().image, tip=tip, strips=[strip])
         return Status.SUCCESS
 
 
@@ -967,9 +979,11 @@ class SidestepToHole(_ServoSkill):
         return self.run_servo()
 
     def servo_failure(self, reason: str) -> str:
+        """Why the servo failed, as the skill reports it."""
         return f"the pin never lined up with the hole: {reason}"
 
     def finished(self) -> Status:
+        """Publish where the servo ended."""
         tip = (float(self.servo.last_value or math.nan), self._tip_row)
         self._set_output("aligned", self.end_point(tip, (self._target, math.nan), self.servo.residual))
         self.feedback_message = f"over the hole (residual {self.servo.residual:+.3f} px)"

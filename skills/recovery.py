@@ -6,6 +6,8 @@ recovery branches are made of.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from pinsert import vision
 from pinsert.skill import Param, PortInformation, Status
 from pinsert.skills.base import CellSkill
@@ -126,14 +128,17 @@ class CheckDetentDepth(CellSkill):
                                         min=0.1)}
     INPUT_PORTS = {
         "connector": _port(str, "connector type name or layout file"),
-        "detent_depth": _port(float, "depth at which the detent was felt, mm"),
+        "detent_depth": _port(float, "depth at which the detent was felt, mm (none: nothing to check)",
+                              required=False, default=-1.0),
     }
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def step(self) -> Status:
-        """Compare."""
+        """Compare (SUCCESS when no pin was inserted: there is nothing to judge the reference by)."""
         layout = resolve_connector(self.get_input("connector"))
         depth = self.get_input("detent_depth")
+        if depth < 0:
+            return Status.SUCCESS
         if abs(depth - layout.detent_depth) > self.params["tolerance_mm"]:
             return self.fail(
                 f"detent felt at {depth:.2f} mm, expected {layout.detent_depth:.2f} mm: the reference is suspect"
@@ -144,7 +149,7 @@ class CheckDetentDepth(CellSkill):
 class BeginWire(CellSkill):
     """Start the record of one wire (for the job report)."""
 
-    PARAMETERS: dict[str, Param] = {}
+    PARAMETERS: ClassVar[dict[str, Param]] = {}
     INPUT_PORTS = {"hole": _port(int, "the wire's hole")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
@@ -159,7 +164,7 @@ class BeginWire(CellSkill):
 class RecordInserted(CellSkill):
     """Close the wire's record: inserted; add its hole to the holes that hold a wire."""
 
-    PARAMETERS: dict[str, Param] = {}
+    PARAMETERS: ClassVar[dict[str, Param]] = {}
     INPUT_PORTS = {
         "peak_force": _port(float, "peak insertion force, N", required=False, default=0.0),
         "hole": _port(int, "the wire's hole", required=False, default=-1),

@@ -5,6 +5,7 @@ Nothing here blocks: each helper is stepped once per tick by the skill that owns
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 from collections import deque
@@ -46,10 +47,8 @@ class MotionOwner:
                     axis.stop()
             except HalError as exc:
                 errors.append(str(exc))
-                try:
+                with contextlib.suppress(HalError):
                     axis.stop()
-                except HalError:
-                    pass
         self._axes.clear()
         return errors
 

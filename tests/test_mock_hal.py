@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from pinsert.clock import SimClock
+from pinsert.errors import DeviceFault, DeviceTimeout, HalError, SafetyStop
 from pinsert.hal.interfaces import FixtureState, GripperState, MotionState, Vec3
 from pinsert.hal.mock import (
     MockAxis,
@@ -17,9 +20,6 @@ from pinsert.hal.mock import (
     MockStations,
     make_mock_cell,
 )
-
-from pinsert.clock import SimClock
-from pinsert.errors import DeviceFault, DeviceTimeout, HalError, SafetyStop
 
 
 def axis(clock: SimClock, **kw: float) -> MockAxis:

@@ -10,12 +10,12 @@ from typing import Any
 
 import py_trees
 import pytest
-from pinsert.hal.cellconfig import open_cell
-from pinsert.hal.interfaces import Cell, MotionState
-from pinsert.hal.mock import MockCell, MockForceSensor, MockRobot, setup_skill, tick_for, tick_until_done
 from py_trees.common import Status
 
 from pinsert.errors import ConfigError, DeviceTimeout
+from pinsert.hal.cellconfig import open_cell
+from pinsert.hal.interfaces import Cell, MotionState
+from pinsert.hal.mock import MockCell, MockForceSensor, MockRobot, setup_skill, tick_for, tick_until_done
 from pinsert.skill import Param, PortInformation, Skill
 
 REPO = Path(__file__).resolve().parents[1]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import pytest
 from py_trees.common import Status
 
@@ -160,8 +159,9 @@ def test_insert_to_detent_stops_after_the_drop(mock_cell):
     skill = _insert_skill(mock_cell)
     # the tip is 30/9.6 = 3.125 mm above the face: approach to 0.8 mm above at 15 mm/s, then 4 mm/s
     face_t = 1.0 + (3.125 - 0.8) / 15.0 + 0.8 / 4.0 + 0.02
+    profile = _detent(face_t, 4.0)
     for f in mock_cell.forces:
-        f.script(lambda t, g=_detent(face_t, 4.0): 0.5 * g(t))
+        f.script(lambda t: 0.5 * profile(t))
     result = tick_until_done(skill, mock_cell, max_ticks=20000)
     assert result.status == Status.SUCCESS, skill.feedback_message
     assert skill.get_last_output("peak_force") == pytest.approx(4.0, abs=0.3)

@@ -25,12 +25,11 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
+from pinsert import yamlio
+from pinsert.errors import ConfigError
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Device, StationPoses, Vec3
 from pinsert.hal.mock import devices as d
-
-from pinsert import yamlio
-from pinsert.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

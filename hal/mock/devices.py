@@ -35,6 +35,9 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
+
+from pinsert.clock import Clock, SimClock
+from pinsert.errors import DeviceFault, DeviceTimeout, SafetyStop
 from pinsert.hal.interfaces import (
     Axis,
     BeamEvents,
@@ -56,9 +59,6 @@ from pinsert.hal.interfaces import (
     Vec3,
     Wrist,
 )
-
-from pinsert.clock import Clock, SimClock
-from pinsert.errors import DeviceFault, DeviceTimeout, SafetyStop
 
 log = logging.getLogger(__name__)
 
@@ -973,7 +973,7 @@ class MockGripper(MockDevice, Gripper):
         if initial is GripperState.MOVING:
             raise ValueError("the initial gripper state must be OPEN or CLOSED")
         self.actuation_time = float(actuation_time)
-        self._goal = initial
+        self._goal: GripperState = initial
         self._until = self.clock.now()
         self._stuck = False
 

@@ -33,6 +33,10 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 if TYPE_CHECKING:
+    from py_trees.behaviour import Behaviour
+    from py_trees.common import Status
+
+    from pinsert.clock import SimClock
     from pinsert.hal.mock.devices import (
         MockCamera,
         MockCell,
@@ -44,10 +48,6 @@ if TYPE_CHECKING:
         MockStations,
         MockWrist,
     )
-    from py_trees.behaviour import Behaviour
-    from py_trees.common import Status
-
-    from pinsert.clock import SimClock
 
 __all__ = ["TickResult", "setup_skill", "tick_for", "tick_until_done"]
 

@@ -329,7 +329,8 @@ class Renderer:
             mark=(lay.mark[0], lay.mark[1], lay.mark_size[0], lay.mark_size[1]),
             wires=tuple(wires),
             reflectance=float(c.reflectance),
-            light=tuple(float(v) for v in scene.lights.front_direction),
+            light=(float(scene.lights.front_direction[0]), float(scene.lights.front_direction[1]),
+                   float(scene.lights.front_direction[2])),
         )
 
     def static_layer(self, scene: Scene) -> StaticLayer:

@@ -833,9 +833,9 @@ class World:
             for k in frames[fi:]:
                 self._snapshot(k, k / fps)
             self.true_force = float(forces[-1])
-        half = forces / 2.0
+        half = np.asarray(forces / 2.0, dtype=np.float64)
         for ch in self.forces:
-            ch.push(times, half)
+            ch.push(np.asarray(times, dtype=np.float64), half)
         self._n = n1
 
     def gauge_reading(self, sensor: int, t: float | None = None) -> float:
@@ -946,9 +946,11 @@ class World:
 
     # ------------------------------------------------------------------ stations
     def layout(self, connector: str) -> ConnectorLayout:
-        """The layout of a connector type (``connectors_dir/<type>.yaml``)."""
+        """The layout of a connector type (``connectors_dir/<type>.yaml``, or a layout file's path)."""
         if connector not in self._layouts:
             path = Path(self.params.connectors_dir) / f"{connector}.yaml"
+            if connector.endswith((".yaml", ".yml")) and Path(connector).is_file():
+                path = Path(connector)
             if not path.is_file():
                 known = sorted(p.stem for p in Path(self.params.connectors_dir).glob("*.yaml"))
                 raise ConfigError(

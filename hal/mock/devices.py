@@ -817,7 +817,7 @@ class MockRobot(MockDevice, Robot):
 
 
 class MockWrist(MockDevice, Wrist):
-    """A fake wrist: two lead-screw :class:`MockAxis` ``x`` and ``z`` (20 mm/s, +-10 mm)."""
+    """A fake wrist: two lead-screw :class:`MockAxis` ``x`` and ``z`` (20 mm/s, +-30 mm, as the simulated cell)."""
 
     QUERIES = frozenset({"state"})
 
@@ -833,8 +833,8 @@ class MockWrist(MockDevice, Wrist):
         clock = clock or SimClock()
         super().__init__(name, clock)
         lat = {"command_latency": latency, "stop_latency": latency}
-        self.x: MockAxis = _axis(f"{name}.x", clock, x, max_speed=20.0, limits=(-10.0, 10.0), **lat)
-        self.z: MockAxis = _axis(f"{name}.z", clock, z, max_speed=20.0, limits=(-10.0, 10.0), **lat)
+        self.x: MockAxis = _axis(f"{name}.x", clock, x, max_speed=20.0, limits=(-30.0, 30.0), **lat)
+        self.z: MockAxis = _axis(f"{name}.z", clock, z, max_speed=20.0, limits=(-30.0, 30.0), **lat)
 
     @recorded
     def stop(self) -> None:

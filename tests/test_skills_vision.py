@@ -67,7 +67,7 @@ def _gain(direction: np.ndarray, at: np.ndarray, axis: int) -> float:
 def _reference() -> Reference:
     r = _ref_world()
     img = CAMERA.project(r[None])[0]
-    above = r + [0.0, 3.0, 0.0]
+    above = r + np.array([0.0, 3.0, 0.0])
     gains = ImageGains(
         down_px_per_mm=-_gain(np.array([0.0, 1.0, 0.0]), above, 1),
         forward_px_per_mm=_gain(np.array([0.0, 0.0, -1.0]), above, 1),
@@ -140,7 +140,7 @@ def test_descend_fails_when_the_pin_never_shows_and_stops(mock_cell):
     result = tick_until_done(skill, mock_cell, max_ticks=40000)
     assert result.status == Status.FAILURE
     assert "never settled on strip 1" in skill.feedback_message
-    assert not mock_cell.robot.y.state().value == "moving"
+    assert mock_cell.robot.y.state().value == "idle"
 
 
 def test_descend_stops_at_once_when_the_pin_touches(mock_cell):

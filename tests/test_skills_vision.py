@@ -140,6 +140,8 @@ def test_descend_fails_when_the_pin_never_shows_and_stops(mock_cell):
     result = tick_until_done(skill, mock_cell, max_ticks=40000)
     assert result.status == Status.FAILURE
     assert "never settled on strip 1" in skill.feedback_message
+    mock_cell.robot.y.assert_stopped()
+    mock_cell.advance(0.1)
     assert mock_cell.robot.y.state().value == "idle"
 
 

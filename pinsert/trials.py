@@ -28,6 +28,7 @@ import logging
 import math
 import shutil
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
@@ -322,12 +323,25 @@ def trial_overrides(spec: TrialSpec) -> tuple[dict[str, Any], str]:
     return sim, str(job["pin_type"])
 
 
+_ONE_AT_A_TIME = threading.Lock()
+"""py_trees' blackboard is process-global: trials in threads of one process (a Dask worker
+with several threads) take turns."""
+
+
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one trial; return its CSV row (a dict of :data:`CSV_COLUMNS`).
 
     Never raises for a failed insertion: a failure is an outcome with a cause. A
     configuration or HAL error (a :class:`PinsertError`) is recorded as outcome ``error``.
+    Trials in threads of one process run one at a time (the blackboard is process-global).
     """
+    with _ONE_AT_A_TIME:
+        return _run_trial(spec)
+
+
+def _run_trial(spec: TrialSpec) -> dict[str, Any]:
+    import py_trees
+
     from pinsert.jobs import run_job
 
     out = Path(spec.out_dir)
@@ -338,6 +352,7 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
     row: dict[str, Any] = {c: "" for c in CSV_COLUMNS}
     row.update(index=spec.index, seed=spec.seed, hole=spec.hole, **spec.values)
     wall0 = time.perf_counter()
+    py_trees.blackboard.Blackboard.clear()
     try:
         res = run_job(job_file, spec.cell, spec.seed, out, progress=False, overrides={"sim": sim},
                       ticklog=spec.keep != "none")
@@ -484,7 +499,7 @@ def _run_dask(specs: Sequence[TrialSpec], address: str, on_row: Callable[[dict[s
     except ImportError:
         raise PinsertError("--scheduler needs Dask: pip install 'pinsert[cluster]'") from None
     try:
-        client = Client(address, timeout=10)
+        client = Client(address, timeout=5)
     except (OSError, TimeoutError) as exc:
         raise PinsertError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:

@@ -44,7 +44,7 @@ def plot_trials(rows: Sequence[dict[str, Any]], vary: Sequence[str], out_dir: Pa
     ok = [r["outcome"] == "inserted" for r in rows]
     for name in vary:
         var = VARIATIONS[name]
-        raw = [r.get(name) for r in rows]
+        raw: list[Any] = [r.get(name) for r in rows]
         # error against the quantity (inserted trials)
         fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
         if var.numeric:

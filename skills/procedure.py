@@ -284,13 +284,19 @@ class MeasureOrientation(CellSkill):
         self.set_phase("turning through the beams", 10.0)
 
     def step(self) -> Status:
-        """Wait for the turn, solve for the grasp, then turn vertical."""
+        """Turn until both beams were cut (at most ``turn_deg``), solve for the grasp, turn vertical."""
         axis = self.c.platform.axis
         if axis.state() is MotionState.FAULT:
             return self.fail("platform faulted")
+        if self.phase == "turning through the beams" and axis.state() is MotionState.MOVING:
+            ev = self.c.platform.beam_events()
+            if ev.beam1 is not None and ev.beam2 is not None:
+                axis.stop()  # both angles are known: no need to turn further
+                self.set_phase("both beams cut", 5.0)
+            return Status.RUNNING
         if axis.state() is not MotionState.IDLE:
             return Status.RUNNING
-        if self.phase == "turning through the beams":
+        if self.phase in ("turning through the beams", "both beams cut"):
             ev = self.c.platform.beam_events()
             if ev.beam1 is None or ev.beam2 is None:
                 return self.fail(
@@ -760,8 +766,8 @@ class DescendToStrip(_ServoSkill):
     """Servo down (-yw) until the pin's tip sits on strip 1, a known height above the face."""
 
     PARAMETERS = {
-        "seek_speed": Param(float, 12.0, "descent speed while the tip is not yet in view, mm/s", min=0.1),
-        "fast_speed": Param(float, 12.0, "approach speed once the tip is seen, mm/s", min=0.1),
+        "seek_speed": Param(float, 20.0, "descent speed while the tip is not yet in view, mm/s", min=0.1),
+        "fast_speed": Param(float, 20.0, "approach speed once the tip is seen, mm/s", min=0.1),
         "creep_speed": Param(float, 1.0, "speed in the last pixels, mm/s", min=0.01),
         **_SERVO_PARAMS,
     }
@@ -1000,8 +1006,8 @@ class InsertToDetent(CellSkill):
     """Servo down until the insertion detent is felt; stop well below the cell's force limit."""
 
     PARAMETERS = {
-        "approach_speed": Param(float, 15.0, "speed down to just above the face, mm/s", min=0.1),
-        "insert_speed": Param(float, 4.0, "speed from just above the face on, mm/s", min=0.05),
+        "approach_speed": Param(float, 25.0, "speed down to just above the face, mm/s", min=0.1),
+        "insert_speed": Param(float, 6.0, "speed from just above the face on, mm/s", min=0.05),
         "clearance_mm": Param(float, 0.8, "slow down this far above the face (height from strip 1), mm", min=0.0),
         "detent_min_n": Param(float, 1.5, "smallest peak that counts as a detent, N", min=0.1),
         "drop_fraction": Param(float, 0.3, "relative drop after the peak that means the detent, 0-1",

@@ -156,7 +156,7 @@ def _insert_skill(mock_cell, **params):
 
 
 def test_insert_to_detent_stops_after_the_drop(mock_cell):
-    skill = _insert_skill(mock_cell)
+    skill = _insert_skill(mock_cell, approach_speed=15.0, insert_speed=4.0)
     # the tip is 30/9.6 = 3.125 mm above the face: approach to 0.8 mm above at 15 mm/s, then 4 mm/s
     face_t = 1.0 + (3.125 - 0.8) / 15.0 + 0.8 / 4.0 + 0.02
     profile = _detent(face_t, 4.0)

@@ -185,7 +185,7 @@ SUMMARY_KEYS = ("n", "success_rate", "ci95", "lateral_error_mm", "failures", "cy
 
 CSV_COLUMNS = [
     "index", "seed", "hole", *VARIATIONS, "outcome", "cause", "lateral_error_mm", "peak_force_n",
-    "cycle_time_s", "cell_time_s", "wall_time_s",
+    "cycle_time_s", "cell_time_s", "wall_time_s", "rerun_differs",
 ]
 """The columns of ``trials.csv`` (a variation not varied is left empty)."""
 
@@ -227,7 +227,8 @@ class TrialSpec:
         out_dir: The trial's own directory (job file, results, tick log, frames).
         cell: The cell config file.
         tree: The harness tree file.
-        keep: ``"failures"``: delete the tick log and frames of a success; ``"all"``; ``"none"``.
+        keep: ``"failures"``: a failed trial runs again with a tick log (kept with its frames);
+            ``"all"``: every trial keeps its tick log and frames; ``"none"``: no tick log.
     """
 
     index: int
@@ -340,22 +341,41 @@ def run_trial(spec: TrialSpec) -> dict[str, Any]:
 
 
 def _run_trial(spec: TrialSpec) -> dict[str, Any]:
-    import py_trees
+    """One trial; with ``keep="failures"`` it runs without a tick log, and a failure runs again with one.
 
-    from pinsert.jobs import run_job
-
+    The rerun is the same trial (same seed, same values): its tick log and frames show how it
+    failed. A rerun that ends differently is reported (``rerun_differs``): pinsert is meant
+    to be deterministic for a seed.
+    """
     out = Path(spec.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sim, pin_type = trial_overrides(spec)
     job_file = out / "job.yaml"
     job_file.write_text(_job_text(spec, pin_type))
+    row = _run_once(spec, job_file, sim, ticklog=spec.keep == "all")
+    if spec.keep == "failures" and row["outcome"] != "inserted":
+        again = _run_once(spec, job_file, sim, ticklog=True)
+        if (again["outcome"], again["cause"]) != (row["outcome"], row["cause"]):
+            log.warning("trial %d ended differently when rerun with a tick log: %s / %s", spec.index,
+                        row["cause"], again["cause"] or again["outcome"])
+            row["rerun_differs"] = again["cause"] or again["outcome"]
+    elif spec.keep != "all":
+        shutil.rmtree(out / "frames", ignore_errors=True)
+    return row
+
+
+def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: bool) -> dict[str, Any]:
+    import py_trees
+
+    from pinsert.jobs import run_job
+
     row: dict[str, Any] = {c: "" for c in CSV_COLUMNS}
     row.update(index=spec.index, seed=spec.seed, hole=spec.hole, **spec.values)
     wall0 = time.perf_counter()
     py_trees.blackboard.Blackboard.clear()
     try:
-        res = run_job(job_file, spec.cell, spec.seed, out, progress=False, overrides={"sim": sim},
-                      ticklog=spec.keep != "none")
+        res = run_job(job_file, spec.cell, spec.seed, job_file.parent, progress=False, overrides={"sim": sim},
+                      ticklog=ticklog)
     except PinsertError as exc:
         row.update(outcome="error", cause=f"error: {exc}", wall_time_s=time.perf_counter() - wall0)
         return row
@@ -374,9 +394,6 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
         outcome, cause = "inserted", ""
     row.update(outcome=outcome, cause=cause, lateral_error_mm=lat, peak_force_n=peak,
                cycle_time_s=wire["cycle_time_s"], cell_time_s=summ["cell_time_s"], wall_time_s=wall)
-    if outcome == "inserted" and spec.keep == "failures":
-        (out / "ticks.jsonl").unlink(missing_ok=True)
-        shutil.rmtree(out / "frames", ignore_errors=True)
     return row
 
 
@@ -599,8 +616,26 @@ def run_trials(
         failed_trials=[{"index": int(r["index"]), "seed": int(r["seed"]), "cause": r["cause"],
                         "rerun": rerun_command(seed, int(r["index"]), names)} for r in failed],
         files=files,
+        commit=_git_state(),
     )
+    meta = {k: v for k, v in report.items() if k not in SUMMARY_KEYS}
+    (out / "run.json").write_text(json.dumps(meta, indent=2))
+    report["files"].append(str(out / "run.json"))
     return report
+
+
+def _git_state() -> str:
+    """The checkout's commit, with ``+dirty`` when it has local changes ("" outside a checkout)."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
+                              timeout=10, check=False).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                               capture_output=True, text=True, timeout=10, check=False).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return head + ("+dirty" if head and dirty else "")
 
 
 def spec_dict(spec: TrialSpec) -> dict[str, Any]:

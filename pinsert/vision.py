@@ -135,7 +135,7 @@ def _noise_sigma(a: npt.NDArray[np.int16]) -> float:
     if a.shape[0] < 2:
         return 0.0
     d = np.abs(a[1:, ::3] - a[:-1, ::3])
-    return float(d.mean()) / 1.128
+    return float(d.sum()) / (d.size * 1.128)
 
 
 # ---------------------------------------------------------------------------------------- back-lit analysis
@@ -729,7 +729,8 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     xp = int(top.argmax())
     peak = float(top[xp]) * 0.5
     sigma = _noise_sigma(a)
-    side_l, side_r = float(left[0:2, xp].mean()), float(right[0:2, xp].mean())
+    side_l = 0.5 * (int(left[0, xp]) + int(left[1, xp]))
+    side_r = 0.5 * (int(right[0, xp]) + int(right[1, xp]))
     bg = min(side_l, side_r) if background is None else float(background)
     bg_hi = max(side_l, side_r) if background is None else float(background)
     # A pin is a specular bar, much brighter than the diffuse surfaces around it: brighter than
@@ -738,7 +739,7 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     thr = max(6.0 * sigma, 0.4 * bg, 3.0)
     if peak < thr:
         return StripReading(False, noise=sigma)
-    centre = float(mid[0:2, xp].mean())
+    centre = 0.5 * (int(mid[0, xp]) + int(mid[1, xp]))
     level = centre - bg
     if centre - bg_hi < max(thr, bg_hi):
         return StripReading(False, noise=sigma)

@@ -7,7 +7,8 @@
    split into the simulator's rendering (the camera renders a frame lazily when a skill asks
    for it: that is the simulator's cost, not the cell's), the rest of the frame grab, the
    vision calls, the motion commands and the skill's own logic. A *servo step* is a tick that
-   received a new frame. Goal: compute without rendering under 1 ms.
+   received a new frame. Goal: compute without rendering under 1 ms. Times are CPU time of
+   the process (``time.process_time``), so that other work on a shared machine counts less.
 4. Cycle time per pin (cell seconds, from the journal's wire start to its end) against the
    motion lower bound: every axis's actual path during the wire (HAL positions sampled every
    tick), split at each reversal of direction into single moves, each move timed at the
@@ -46,11 +47,11 @@ class _Timer:
         def wrapped(*a: Any, **k: Any) -> Any:
             if not self.open:
                 return fn(*a, **k)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             try:
                 return fn(*a, **k)
             finally:
-                self.acc[key] = self.acc.get(key, 0.0) + time.perf_counter() - t0
+                self.acc[key] = self.acc.get(key, 0.0) + time.process_time() - t0
 
         return wrapped
 
@@ -81,11 +82,11 @@ def _patch(timer: _Timer, steps: list[dict[str, float]]) -> Callable[[], None]:
         def run_servo(self: Any, _orig: Any = orig, _name: str = cls_name) -> Any:
             timer.open, timer.acc = True, {}
             frames0 = self.servo.frames
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             try:
                 return _orig(self)
             finally:
-                total = time.perf_counter() - t0
+                total = time.process_time() - t0
                 timer.open = False
                 if self.servo.frames > frames0:
                     acc = timer.acc

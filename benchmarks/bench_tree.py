@@ -13,7 +13,8 @@ connector, locating the holes, the LED touch: every kind of node is ticked):
 
 A tick's cost is the runner's loop time minus the simulated cell's time step (physics) and
 minus the simulator's rendering (the camera renders lazily, inside a skill's tick): what is
-left is the tree, the skills and the HAL calls. Best of ``--repeat``, interleaved.
+left is the tree, the skills and the HAL calls. CPU time of the process
+(``time.process_time``); best of ``--repeat``, interleaved.
 """
 
 from __future__ import annotations
@@ -69,11 +70,11 @@ def per_tick(variant: str, ticks: int, seed: int) -> dict[str, float]:
     orig_render = render.Renderer.render
 
     def timed_render(self: Any, *a: Any, **k: Any) -> Any:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         try:
             return orig_render(self, *a, **k)
         finally:
-            acc["render"] += time.perf_counter() - t0
+            acc["render"] += time.process_time() - t0
 
     render.Renderer.render = timed_render  # type: ignore[method-assign]
     try:
@@ -82,16 +83,16 @@ def per_tick(variant: str, ticks: int, seed: int) -> dict[str, float]:
             orig_wait = clock.wait_until
 
             def wait_until(t: float) -> None:
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 orig_wait(t)
-                acc["advance"] += time.perf_counter() - t0
+                acc["advance"] += time.process_time() - t0
 
             clock.wait_until = wait_until  # type: ignore[method-assign]
             tl = TickLog(Path(tmp) / "ticks.jsonl", nodes=tree.nodes) if variant == "log" else None
             runner = Runner(root, clock, 1000.0, cell=cell, max_ticks=ticks, ticklog=tl, own_cell=False)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             result = runner.run()
-            total = time.perf_counter() - t0
+            total = time.process_time() - t0
             if tl is not None:
                 tl.close()
     finally:

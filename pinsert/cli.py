@@ -352,6 +352,12 @@ def cmd_trials(args: argparse.Namespace) -> int:
     """Monte Carlo robustness trials on the simulated cell (pinsert.trials)."""
     from pinsert import trials
 
+    if args.from_csv:
+        src = Path(args.from_csv)
+        dest = Path(args.out) if args.out else src.parent
+        summary = trials.summarise_csv(src, dest, plots=not args.no_plots)
+        print(json.dumps(summary, indent=2))
+        return EXIT_OK
     only = _parse_only(args.only)
     out = Path(args.out) if args.out else Path("runs") / (
         f"trials-seed{args.seed}" + (f"-only{args.only}" if only is not None else ""))
@@ -485,6 +491,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--keep", choices=["failures", "all", "none"], default="failures",
                    help="which trials keep their tick log and frames (default failures)")
     t.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    t.add_argument("--from-csv", metavar="CSV",
+                   help="run nothing: summarise and plot the trials of CSV again (e.g. a stopped run's "
+                   "trials.partial.csv) into --out (default: beside the CSV)")
     t.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     t.set_defaults(func=cmd_trials)
     return p

@@ -205,3 +205,20 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path) -> None:
 
     with pytest.raises(PinsertError, match="cannot reach the Dask scheduler"):
         trials.run_trials(1, 0, vary="none", out_dir=tmp_path, scheduler="tcp://127.0.0.1:9", progress=False)
+
+
+def test_from_csv_summarises_a_stopped_run_again(small_run: tuple[Path, dict], tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    out, report = small_run
+    assert cli.main(["trials", "--from-csv", str(out / "trials.csv"), "--out", str(tmp_path)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert tuple(summary) == trials.SUMMARY_KEYS
+    assert summary["n"] == report["n"] and summary["failures"] == report["failures"]
+    for key in ("lateral_error_mm", "cycle_time_s", "peak_force_n"):
+        for stat, value in report[key].items():
+            assert summary[key][stat] == (None if value is None else pytest.approx(value, rel=1e-6)), (key, stat)
+    assert (tmp_path / "success_vs_finish.png").exists() and (tmp_path / "summary.json").exists()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    assert cli.main(["trials", "--from-csv", str(bad)]) == cli.EXIT_BAD_INPUT
+    assert "not a trials CSV" in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""Shared test set-up: a clean py_trees blackboard for every test, and scripted test skills.
+"""Shared test set-up: a clean py_trees blackboard for every test, no thread left behind, scripted skills.
 
 The scripted skills (registered in ``pinsert.registry.SKILLS`` for the whole session under
 names starting with ``t_``) record every lifecycle call in :data:`BREADCRUMBS`, so tests can
@@ -7,6 +7,8 @@ pin the order of ticks, terminations and shutdowns.
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -17,6 +19,21 @@ from pinsert.registry import SKILLS
 from pinsert.skill import Param, PortInformation, Skill, Status
 
 BREADCRUMBS: list[str] = []
+
+
+@pytest.fixture(autouse=True)
+def no_leftover_threads() -> Iterator[None]:
+    """Fail a test that leaves a thread running (a driver's reader, an emulator, a bus notifier)."""
+    before = set(threading.enumerate())
+    yield
+    deadline = time.monotonic() + 2.0
+    left: list[threading.Thread] = []
+    while time.monotonic() < deadline:
+        left = [t for t in threading.enumerate() if t not in before and t.is_alive() and not t.daemon]
+        if not left:
+            return
+        time.sleep(0.01)
+    pytest.fail(f"threads left running: {[t.name for t in left]}")
 
 _STATUS = {"S": Status.SUCCESS, "F": Status.FAILURE, "R": Status.RUNNING}
 

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import threading
 import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import can
@@ -18,19 +17,6 @@ from pinsert.errors import ConfigError, DeviceFault, DeviceTimeout, Location
 from pinsert.hal.cellconfig import OpenContext, parse_device_url
 from pinsert.hal.drivers.canforce import CanForceBackend, CanForceSensor, default_dbc, load_dbc
 from pinsert.hal.emulators.force_emulator import ForceEmulator
-
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads() -> Iterator[None]:
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not left:
-            return
-        time.sleep(0.01)
-    pytest.fail(f"threads left running: {[t.name for t in left]}")
 
 
 @pytest.fixture

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import threading
-import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -16,19 +13,6 @@ from pinsert.clock import SimClock
 from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, Location
 from pinsert.hal.cellconfig import OpenContext, parse_device_url
 from pinsert.hal.drivers.cvcamera import CvCamera, CvCameraBackend, to_grey
-
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads() -> Iterator[None]:
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not left:
-            return
-        time.sleep(0.01)
-    pytest.fail(f"threads left running: {[t.name for t in left]}")
 
 
 def write_video(path: Path, frames: int = 10, fps: float = 30.0, black_from: int | None = None) -> Path:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -14,20 +13,6 @@ from pinsert.errors import DeviceFault, DeviceNotFound, DeviceTimeout, SafetySto
 from pinsert.hal.drivers.grbl import AxisSpec, GrblAxis, GrblController, parse_status
 from pinsert.hal.emulators.grbl_emulator import GrblEmulator
 from pinsert.hal.interfaces import MotionState
-
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads() -> Iterator[None]:
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not left:
-            return
-        time.sleep(0.01)
-    pytest.fail(f"threads left running: {[t.name for t in left]}")
-
 
 FAST = {110: 6000.0, 111: 6000.0, 112: 6000.0, 120: 2000.0, 121: 2000.0, 122: 2000.0}
 

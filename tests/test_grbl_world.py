@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -18,18 +16,6 @@ from pinsert.hal.interfaces import Cell, GripperState, MotionState, Vec3
 ROOT = Path(__file__).resolve().parents[1]
 CELL = ROOT / "configs" / "cells" / "sim-over-drivers.yaml"
 
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads() -> Iterator[None]:
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not left:
-            return
-        time.sleep(0.01)
-    pytest.fail(f"threads left running: {[t.name for t in left]}")
 
 
 def run_until(cell: Cell, cond: Callable[[], bool], limit: float = 5.0) -> float:

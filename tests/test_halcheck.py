@@ -3,9 +3,6 @@ free-running emulators on the wall clock."""
 
 from __future__ import annotations
 
-import threading
-import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -17,18 +14,6 @@ from pinsert import halcheck
 ROOT = Path(__file__).resolve().parents[1]
 SIM_OVER_DRIVERS = ROOT / "configs" / "cells" / "sim-over-drivers.yaml"
 
-
-@pytest.fixture(autouse=True)
-def no_leftover_threads() -> Iterator[None]:
-    before = set(threading.enumerate())
-    yield
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        left = [t for t in threading.enumerate() if t not in before and t.is_alive()]
-        if not left:
-            return
-        time.sleep(0.01)
-    pytest.fail(f"threads left running: {[t.name for t in left]}")
 
 
 @pytest.fixture(autouse=True)

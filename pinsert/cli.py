@@ -395,6 +395,9 @@ def cmd_trials(args: argparse.Namespace) -> int:
     if len(report["failed_trials"]) > 20:
         print(f"  ... and {len(report['failed_trials']) - 20} more (see trials.csv)")
     print(f"results: {out / 'trials.csv'}, {out / 'summary.json'}")
+    if report.get("interrupted"):
+        print(f"interrupted: these are the {report['n']} trials that ended")
+        return EXIT_FAILED
     return EXIT_OK if not report["failed_trials"] else EXIT_FAILED
 
 

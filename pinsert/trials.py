@@ -22,6 +22,7 @@ The trials never influence what the skills know: only the run report reads the o
 from __future__ import annotations
 
 import concurrent.futures
+import concurrent.futures.process
 import csv
 import json
 import logging
@@ -384,6 +385,10 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
     wall = time.perf_counter() - wall0
     wire = res["wires"][0]
     summ = res["summary"]
+    if summ.get("reason") == "interrupted":
+        raise KeyboardInterrupt
+    if "true_peak_force_n" not in summ:
+        raise ConfigError(f"trials need a simulated cell (no ground truth from {spec.cell})")
     peak = float(summ.get("true_peak_force_n", wire["peak_force_n"]))
     lat = wire["lateral_error_mm"]
     if not wire["inserted"]:
@@ -549,15 +554,15 @@ def _run_local(specs: Sequence[TrialSpec], workers: int, on_row: Callable[[dict[
         for s in specs:
             on_row(run_trial(s))
         return
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers)
+    try:
         futures = [pool.submit(run_trial, s) for s in specs]
-        try:
-            for fut in concurrent.futures.as_completed(futures):
-                on_row(fut.result())
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        for fut in concurrent.futures.as_completed(futures):
+            on_row(fut.result())
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def _run_dask(specs: Sequence[TrialSpec], address: str, on_row: Callable[[dict[str, Any]], None]) -> None:
@@ -638,13 +643,19 @@ def run_trials(
         bar.update(row)
 
     wall0 = time.perf_counter()
+    interrupted = False
     try:
         if scheduler:
             _run_dask(specs, scheduler, on_row)
         else:
             _run_local(specs, workers, on_row)
+    except (KeyboardInterrupt, concurrent.futures.process.BrokenProcessPool):
+        interrupted = True
+        log.warning("interrupted after %d of %d trials: summarising those", len(rows), len(specs))
     finally:
         partial.close()
+    if not rows:
+        raise PinsertError("interrupted before any trial ended") if interrupted else PinsertError("no trial ran")
     wall = time.perf_counter() - wall0
     write_csv(out / "trials.csv", rows)
     (out / "trials.partial.csv").unlink(missing_ok=True)
@@ -666,6 +677,7 @@ def run_trials(
         failed_trials=[{"index": int(r["index"]), "seed": int(r["seed"]), "cause": r["cause"],
                         "rerun": rerun_command(seed, int(r["index"]), names)} for r in failed],
         files=files,
+        interrupted=interrupted,
         commit=_git_state(),
     )
     meta = {k: v for k, v in report.items() if k not in SUMMARY_KEYS}

@@ -225,7 +225,13 @@ def _sqrtm(c: FloatArray) -> FloatArray:
     return np.asarray((vecs * np.sqrt(vals)) @ vecs.T)
 
 
-def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window | None = None) -> HoleAnalysis:
+def analyse_backlit(
+    image: Image,
+    layout: ConnectorLayout,
+    *,
+    expected: Window | None = None,
+    prior: npt.ArrayLike | None = None,
+) -> HoleAnalysis:
     """Analyse a back-lit frame: connector window, holes, registration mark, numbering.
 
     The face is the dark region in the bright back-lit surroundings (Otsu threshold, wires
@@ -241,6 +247,10 @@ def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window |
         image: Back-lit grey frame.
         layout: The connector's layout.
         expected: Where the connector should be (searched with a margin), if known.
+        prior: The face homography of an earlier analysis of the same connector (layout mm
+            -> image px), e.g. from before wires were inserted. The blobs are then matched to
+            its predictions first, which stays reliable when wires hide many holes; the
+            search below is the fall-back.
 
     Returns:
         The analysis (``ok`` False with a ``reason`` when it cannot be done).
@@ -357,7 +367,12 @@ def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window |
                 break
         if current is None:
             return "cannot match the bright blobs to the layout"
-        hmat, matched = _refine(current, hp, masses_h, dark_edges, lay_uv, lay_h, tol)
+        return refined(current, rotation)
+
+    def refined(
+        start: FloatArray, rotation: float
+    ) -> tuple[FloatArray, dict[int, int], float, Point | None] | str:
+        hmat, matched = _refine(start, hp, masses_h, dark_edges, lay_uv, lay_h, tol)
         if hmat is None or len(matched) < 4:
             return f"too few holes matched to the layout ({len(matched)} of {len(numbers)})"
         # The mark: an unmatched blob, bigger than a hole, where the homography puts the mark.
@@ -375,7 +390,14 @@ def analyse_backlit(image: Image, layout: ConnectorLayout, *, expected: Window |
         return hmat, matched, rotation, mark
 
     mark_pt = pts[mark_idx[0]] if mark_idx else None
-    result = attempt(mark_pt)
+    result: tuple[FloatArray, dict[int, int], float, Point | None] | str = "no prior"
+    if prior is not None:
+        start = np.asarray(prior, dtype=float)
+        if off_x or off_y:
+            start = np.array([[1.0, 0.0, -off_x], [0.0, 1.0, -off_y], [0.0, 0.0, 1.0]]) @ start
+        result = refined(apply_homography(start, lay_uv), math.nan)
+    if isinstance(result, str):
+        result = attempt(mark_pt)
     if mark_pt is not None and (isinstance(result, str) or result[3] is None):
         # The mark candidate was not confirmed by the fit: number the holes by the nominal rotation.
         alt = attempt(None)

@@ -91,31 +91,61 @@ class PlaceConnector(CellSkill):
 # 2. locate the holes under the back light
 # --------------------------------------------------------------------------------------
 class LocateHoles(CellSkill):
-    """Back light on: find the holes and the registration mark, fit the face's homography."""
+    """Back light on: find the holes and the registration mark, fit the face's homography.
+
+    The front light stays on (it always is), so a frame is taken with the back light off
+    and one with it on, and the holes are found in their difference: what the front light
+    adds to the holes' walls and chamfers cancels, and only the light through the holes
+    remains. When an earlier analysis of the same connector is given (``previous``, e.g.
+    from before wires hid some holes), its homography is where the matching starts.
+    """
 
     PARAMETERS = {
-        "attempts": Param(int, 3, "frames to try before failing", min=1),
+        "attempts": Param(int, 3, "frame pairs to try before failing", min=1),
         "min_found": Param(int, 4, "fewest holes that must be seen to fit the layout", min=2),
+        "difference": Param(bool, True, "analyse back-lit minus front-lit (else the back-lit frame alone)"),
     }
-    INPUT_PORTS = {"connector": _port(str, "connector type name or layout file")}
+    INPUT_PORTS = {
+        "connector": _port(str, "connector type name or layout file"),
+        "previous": _port(vision.HoleAnalysis, "an earlier analysis of this connector", required=False),
+    }
     OUTPUT_PORTS = {"holes": _port(vision.HoleAnalysis, "hole images, found and predicted")}
 
     def start(self) -> None:
-        """Switch the back light on and wait for a frame exposed under it."""
+        """Back light off; wait for a front-lit frame."""
         self._layout = resolve_connector(self.get_input("connector"))
-        self.c.back_light.set(True)
-        self.want_frame_after()
+        previous = self.get_input("previous") if self.blackboard_client.exists("previous") else None
+        self._prior = previous.homography if previous is not None and previous.ok else None
         self._tries = 0
-        self._last_reason = ""
-        self.set_phase("waiting for a back-lit frame", 2.0)
+        self._dark: np.ndarray | None = None
+        self._begin_pair()
+
+    def _begin_pair(self) -> None:
+        if self.params["difference"]:
+            self.c.back_light.set(False)
+            self.want_frame_after()
+            self.set_phase("waiting for a front-lit frame", 2.0)
+        else:
+            self.c.back_light.set(True)
+            self.want_frame_after()
+            self.set_phase("waiting for a back-lit frame", 2.0)
 
     def step(self) -> Status:
-        """Analyse frames until one gives a good fit."""
+        """Take the frame pair, analyse, repeat until a good fit."""
         frame = self.fresh_frame()
         if frame is None:
             return Status.RUNNING
+        if self.phase == "waiting for a front-lit frame":
+            self._dark = frame.image
+            self.c.back_light.set(True)
+            self.want_frame_after()
+            self.set_phase("waiting for a back-lit frame", 2.0)
+            return Status.RUNNING
         self._tries += 1
-        analysis = vision.analyse_backlit(frame.image, self._layout)
+        image = frame.image
+        if self._dark is not None:
+            image = np.clip(image.astype(np.int16) - self._dark.astype(np.int16), 0, 255).astype(np.uint8)
+        analysis = vision.analyse_backlit(image, self._layout, prior=self._prior)
         enough = analysis.ok and len(analysis.found) >= self.params["min_found"]
         if enough:
             self.c.back_light.set(False)
@@ -127,10 +157,11 @@ class LocateHoles(CellSkill):
             if self.journal is not None:
                 self.journal.debug_frame("locate_holes", frame.image, holes=analysis)
             return Status.SUCCESS
-        self._last_reason = analysis.reason or f"only {len(analysis.found)} holes found"
+        reason = analysis.reason or f"only {len(analysis.found)} holes found"
         if self._tries >= self.params["attempts"]:
             self.c.back_light.set(False)
-            return self.fail(f"holes not located: {self._last_reason}")
+            return self.fail(f"holes not located: {reason}")
+        self._begin_pair()
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:

@@ -288,3 +288,24 @@ def test_debug_picture(ren, tmp_path):
     path = save_png(tmp_path / "sub" / "d.png", pic)
     back = cv2.imread(str(path))
     assert back is not None and back.shape == pic.shape
+
+
+def test_a_prior_homography_numbers_the_holes_when_wires_hide_many():
+    """Re-locating after wires went in: the earlier fit is where the matching starts."""
+    from pinsert.hal.sim.optics import CameraModel
+    from pinsert.hal.sim.render import ConnectorState, Lights, Renderer, Scene
+
+    lay = load_connector("configs/connectors/circular13.yaml")
+    cam = CameraModel()
+    renderer = Renderer(cam, rng=np.random.default_rng(0))
+    conn = ConnectorState(lay, centre=(0.4, 11.2, -0.6), rotation_deg=-9.0)
+    lights = Lights(back_on=True, back_level=0.3, front_level=0.3)
+    before = vision.analyse_backlit(renderer.render(Scene(connector=conn, lights=lights, noise_seed=1)), lay)
+    assert before.ok
+    wires = (3, 12, 8, 9)
+    after = renderer.render(Scene(connector=conn, wires=wires, lights=lights, frame_number=2, noise_seed=2))
+    a = vision.analyse_backlit(after, lay, prior=before.homography)
+    assert a.ok, a.reason
+    truth = {h.number: cam.project(conn.to_world([[h.u, h.v]]))[0] for h in lay.holes}
+    assert all(math.dist(a.found[k], truth[k]) < 1.0 for k in a.found)  # numbered right
+    assert all(math.dist(a.predicted[w], truth[w]) < 0.5 for w in wires)

@@ -40,7 +40,7 @@ subtrees:
           retry: 1
           child:
             skill: locate_holes
-            ports: {connector: "{connector}", holes: "{holes}"}
+            ports: {connector: "{connector}", previous: "{holes}", holes: "{holes}"}
         - name: LED touch
           fallback:
             - subtree: led_touch

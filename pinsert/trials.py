@@ -379,6 +379,8 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
     try:
         res = run_job(job_file, spec.cell, spec.seed, job_file.parent, progress=False, overrides={"sim": sim},
                       ticklog=ticklog)
+    except ConfigError:
+        raise  # a broken tree or cell is not an outcome of the trial: the run stops
     except PinsertError as exc:
         row.update(outcome="error", cause=f"error: {exc}", wall_time_s=time.perf_counter() - wall0)
         return row
@@ -611,7 +613,8 @@ def run_trials(
         plots: Write PNG plots (needs matplotlib).
         keep: Which trials keep their tick log and frames: ``failures``, ``all`` or ``none``.
         cell: The cell config (default ``configs/cells/sim.yaml``).
-        tree: The harness tree (default ``trees/harness.yaml``).
+        tree: The harness tree (default ``trees/harness.yaml``); its folder is copied to
+            ``out_dir/trees`` first, and every trial reads the copy.
 
     Returns:
         The summary (:func:`summarise`) plus ``"seed"``, ``"vary"``, ``"wall_time_s"``,
@@ -626,6 +629,7 @@ def run_trials(
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    tree = _snapshot_trees(tree or ROOT / "trees" / "harness.yaml", out)
     specs = make_specs(n, seed, names, out, only=only, cell=cell, tree=tree, keep=keep)
     rows: list[dict[str, Any]] = []
     bar = _Progress(len(specs), progress)
@@ -684,6 +688,21 @@ def run_trials(
     (out / "run.json").write_text(json.dumps(meta, indent=2))
     report["files"].append(str(out / "run.json"))
     return report
+
+
+def _snapshot_trees(tree: Path, out: Path) -> Path:
+    """Copy the tree's folder (with its ``lib/``) into ``out/trees``; return the copied tree.
+
+    Every trial of a run then reads the same tree files, even when they are edited while a
+    long run goes on (the copy also documents what ran).
+    """
+    src = tree.resolve().parent
+    if not tree.exists():
+        raise ConfigError(f"tree file '{tree}' not found")
+    dest = out / "trees"
+    shutil.rmtree(dest, ignore_errors=True)
+    shutil.copytree(src, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return (dest / tree.name).resolve()
 
 
 def _git_state() -> str:

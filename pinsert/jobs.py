@@ -288,11 +288,9 @@ class _WireTruth:
     def __init__(self, oracle: Any) -> None:
         self.oracle = oracle
         self._inserted = 0
-        self._entry: float | None = None
 
     def begin(self, entry: WireEntry) -> None:
         self._inserted = len(self.oracle.inserted())
-        self._entry = self.oracle.lateral_error_at_entry()
 
     def end(self, entry: WireEntry) -> None:
         pins = self.oracle.inserted()
@@ -301,8 +299,7 @@ class _WireTruth:
             entry.truth["seated"] = pins[-1].seated
             entry.truth["depth_mm"] = pins[-1].depth
         else:
-            err = self.oracle.lateral_error_at_entry()
-            entry.truth["lateral_error_mm"] = err if err != self._entry else None
+            entry.truth["lateral_error_mm"] = None  # no pin went in: no lateral error at insertion
 
 
 def _oracle(cell: Any) -> Any:

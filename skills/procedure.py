@@ -606,14 +606,15 @@ class LedTouch(CellSkill):
 # --------------------------------------------------------------------------------------
 def clear_column_offset(
     ref: Reference, holes: vision.HoleAnalysis | None, occupied: list[int], clearance_px: float, width: int,
-    step_mm: float = 0.5, max_mm: float = 8.0,
+    step_mm: float = 0.5, max_mm: float = 18.0,
 ) -> float:
     """The smallest sideways offset (mm of ``xw``) of the descent that no inserted wire hides.
 
     A wire rises from each occupied hole and hides what lies behind it in its image column.
     The image row of a point does not depend on its ``xw`` (the camera has no roll), so strip 1
     works the same at any ``xw`` along the reference's ``zw``: the descent moves sideways until
-    its column is ``clearance_px`` from every wire's column. Pixels and the measured gain only.
+    its column is ``clearance_px`` from every wire's column, beside the connector if the
+    wires leave no gap over it. Pixels and the measured gain only.
     """
     if not occupied or holes is None:
         return 0.0

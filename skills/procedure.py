@@ -698,20 +698,26 @@ class MoveAboveReference(CellSkill):
 # servo skills (steps 7-9)
 # --------------------------------------------------------------------------------------
 def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, target: float,
-             strip_px: float = 4.0) -> float | None:
+             near: float | None = None, strip_px: float = 4.0, band_px: float = 24.0) -> float | None:
     """The pin tip's image row near ``column``: coarse from the pin, fine from a strip at the target.
 
-    Far from the target the whole pin is found in a column band (:func:`vision.find_pin`);
-    within ``strip_px`` of it, the row comes from the window strip itself
-    (:func:`vision.measure_strip`), whose bar test compares each pixel with its two sides
-    and so does not depend on what lies behind the tip (dark background or connector face).
+    Far from the target the pin is found in a column band (:func:`vision.find_pin`): the
+    rows down to ``max_row``, or only ``band_px`` either side of ``near`` (the last tip row)
+    once the tip has been seen, which keeps a servo step cheap. Within ``strip_px`` of the
+    target the row comes from the window strip itself (:func:`vision.measure_strip`), whose
+    bar test compares each pixel with its two sides and so does not depend on what lies
+    behind the tip (dark background or connector face).
     """
     h, w = frame.image.shape
     x0, x1 = max(0.0, column - half_width), min(w - 1.0, column + half_width)
-    y1 = min(h - 1.0, max_row)
-    if x1 - x0 < 3 or y1 < 3:
+    y0, y1 = 0.0, min(h - 1.0, max_row)
+    if near is not None:
+        y0, y1 = max(0.0, near - band_px), min(y1, near + band_px)
+    if x1 - x0 < 3 or y1 - y0 < 3:
         return None
-    obs = vision.find_pin(frame.image, roi=vision.Window(x0, 0.0, x1, y1))
+    obs = vision.find_pin(frame.image, roi=vision.Window(x0, y0, x1, y1))
+    if obs is None and near is not None:
+        obs = vision.find_pin(frame.image, roi=vision.Window(x0, 0.0, x1, min(h - 1.0, max_row)))
     if obs is None:
         return None
     coarse = float(obs.tip[1])
@@ -822,7 +828,7 @@ class DescendToStrip(_ServoSkill):
         self._col = col
 
         def measure(frame: Frame) -> float | None:
-            return _tip_row(frame, col, self.params["window_px"], target + 25, target)
+            return _tip_row(frame, col, self.params["window_px"], target + 25, target, self.servo.last_value)
 
         self.servo = ImageServo(
             self.c.robot.y,
@@ -928,7 +934,8 @@ class AdvanceToStrip(_ServoSkill):
         self._col = strip1.tip[0] if strip1 is not None else ref.image[0]
 
         def measure(frame: Frame) -> float | None:
-            return _tip_row(frame, self._col, self.params["window_px"], self._target + 25, self._target)
+            return _tip_row(frame, self._col, self.params["window_px"], self._target + 25, self._target,
+                            self.servo.last_value)
 
         self.servo = ImageServo(
             self.c.wrist.z,

@@ -252,12 +252,20 @@ class TickLog:
             if fb != last_feedback[i]:
                 last_feedback[i] = fb
                 feedback[i] = fb
-        rec: dict[str, Any] = {"tick": tick, "t": t, "status": self._order[0].status.value, "visited": visited}
+        writes = self._written()
+        status = self._order[0].status.value
+        assert self._fh is not None
+        if not (changed or feedback or writes or self._capture.records):
+            # the common tick (nothing but the visit): formatted directly, the same JSON as below
+            self._fh.write(
+                f'{{"tick":{tick},"t":{t!r},"status":"{status}","visited":[{",".join(map(str, visited))}]}}\n'
+            )
+            return
+        rec: dict[str, Any] = {"tick": tick, "t": t, "status": status, "visited": visited}
         if changed:
             rec["nodes"] = changed
         if feedback:
             rec["feedback"] = feedback
-        writes = self._written()
         if writes:
             rec["bb"] = {k: summarise(v) for k, v in writes.items()}
         if self._capture.records:

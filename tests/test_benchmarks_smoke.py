@@ -35,3 +35,24 @@ def test_quick_suite_prints_every_figure_as_json() -> None:
     assert c["cycle_s_median"] > c["motion_bound_s_median"]  # a bound below the actual time
     assert r["5_full13"] is None  # --quick skips the 13-wire job
     assert r["6_big_tree"]["nodes"] >= 1000 and r["6_big_tree"]["load_s"] > 0
+
+
+def test_motion_bound_times_each_move_at_top_speed() -> None:
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.bench_procedure import axis_moves, motion_bound, trapezoid_time
+
+    # 100 mm at 200 mm/s, 2000 mm/s^2: 0.5 s cruising + 0.1 s accelerating and braking
+    assert trapezoid_time(100.0, 200.0, 2000.0) == 0.6
+    assert abs(trapezoid_time(10.0, 200.0, 2000.0) - 2 * (10.0 / 2000.0) ** 0.5) < 1e-12  # never at top speed
+    # a slow, hesitant path out and back: two moves, whatever the pauses on the way
+    ts = [i * 0.01 for i in range(9)]
+    xs = [0.0, 10.0, 10.0, 30.0, 60.0, 60.0, 40.0, 20.0, 20.0]
+    moves = axis_moves(ts, xs)
+    assert [round(m[2], 6) for m in moves] == [60.0, -40.0]
+    limits = {"a": (200.0, 2000.0), "b": (20.0, 500.0)}
+    alone = motion_bound({"a": xs}, ts, limits)
+    assert abs(alone - (trapezoid_time(60, 200, 2000) + trapezoid_time(40, 200, 2000))) < 1e-12
+    # a second axis moving at the same time costs nothing more unless it is the slower one
+    ys = [0.0, 0.1, 0.2, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
+    both = motion_bound({"a": xs, "b": ys}, ts, limits)
+    assert abs(both - alone) < 1e-12

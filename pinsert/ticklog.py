@@ -193,6 +193,7 @@ class TickLog:
         self._index: dict[uuid.UUID, int] = {}
         self._last_status: list[Status] = []
         self._last_feedback: list[str] = []
+        self._live: set[int] = set()
         self._visited: list[py_trees.behaviour.Behaviour] = []
         self._capture = _Capture()
         self._logger = logging.getLogger("pinsert")
@@ -217,6 +218,7 @@ class TickLog:
         self._index = {n.id: i for i, n in enumerate(self._order)}
         self._last_status = [n.status for n in self._order]
         self._last_feedback = [n.feedback_message for n in self._order]
+        self._live = {i for i, st in enumerate(self._last_status) if st is not Status.INVALID}
         header = {
             "pinsert_ticklog": FORMAT,
             "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -242,12 +244,19 @@ class TickLog:
         self._visited.clear()
         changed: dict[int, str] = {}
         feedback: dict[int, str] = {}
-        last_status, last_feedback = self._last_status, self._last_feedback
-        for i, node in enumerate(self._order):
+        last_status, last_feedback, order, live = self._last_status, self._last_feedback, self._order, self._live
+        # A node's status or feedback changes only when it is ticked (visited) or stopped, and
+        # only a node that is not INVALID can be stopped into INVALID: so these are all to look at.
+        for i in sorted(live.union(visited)):
+            node = order[i]
             status = node.status
             if status is not last_status[i]:
                 last_status[i] = status
                 changed[i] = status.value
+                if status is Status.INVALID:
+                    live.discard(i)
+                else:
+                    live.add(i)
             fb = node.feedback_message
             if fb != last_feedback[i]:
                 last_feedback[i] = fb

@@ -27,6 +27,7 @@ BUILTIN_SKILLS: dict[str, str] = {
     "insert_to_detent": "pinsert.skills.procedure:InsertToDetent",
     "release_pin": "pinsert.skills.procedure:ReleasePin",
     "retract": "pinsert.skills.recovery:Retract",
+    "set_light": "pinsert.skills.recovery:SetLight",
     "check_lighting": "pinsert.skills.recovery:CheckLighting",
     "adjust_lighting": "pinsert.skills.recovery:AdjustLighting",
     "check_detent_depth": "pinsert.skills.recovery:CheckDetentDepth",

@@ -302,6 +302,9 @@ class MeasureOrientation(CellSkill):
         "which": Param(str, "production", "which pin is held", choices=("production", "led")),
         "turn_deg": Param(float, 180.0, "how far to turn counter-clockwise", min=10.0, max=180.0),
         "speed": Param(float, 180.0, "turn speed, deg/s", min=1.0),
+        "stop_early": Param(bool, False, "end the turn soon after both beams were cut (exact beams only: a "
+                            "controller that reports beam intervals needs the whole turn)"),
+        "past_beams_deg": Param(float, 10.0, "with stop_early, turn this far past the later beam, deg", min=0.0),
     }
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS = {"grasp": _port(GraspInfo, "the pin's grasp angle and offset")}
@@ -319,10 +322,16 @@ class MeasureOrientation(CellSkill):
         axis = self.c.platform.axis
         if axis.state() is MotionState.FAULT:
             return self.fail("platform faulted")
-        if self.phase == "turning through the beams" and axis.state() is MotionState.MOVING:
+        if self.params["stop_early"] and self.phase == "turning through the beams" and (
+            axis.state() is MotionState.MOVING
+        ):
             ev = self.c.platform.beam_events()
             if ev.beam1 is not None and ev.beam2 is not None:
-                axis.stop()  # both angles are known: no need to turn further
+                # both angles are known: turn only a little further (past both beams, so that a
+                # controller that reports a beam's interval can close it), not the whole turn
+                end = max(ev.beam1, ev.beam2) + self.params["past_beams_deg"]
+                if end < self._start_angle + self.params["turn_deg"]:
+                    self.motion.move_to(axis, end, self.params["speed"])
                 self.set_phase("both beams cut", 5.0)
             return Status.RUNNING
         if axis.state() is not MotionState.IDLE:
@@ -392,6 +401,8 @@ class LedTouch(CellSkill):
         "max_force": Param(float, 3.0, "force at which the touch is aborted, N", min=0.1),
         "release_force": Param(float, 0.08, "after contact, back off until the force is below this, N", min=0.0),
         "backoff_speed": Param(float, 0.2, "speed of the back-off after contact, mm/s", min=0.01),
+        "backoff_mm": Param(float, 0.2, "the back-off goes at most this far (the contact's deflection is less), mm",
+                            min=0.01),
         "clearance": Param(float, 4.0, "start this far above the highest possible face, mm", min=0.5),
         "strip_offset_px": Param(float, 30.0, "strip 1 lies this many px above the reference", min=4.0),
         "probe_mm": Param(float, 2.0, "distance of the wrist gain-measuring moves, mm", min=0.2),
@@ -478,15 +489,18 @@ class LedTouch(CellSkill):
             if robot.y.state() is not MotionState.IDLE:
                 return Status.RUNNING
             # the contact force deflects the fingertips and the face: back off until it is just touching
-            self.motion.move_to(robot.y, robot.y.position() + 1.0, self.params["backoff_speed"])
+            self.motion.move_to(robot.y, robot.y.position() + self.params["backoff_mm"], self.params["backoff_speed"])
             self.set_phase("backing off", 10.0)
             return Status.RUNNING
         if phase == "backing off":
+            released = self._mean_force(0.003) <= self.params["release_force"]
             if robot.y.state() is MotionState.IDLE:
-                return self.fail("the force never dropped while backing off the face")
-            if self._mean_force(0.003) > self.params["release_force"]:
+                if not released:
+                    return self.fail("the force never dropped while backing off the face")
+            elif not released:
                 return Status.RUNNING
-            robot.y.stop()
+            else:
+                robot.y.stop()
             self.set_phase("just touching", 2.0)
             return Status.RUNNING
         if phase == "just touching":
@@ -804,8 +818,8 @@ class DescendToStrip(_ServoSkill):
     """Servo down (-yw) until the pin's tip sits on strip 1, a known height above the face."""
 
     PARAMETERS = {
-        "seek_speed": Param(float, 20.0, "descent speed while the tip is not yet in view, mm/s", min=0.1),
-        "fast_speed": Param(float, 20.0, "approach speed once the tip is seen, mm/s", min=0.1),
+        "seek_speed": Param(float, 12.0, "descent speed while the tip is not yet in view, mm/s", min=0.1),
+        "fast_speed": Param(float, 12.0, "approach speed once the tip is seen, mm/s", min=0.1),
         "creep_speed": Param(float, 1.0, "speed in the last pixels, mm/s", min=0.01),
         **_SERVO_PARAMS,
     }

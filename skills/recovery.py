@@ -14,7 +14,7 @@ from pinsert.skills.base import CellSkill
 from pinsert.skills.procedure import resolve_connector
 
 __all__ = ["AdjustLighting", "BeginWire", "CheckDetentDepth", "CheckLighting", "RecordInserted", "Retract",
-           "SkipHole"]
+           "SetLight", "SkipHole"]
 
 
 def _port(t: type, doc: str, required: bool = True, default: object = None) -> PortInformation:
@@ -49,6 +49,26 @@ class Retract(CellSkill):
             self.motion.move_to(robot.y, self._target, self.params["speed"])
             self.set_phase("lifting", 10.0)
             return Status.RUNNING
+        return Status.SUCCESS
+
+
+class SetLight(CellSkill):
+    """Switch a light on or off (the front light is on for the whole procedure)."""
+
+    PARAMETERS = {
+        "light": Param(str, "front", "which light", choices=("front", "back")),
+        "lit": Param(bool, True, "on (true) or off (false); YAML reads a key 'on' as a boolean, hence 'lit'"),
+        "level": Param(float, -1.0, "level 0-1 (negative: keep the level it has)", max=1.0),
+    }
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def step(self) -> Status:
+        """Switch it."""
+        light = self.c.front_light if self.params["light"] == "front" else self.c.back_light
+        level = self.params["level"]
+        light.set(self.params["lit"], None if level < 0 else level)
+        self.feedback_message = f"{self.params['light']} light {'on' if self.params['lit'] else 'off'}"
         return Status.SUCCESS
 
 

@@ -35,6 +35,8 @@ subtrees:
     root:
       name: Teach
       sequence:
+        - skill: set_light
+          params: {light: front, lit: true}
         - skill: retract
         - name: Locate holes
           retry: 1

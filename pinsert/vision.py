@@ -845,6 +845,10 @@ class PinObservation:
     length_px: float
 
 
+_PIN_GAP_ROWS = 4
+"""Rows of a pin that may fail the bar test (an edge crossing it) without splitting it in two."""
+
+
 def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> PinObservation | None:
     """Find the pin (a bright, roughly vertical bar) in a region; its tip, centroid and lean.
 
@@ -876,11 +880,17 @@ def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> Pi
     rows = np.nonzero((peaks > thr) & (peaks >= side_hi))[0]
     if rows.size < 8:
         return None
-    # Longest run of rows whose column moves by at most 2 px from row to row.
+    # Longest run of rows whose column moves by at most 2 px from row to row. A run may bridge
+    # a gap of a few rows: where a bright edge (the connector's rim) crosses a dim (gold) pin,
+    # the bar test fails for a row or two, and the pin goes on below it.
     best: tuple[int, int] = (0, 0)
     start = 0
     for i in range(1, rows.size + 1):
-        if i == rows.size or rows[i] != rows[i - 1] + 1 or abs(int(xs[rows[i]]) - int(xs[rows[i - 1]])) > 2:
+        if (
+            i == rows.size
+            or rows[i] > rows[i - 1] + 1 + _PIN_GAP_ROWS
+            or abs(int(xs[rows[i]]) - int(xs[rows[i - 1]])) > 2
+        ):
             if i - start > best[1] - best[0]:
                 best = (start, i)
             start = i

@@ -261,6 +261,11 @@ class ImageServo:
         if not moving and abs(error) <= self.s.tolerance_px:
             self._settle(now)
             return self.state
+        if self._frozen():
+            return self._fail("the measured image stopped following the axis (frozen measurement)")
+        lo, hi = self.axis.limits
+        if not lo <= goal <= hi:
+            return self._fail(f"the target needs {self.axis.name} at {goal:.2f}, outside its travel [{lo:g}, {hi:g}]")
         if (
             self._commanded is None
             or abs(goal - self._commanded[0]) * abs(self.gain) > 0.05
@@ -269,6 +274,15 @@ class ImageServo:
             self.owner.move_to(self.axis, goal, speed)
             self._commanded = (goal, speed)
         return self.state
+
+    def _frozen(self, frames: int = 6) -> bool:
+        """Whether the last measurements stood still while the axis moved several pixels' worth."""
+        if len(self._samples) < frames:
+            return False
+        recent = list(self._samples)[-frames:]
+        moved_px = (max(p for p, _ in recent) - min(p for p, _ in recent)) * abs(self.gain)
+        spread = max(v for _, v in recent) - min(v for _, v in recent)
+        return moved_px > 6.0 and spread < 0.1 * moved_px
 
     # -- internals ------------------------------------------------------------------------
     def _settle(self, now: float) -> None:

@@ -67,10 +67,11 @@ class MotionOwner:
 class FrameGate:
     """Hands out each camera frame once, optionally only frames exposed after a time.
 
+    A camera whose newest frame is too old raises DeviceTimeout from ``latest()`` itself, so
+    :meth:`poll` passes that on (the skill then fails with the camera's message).
+
     Args:
         camera: The camera.
-        stale_after: Seconds without a new frame before :meth:`poll` raises ``HalError``
-            through the camera (the camera itself raises DeviceTimeout when its data is stale).
     """
 
     def __init__(self, camera: Camera) -> None:

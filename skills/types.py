@@ -7,7 +7,7 @@ the simulator's truth, and none of it is a calibration constant.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
@@ -95,17 +95,3 @@ class ServoPoint:
     tip: tuple[float, float]
     target: tuple[float, float]
     residual_px: float
-
-
-@dataclass
-class WireRecord:
-    """What happened to one wire (the job report reads these)."""
-
-    hole: int
-    inserted: bool
-    reason: str | None = None
-    peak_force_n: float = 0.0
-    started_at: float = 0.0
-    finished_at: float = 0.0
-    attempts: int = 0
-    notes: list[str] = field(default_factory=list)

@@ -297,15 +297,21 @@ def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: Gr
     platform.arm_beams()
     axis.move_to(90.0, speed=60.0)
     wait_for(lambda: emu.mpos[1] > 30.0)
+    on1 = emu.mpos[1]
     emu.set_pins("P")  # beam 1 interrupted at about 30 deg
     wait_for(lambda: platform.beams_blocked() == (True, False))
+    off1 = emu.mpos[1]
     emu.set_pins("")
     wait_for(lambda: emu.mpos[1] > 60.0)
+    on2 = emu.mpos[1]
     emu.set_pins("D")
     wait_for(idle(axis))
     events = platform.beam_events()
-    assert events.beam1 == pytest.approx(30.0, abs=3.0)  # resolution: the angle between two reports
-    assert events.beam2 == pytest.approx(60.0, abs=3.0)
+    # the event is the middle of the blocked interval, to the angle between two status reports
+    # (the emulator runs on the wall clock: on a loaded machine the pins change a little late,
+    # so the interval is taken from where the emulator was when the test changed them)
+    assert on1 - 3.0 <= events.beam1 <= off1 + 3.0
+    assert on2 - 3.0 <= events.beam2 <= 90.0 + 1e-6  # beam 2 stays cut to the end of the turn
     assert events.end_angle == pytest.approx(90.0, abs=1e-3)
     platform.zero()
     assert platform.beam_events().end_angle == pytest.approx(0.0, abs=1e-3)

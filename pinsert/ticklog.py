@@ -262,15 +262,15 @@ class TickLog:
                 last_feedback[i] = fb
                 feedback[i] = fb
         writes = self._written()
-        status = self._order[0].status.value
+        root_status = self._order[0].status.value
         assert self._fh is not None
         if not (changed or feedback or writes or self._capture.records):
             # the common tick (nothing but the visit): formatted directly, the same JSON as below
             self._fh.write(
-                f'{{"tick":{tick},"t":{t!r},"status":"{status}","visited":[{",".join(map(str, visited))}]}}\n'
+                f'{{"tick":{tick},"t":{t!r},"status":"{root_status}","visited":[{",".join(map(str, visited))}]}}\n'
             )
             return
-        rec: dict[str, Any] = {"tick": tick, "t": t, "status": status, "visited": visited}
+        rec: dict[str, Any] = {"tick": tick, "t": t, "status": root_status, "visited": visited}
         if changed:
             rec["nodes"] = changed
         if feedback:

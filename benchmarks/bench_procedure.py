@@ -77,9 +77,9 @@ def _patch(timer: _Timer, steps: list[dict[str, float]]) -> Callable[[], None]:
 
     for cls_name in SERVO_SKILLS:
         cls = getattr(procedure, cls_name)
-        orig = cls.run_servo
+        orig = cls.step
 
-        def run_servo(self: Any, _orig: Any = orig, _name: str = cls_name) -> Any:
+        def timed_step(self: Any, _orig: Any = orig, _name: str = cls_name) -> Any:
             timer.open, timer.acc = True, {}
             frames0 = self.servo.frames
             t0 = time.process_time()
@@ -100,7 +100,7 @@ def _patch(timer: _Timer, steps: list[dict[str, float]]) -> Callable[[], None]:
                         "command": acc.get("command", 0.0),
                     })
 
-        patch(cls, "run_servo", run_servo)
+        patch(cls, "step", timed_step)
 
     def restore() -> None:
         for obj, name, old in reversed(undo):

@@ -69,15 +69,6 @@ class Job:
         }
 
 
-def is_job_file(path: str | Path) -> bool:
-    """Whether ``path`` is a job file (a mapping with a top-level ``job:`` key)."""
-    try:
-        data = yamlio.load(path)
-    except ConfigError:
-        return False
-    return isinstance(data, dict) and "job" in data
-
-
 def load_job(path: str | Path) -> Job:
     """Read and check a job file.
 

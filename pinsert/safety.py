@@ -29,7 +29,6 @@ class ForceWatchdog:
         self.limit = float(cell.options.get("force_limit_n", 10.0))
         self.trip = trip_fraction * self.limit
         self.tripped_at: float | None = None
-        self.peak = 0.0
         self.errors = 0
         self.seen_sample = False
 
@@ -49,7 +48,6 @@ class ForceWatchdog:
             return
         self.errors = 0
         self.seen_sample = True
-        self.peak = max(self.peak, total)
         if total >= self.trip:
             if self.tripped_at is None:
                 log.error("force watchdog: %.2f N >= %.2f N; stopping all motion", total, self.trip)

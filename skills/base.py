@@ -20,8 +20,13 @@ from typing import Any
 
 from pinsert.errors import HalError
 from pinsert.hal.interfaces import Cell, Frame, MotionState
-from pinsert.skill import Skill, Status
+from pinsert.skill import PortInformation, Skill, Status
 from pinsert.skills.support import FrameGate, MotionOwner
+
+
+def port(t: Any, doc: str, required: bool = True, default: Any = None) -> PortInformation:
+    """Declare a port (a shorter :class:`PortInformation`)."""
+    return PortInformation(data_type=t, required=required, description=doc, default_value=default)
 
 
 class CellSkill(Skill):
@@ -117,6 +122,10 @@ class CellSkill(Skill):
         if self.journal is not None:
             self.journal.note_failure(self.name, reason)
         return Status.FAILURE
+
+    def optional_input(self, name: str) -> Any:
+        """The value of an optional input port without a default, or None when nothing wrote it."""
+        return self.get_input(name) if self.blackboard_client.exists(name) else None
 
     def fresh_frame(self) -> Frame | None:
         """The next new frame from the camera (exposed after :meth:`want_frame_after`)."""

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -20,7 +19,7 @@ from pinsert.connector import ConnectorLayout, load_connector
 from pinsert.errors import ConfigError, HalError
 from pinsert.hal.interfaces import FixtureState, Frame, GripperState, MotionState, Vec3
 from pinsert.skill import Param, PortInformation, Status
-from pinsert.skills.base import CellSkill
+from pinsert.skills.base import CellSkill, port
 from pinsert.skills.support import AxisTrack, ImageServo, ServoSettings, ServoState
 from pinsert.skills.types import GraspInfo, ImageGains, Reference, ServoPoint
 
@@ -57,9 +56,6 @@ def resolve_connector(name_or_path: str) -> ConnectorLayout:
     raise ConfigError(f"unknown connector '{name_or_path}': no file {name_or_path}.yaml in configs/connectors/")
 
 
-def _port(t: Any, doc: str, required: bool = True, default: Any = None) -> PortInformation:
-    return PortInformation(data_type=t, required=required, description=doc, default_value=default)
-
 
 # --------------------------------------------------------------------------------------
 # 1. place the connector
@@ -68,7 +64,7 @@ class PlaceConnector(CellSkill):
     """Have the robot place a connector in its fixture and wait until it is seated."""
 
     PARAMETERS = {"timeout_s": Param(float, 5.0, "how long seating may take, s", min=0.1)}
-    INPUT_PORTS = {"connector": _port(str, "connector type name or layout file")}
+    INPUT_PORTS = {"connector": port(str, "connector type name or layout file")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def start(self) -> None:
@@ -106,15 +102,15 @@ class LocateHoles(CellSkill):
         "difference": Param(bool, True, "analyse back-lit minus front-lit (else the back-lit frame alone)"),
     }
     INPUT_PORTS = {
-        "connector": _port(str, "connector type name or layout file"),
-        "previous": _port(vision.HoleAnalysis, "an earlier analysis of this connector", required=False),
+        "connector": port(str, "connector type name or layout file"),
+        "previous": port(vision.HoleAnalysis, "an earlier analysis of this connector", required=False),
     }
-    OUTPUT_PORTS = {"holes": _port(vision.HoleAnalysis, "hole images, found and predicted")}
+    OUTPUT_PORTS = {"holes": port(vision.HoleAnalysis, "hole images, found and predicted")}
 
     def start(self) -> None:
         """Back light off; wait for a front-lit frame."""
         self._layout = resolve_connector(self.get_input("connector"))
-        previous = self.get_input("previous") if self.blackboard_client.exists("previous") else None
+        previous = self.optional_input("previous")
         self._prior = previous.homography if previous is not None and previous.ok else None
         self._tries = 0
         self._dark: np.ndarray | None = None
@@ -237,7 +233,7 @@ class AcquirePin(_StationMove):
         "which": Param(str, "production", "which pin", choices=("production", "led")),
         "platform_speed": Param(float, 360.0, "platform turn speed to its start angle, deg/s", min=1.0),
     }
-    INPUT_PORTS = {"pin_type": _port(str, "pin type to ask the feeder for", required=False, default="default")}
+    INPUT_PORTS = {"pin_type": port(str, "pin type to ask the feeder for", required=False, default="default")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def start(self) -> None:
@@ -307,7 +303,7 @@ class MeasureOrientation(CellSkill):
         "past_beams_deg": Param(float, 10.0, "with stop_early, turn this far past the later beam, deg", min=0.0),
     }
     INPUT_PORTS: dict[str, PortInformation] = {}
-    OUTPUT_PORTS = {"grasp": _port(GraspInfo, "the pin's grasp angle and offset")}
+    OUTPUT_PORTS = {"grasp": port(GraspInfo, "the pin's grasp angle and offset")}
 
     def start(self) -> None:
         """Arm the beams and start the turn."""
@@ -411,10 +407,10 @@ class LedTouch(CellSkill):
             "centroid or bottom point", choices=("centre", "centroid", "bottom")),
     }
     INPUT_PORTS = {
-        "connector": _port(str, "connector type name or layout file"),
-        "grasp": _port(GraspInfo, "the LED pin's measured grasp"),
+        "connector": port(str, "connector type name or layout file"),
+        "grasp": port(GraspInfo, "the LED pin's measured grasp"),
     }
-    OUTPUT_PORTS = {"reference": _port(Reference, "the self-taught reference point and image gains")}
+    OUTPUT_PORTS = {"reference": port(Reference, "the self-taught reference point and image gains")}
 
     def start(self) -> None:
         """Plan the move above the touch point."""
@@ -664,18 +660,18 @@ class MoveAboveReference(CellSkill):
                               min=0.0),
     }
     INPUT_PORTS = {
-        "reference": _port(Reference, "the taught reference"),
-        "grasp": _port(GraspInfo, "the production pin's measured grasp"),
-        "pin_length_max": _port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
-        "holes": _port(vision.HoleAnalysis, "hole images (to see where wires stand)", required=False),
-        "occupied": _port(list, "holes that already hold a wire", required=False, default=[]),
+        "reference": port(Reference, "the taught reference"),
+        "grasp": port(GraspInfo, "the production pin's measured grasp"),
+        "pin_length_max": port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+        "holes": port(vision.HoleAnalysis, "hole images (to see where wires stand)", required=False),
+        "occupied": port(list, "holes that already hold a wire", required=False, default=[]),
     }
-    OUTPUT_PORTS = {"descent_dx": _port(float, "sideways offset of the descent from the reference, mm")}
+    OUTPUT_PORTS = {"descent_dx": port(float, "sideways offset of the descent from the reference, mm")}
 
     def start(self) -> None:
         """Plan: wrist to zero, up, across, down to the start height."""
         ref: Reference = self.get_input("reference")
-        holes = self.get_input("holes") if self.blackboard_client.exists("holes") else None
+        holes = self.optional_input("holes")
         dx = clear_column_offset(ref, holes, list(self.get_input("occupied")), self.params["clearance_px"],
                                  self.c.camera.resolution[0])
         self._set_output("descent_dx", dx)
@@ -759,7 +755,7 @@ class _ServoSkill(CellSkill):
             max_travel=max_travel,
         )
 
-    def run_servo(self) -> Status:
+    def step(self) -> Status:
         """Step the servo; SUCCESS/FAILURE when it ends. Any touch stops it at once.
 
         The pin is servoed in the air, above the face: a fingertip force means it met
@@ -824,13 +820,13 @@ class DescendToStrip(_ServoSkill):
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
-        "reference": _port(Reference, "the taught reference"),
-        "pin_length_min": _port(float, "shortest pin protrusion the job allows, mm", required=False, default=10.0),
-        "pin_length_max": _port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
-        "descent_dx": _port(float, "sideways offset of the descent from the reference, mm", required=False,
+        "reference": port(Reference, "the taught reference"),
+        "pin_length_min": port(float, "shortest pin protrusion the job allows, mm", required=False, default=10.0),
+        "pin_length_max": port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+        "descent_dx": port(float, "sideways offset of the descent from the reference, mm", required=False,
                             default=0.0),
     }
-    OUTPUT_PORTS = {"strip1": _port(ServoPoint, "where the tip reached strip 1")}
+    OUTPUT_PORTS = {"strip1": port(ServoPoint, "where the tip reached strip 1")}
 
     def start_servo(self) -> None:
         """Start seeking downward."""
@@ -856,10 +852,6 @@ class DescendToStrip(_ServoSkill):
         )
         self.want_frame_after()
         self.set_phase("descending to strip 1", 20.0)
-
-    def step(self) -> Status:
-        """Servo."""
-        return self.run_servo()
 
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
@@ -924,12 +916,12 @@ class AdvanceToStrip(_ServoSkill):
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
-        "reference": _port(Reference, "the taught reference"),
-        "holes": _port(vision.HoleAnalysis, "hole images"),
-        "hole": _port(int, "the target hole's number"),
-        "strip1": _port(ServoPoint, "where the tip reached strip 1", required=False),
+        "reference": port(Reference, "the taught reference"),
+        "holes": port(vision.HoleAnalysis, "hole images"),
+        "hole": port(int, "the target hole's number"),
+        "strip1": port(ServoPoint, "where the tip reached strip 1", required=False),
     }
-    OUTPUT_PORTS = {"strip2": _port(ServoPoint, "where the tip reached strip 2")}
+    OUTPUT_PORTS = {"strip2": port(ServoPoint, "where the tip reached strip 2")}
 
     def start_servo(self) -> None:
         """Start the forward servo."""
@@ -944,7 +936,7 @@ class AdvanceToStrip(_ServoSkill):
         self._target = hy - st.offset_px
         self._ref = ref
         # the pin's column drifts a little as it comes forward; follow it from the last frame
-        strip1 = self.get_input("strip1") if self.blackboard_client.exists("strip1") else None
+        strip1 = self.optional_input("strip1")
         self._col = strip1.tip[0] if strip1 is not None else ref.image[0]
 
         def measure(frame: Frame) -> float | None:
@@ -961,10 +953,6 @@ class AdvanceToStrip(_ServoSkill):
         )
         self.want_frame_after()
         self.set_phase(f"advancing to strip 2 of hole {hole}", 20.0)
-
-    def step(self) -> Status:
-        """Servo."""
-        return self.run_servo()
 
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
@@ -993,12 +981,12 @@ class SidestepToHole(_ServoSkill):
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
-        "reference": _port(Reference, "the taught reference"),
-        "holes": _port(vision.HoleAnalysis, "hole images"),
-        "hole": _port(int, "the target hole's number"),
-        "strip2": _port(ServoPoint, "where the tip reached strip 2"),
+        "reference": port(Reference, "the taught reference"),
+        "holes": port(vision.HoleAnalysis, "hole images"),
+        "hole": port(int, "the target hole's number"),
+        "strip2": port(ServoPoint, "where the tip reached strip 2"),
     }
-    OUTPUT_PORTS = {"aligned": _port(ServoPoint, "where the pin ended, over the hole")}
+    OUTPUT_PORTS = {"aligned": port(ServoPoint, "where the pin ended, over the hole")}
 
     def start_servo(self) -> None:
         """Start the sideways servo."""
@@ -1033,10 +1021,6 @@ class SidestepToHole(_ServoSkill):
         self.want_frame_after()
         self.set_phase(f"sidestepping to hole {hole}", 20.0)
 
-    def step(self) -> Status:
-        """Servo."""
-        return self.run_servo()
-
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
         return f"the pin never lined up with the hole: {reason}"
@@ -1069,11 +1053,11 @@ class InsertToDetent(CellSkill):
         "max_depth_mm": Param(float, 12.0, "fail if no detent within this depth below the face, mm", min=0.5),
     }
     INPUT_PORTS = {
-        "reference": _port(Reference, "the taught reference"),
+        "reference": port(Reference, "the taught reference"),
     }
     OUTPUT_PORTS = {
-        "peak_force": _port(float, "peak insertion force, N"),
-        "detent_depth": _port(float, "depth below the face at which the detent was felt, mm"),
+        "peak_force": port(float, "peak insertion force, N"),
+        "detent_depth": port(float, "depth below the face at which the detent was felt, mm"),
     }
 
     def start(self) -> None:

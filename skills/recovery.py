@@ -9,16 +9,14 @@ from __future__ import annotations
 from typing import ClassVar
 
 from pinsert import vision
+from pinsert.hal.interfaces import MotionState
 from pinsert.skill import Param, PortInformation, Status
-from pinsert.skills.base import CellSkill
+from pinsert.skills.base import CellSkill, port
 from pinsert.skills.procedure import resolve_connector
 
 __all__ = ["AdjustLighting", "BeginWire", "CheckDetentDepth", "CheckLighting", "RecordInserted", "Retract",
            "SetLight", "SkipHole"]
 
-
-def _port(t: type, doc: str, required: bool = True, default: object = None) -> PortInformation:
-    return PortInformation(data_type=t, required=required, description=doc, default_value=default)
 
 
 class Retract(CellSkill):
@@ -42,7 +40,7 @@ class Retract(CellSkill):
     def step(self) -> Status:
         """Lift once everything is at rest."""
         robot = self.c.robot
-        if not self.robot_idle() or self.c.wrist.state().value != "idle":
+        if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
             return Status.RUNNING
         if self.phase == "waiting for rest":
             self._target = max(self._target, robot.y.position())
@@ -147,8 +145,8 @@ class CheckDetentDepth(CellSkill):
     PARAMETERS = {"tolerance_mm": Param(float, 1.5, "allowed difference from the layout's detent depth, mm",
                                         min=0.1)}
     INPUT_PORTS = {
-        "connector": _port(str, "connector type name or layout file"),
-        "detent_depth": _port(float, "depth at which the detent was felt, mm (none: nothing to check)",
+        "connector": port(str, "connector type name or layout file"),
+        "detent_depth": port(float, "depth at which the detent was felt, mm (none: nothing to check)",
                               required=False, default=-1.0),
     }
     OUTPUT_PORTS: dict[str, PortInformation] = {}
@@ -170,7 +168,7 @@ class BeginWire(CellSkill):
     """Start the record of one wire (for the job report)."""
 
     PARAMETERS: ClassVar[dict[str, Param]] = {}
-    INPUT_PORTS = {"hole": _port(int, "the wire's hole")}
+    INPUT_PORTS = {"hole": port(int, "the wire's hole")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def step(self) -> Status:
@@ -186,11 +184,11 @@ class RecordInserted(CellSkill):
 
     PARAMETERS: ClassVar[dict[str, Param]] = {}
     INPUT_PORTS = {
-        "peak_force": _port(float, "peak insertion force, N", required=False, default=0.0),
-        "hole": _port(int, "the wire's hole", required=False, default=-1),
-        "occupied": _port(list, "holes that held a wire before this one", required=False, default=[]),
+        "peak_force": port(float, "peak insertion force, N", required=False, default=0.0),
+        "hole": port(int, "the wire's hole", required=False, default=-1),
+        "occupied": port(list, "holes that held a wire before this one", required=False, default=[]),
     }
-    OUTPUT_PORTS = {"now_occupied": _port(list, "holes that hold a wire now")}
+    OUTPUT_PORTS = {"now_occupied": port(list, "holes that hold a wire now")}
 
     def step(self) -> Status:
         """Record."""

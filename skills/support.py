@@ -243,7 +243,7 @@ class ImageServo:
         self.frames += 1
         value = self.measure(frame)
         if value is None:
-            return self._on_missing(now)
+            return self._on_missing()
         self._missing = 0
         pos_f = self.track.at(frame.timestamp)
         self._learn(pos_f, value)
@@ -309,7 +309,7 @@ class ImageServo:
         self.state = ServoState.TRACKING
         return self.state
 
-    def _on_missing(self, now: float) -> ServoState:
+    def _on_missing(self) -> ServoState:
         if self.last_value is None:
             if self.s.seek_speed <= 0 or self.seek_direction == 0:
                 return self._fail("feature not visible")

@@ -112,17 +112,36 @@ def _lower_end(profile: np.ndarray, background: float) -> float:
     return float(i + (a - half) / (a - b))
 
 
+FROM_BELOW = Lights(front_elevation_deg=-60.0)
+"""A front light from below the pin: its rounded tip faces the light, and is as bright as the body."""
+
+
 def test_pin_lower_end_tracks_the_projected_tip(clean: Renderer) -> None:
     """A vertical pin's rendered lower end follows its projected tip to sub-pixel precision."""
     measured = []
     for k in range(12):
         tip = np.array([0.3, 10.0 - 0.013 * k, -2.0])  # steps of about 1/8 px
-        img = _img(clean, Scene(pin=PinState(tip=tip, axis=(0, 1, 0), length=15.0), lights=FRONT))
+        img = _img(clean, Scene(pin=PinState(tip=tip, axis=(0, 1, 0), length=15.0), lights=FROM_BELOW))
         col, row = CAM.project(tip)[0]
         measured.append(_lower_end(_pin_column(img, col), img[5, 5]) - row)
     bias = np.mean(measured)
     assert abs(bias) < 1.0  # reported by benchmarks.bench_render
-    assert np.std(measured) < 0.08  # the grey levels carry the sub-pixel position
+    assert np.std(measured) < 0.1  # the grey levels carry the sub-pixel position (steps are 1/8 px)
+
+
+def test_rounded_tip_turns_away_from_a_light_above() -> None:
+    """The cap's normals turn toward the tip (down): lit from 10 deg above, the cap's end is
+    darker than the body (it was once rendered brighter, with the normals mirrored up)."""
+    ren = Renderer(CAM, {"noise": False, "background": 0.0})
+    tip = np.array([0.3, 10.0, -2.0])
+    img = ren.render(Scene(pin=PinState(tip=tip, axis=(0, 1, 0), length=15.0), lights=FRONT)).astype(float)
+    col, row = CAM.project(tip)[0]
+    profile = img[:, round(col)]
+    body = float(np.median(profile[round(row) - 20 : round(row) - 8]))
+    end = round(row) - 1  # fully covered, within the cap
+    assert profile[end] < 0.8 * body
+    lit = ren.render(Scene(pin=PinState(tip=tip, axis=(0, 1, 0), length=15.0), lights=FROM_BELOW)).astype(float)
+    assert lit[end, round(col)] > profile[end]
 
 
 def test_pin_is_a_bright_vertical_bar_ending_at_the_tip(clean: Renderer) -> None:

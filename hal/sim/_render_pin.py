@@ -151,9 +151,10 @@ def render_cylinder(
     t_al = np.clip(along / np.maximum(wpx, np.float32(1e-3)), -1.0, 0.0)  # only on the cap
     rad = np.maximum(np.float32(1.0) - t * t - t_al * t_al, 0.0)
     nz = np.sqrt(rad)
-    # normal = t e1 + t_al (-a) + nz e2  (on the body t_al = 0)
-    nl = t * np.float32(e1 @ light) - t_al * np.float32(a @ light) + nz * np.float32(e2 @ light)
-    nh = t * np.float32(e1 @ hvec) - t_al * np.float32(a @ hvec) + nz * np.float32(e2 @ hvec)
+    # normal = t e1 + t_al a + nz e2: on the cap t_al < 0, so the normal turns toward the tip
+    # (-a); on the body t_al = 0
+    nl = t * np.float32(e1 @ light) + t_al * np.float32(a @ light) + nz * np.float32(e2 @ light)
+    nh = t * np.float32(e1 @ hvec) + t_al * np.float32(a @ hvec) + nz * np.float32(e2 @ hvec)
     front = np.float32(finish.diffuse) * (np.maximum(nl, 0.0) + np.float32(ambient))
     front += np.float32(finish.specular) * np.power(np.maximum(nh, 0.0), np.float32(finish.shininess))
     depth = np.float32(1.0) / inv_z - np.float32(radius)

@@ -52,6 +52,7 @@ __all__ = [
     "find_pin",
     "lighting_quality",
     "measure_strip",
+    "pin_shoulder",
 ]
 
 
@@ -817,6 +818,71 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
         contrast=level,
         noise=sigma,
     )
+
+
+def pin_shoulder(
+    image: Image,
+    x: float,
+    tip_y: float,
+    *,
+    level: float = 0.6,
+    body: tuple[float, float] = (12.0, 6.0),
+    below: float = 4.0,
+) -> float | None:
+    """A point fixed on the pin near its tip, found without the background: the shoulder.
+
+    The row, down the pin's centre line, where its brightness falls to ``level`` of the
+    body's just above (the body's highlight rounding over onto the tip's cap). The centre
+    line is three columns at ``x - 1, x, x + 1``, interpolated, so the samples move with
+    the pin; the body's brightness is the median over the rows ``tip_y - body[0]`` to
+    ``tip_y - body[1]``.
+
+    Why: where a rounded tip meets a background of about its own brightness (a dim gold
+    tip over the lit connector face), the tip's last rows are not visible, and any
+    estimate of the silhouette's end (:func:`measure_strip`'s ``tip_y``) moves with what
+    lies behind the tip. Within the pin the samples are pin only, and a ratio of two of
+    them does not depend on the light's level, the finish's reflectance or the gradient
+    across the frame. The shoulder is not the tip: it lies a pin-dependent distance above
+    it, so a servo measures that distance once over a dark background and adds it
+    (``skills.procedure``: strip 1, then strip 2).
+
+    Args:
+        image: Front-lit grey frame.
+        x: The pin's centre column near the tip (sub-pixel), e.g. a strip's x centroid.
+        tip_y: Approximate tip row (the silhouette's end), px.
+        level: Fraction of the body's brightness that defines the shoulder.
+        body: Rows above ``tip_y`` (from, to) whose median brightness is the body's.
+        below: Rows below ``tip_y`` searched for the crossing.
+
+    Returns:
+        The shoulder's sub-pixel row, or ``None`` when the pin is not bright enough or no
+        crossing is found.
+    """
+    img = _check_image(image)
+    h, w = img.shape
+    x0 = math.floor(x)
+    fx = x - x0
+    r0 = math.floor(tip_y - body[0])
+    r1 = math.ceil(tip_y + below) + 1
+    if not (0.0 < level < 1.0) or x0 < 1 or x0 + 2 >= w or r0 < 0 or r1 > h or r1 - r0 < 4:
+        return None
+    a = img[r0:r1, x0 - 1 : x0 + 3].astype(np.float64)
+    # three samples one column apart, centred on x: columns x0-1..x0+2 interpolated by fx
+    v = ((1.0 - fx) * a[:, :3] + fx * a[:, 1:]).sum(axis=1)
+    b0 = 0
+    b1 = max(math.floor(tip_y - body[1]) - r0 + 1, 1)
+    ref = float(np.median(v[b0:b1]))
+    thr = level * ref
+    sigma = _noise_sigma(img[r0 : r0 + b1, max(x0 - 8, 0) : x0 + 9].astype(np.int16))
+    if ref - thr < 6.0 * sigma * math.sqrt(3.0):
+        return None
+    for i in range(b1, v.size):
+        if v[i] < thr:
+            prev = float(v[i - 1])
+            if prev < thr:  # the body window itself already dims: not a shoulder
+                return None
+            return float(r0 + i - 1 + (prev - thr) / (prev - float(v[i])))
+    return None
 
 
 # ---------------------------------------------------------------------------------------- pin

@@ -9,6 +9,7 @@ reference teach and refined while servoing; the surface height is taught by touc
 from __future__ import annotations
 
 import math
+from collections import deque
 from functools import lru_cache
 from pathlib import Path
 
@@ -708,7 +709,8 @@ class MoveAboveReference(CellSkill):
 # servo skills (steps 7-9)
 # --------------------------------------------------------------------------------------
 def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, target: float,
-             near: float | None = None, strip_px: float = 4.0, band_px: float = 24.0) -> float | None:
+             near: float | None = None, strip_px: float = 4.0, band_px: float = 24.0,
+             shoulder_offset: float | None = None) -> float | None:
     """The pin tip's image row near ``column``: coarse from the pin, fine from a strip at the target.
 
     Far from the target the pin is found in a column band (:func:`vision.find_pin`): the
@@ -716,7 +718,11 @@ def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, tar
     once the tip has been seen, which keeps a servo step cheap. Within ``strip_px`` of the
     target the row comes from the window strip itself (:func:`vision.measure_strip`), whose
     bar test compares each pixel with its two sides and so does not depend on what lies
-    behind the tip (dark background or connector face).
+    behind the tip (dark background or connector face). With ``shoulder_offset`` (the tip
+    row minus the shoulder row, measured at strip 1 over a dark background) the fine row is
+    the pin's shoulder (:func:`vision.pin_shoulder`) plus that offset: a rounded tip's last
+    rows fade into a lit face, so where the silhouette ends depends on the background, but
+    the shoulder does not.
     """
     h, w = frame.image.shape
     x0, x1 = max(0.0, column - half_width), min(w - 1.0, column + half_width)
@@ -735,7 +741,26 @@ def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, tar
         return coarse
     strip = vision.Strip(y=target - strip_px, height=2 * strip_px, x0=x0, x1=x1)
     reading = vision.measure_strip(frame.image, strip)
-    return float(reading.tip_y) if reading.tip_y is not None else coarse
+    if reading.tip_y is None:
+        return coarse
+    if shoulder_offset is not None and reading.x_centroid is not None:
+        shoulder = vision.pin_shoulder(frame.image, reading.x_centroid, reading.tip_y)
+        if shoulder is not None:
+            return shoulder + shoulder_offset
+    return float(reading.tip_y)
+
+
+def _shoulder_offset(frame: Frame, column: float, half_width: float, row: float,
+                     strip_px: float = 4.0) -> float:
+    """The tip row minus the shoulder row in ``frame`` (NaN when either is not measured)."""
+    w = frame.image.shape[1]
+    strip = vision.Strip(y=row - strip_px, height=2 * strip_px, x0=max(0.0, column - half_width),
+                         x1=min(w - 1.0, column + half_width))
+    reading = vision.measure_strip(frame.image, strip)
+    if reading.tip_y is None or reading.x_centroid is None:
+        return math.nan
+    shoulder = vision.pin_shoulder(frame.image, reading.x_centroid, reading.tip_y)
+    return math.nan if shoulder is None else float(reading.tip_y - shoulder)
 
 
 class _ServoSkill(CellSkill):
@@ -792,7 +817,8 @@ class _ServoSkill(CellSkill):
     def finished(self) -> Status:
         raise NotImplementedError
 
-    def end_point(self, tip: tuple[float, float], target: tuple[float, float], residual: float) -> ServoPoint:
+    def end_point(self, tip: tuple[float, float], target: tuple[float, float], residual: float,
+                  shoulder_offset_px: float = math.nan) -> ServoPoint:
         return ServoPoint(
             robot_y=self.c.robot.y.position(),
             wrist_x=self.c.wrist.x.position(),
@@ -800,6 +826,7 @@ class _ServoSkill(CellSkill):
             tip=tip,
             target=target,
             residual_px=residual,
+            shoulder_offset_px=shoulder_offset_px,
         )
 
 
@@ -837,8 +864,17 @@ class DescendToStrip(_ServoSkill):
         col = ref.image[0] + self.get_input("descent_dx") * ref.gains.right_px_per_mm
         self._col = col
 
+        self._offsets: deque[float] = deque(maxlen=5)
+
         def measure(frame: Frame) -> float | None:
-            return _tip_row(frame, col, self.params["window_px"], target + 25, target, self.servo.last_value)
+            row = _tip_row(frame, col, self.params["window_px"], target + 25, target, self.servo.last_value)
+            if row is not None and abs(row - target) < 1.0:
+                # over the dark background above the reference the tip's end is seen whole:
+                # how far below the pin's shoulder it lies, for strip 2 over the lit face
+                offset = _shoulder_offset(frame, col, self.params["window_px"], target)
+                if math.isfinite(offset):
+                    self._offsets.append(offset)
+            return row
 
         self.servo = ImageServo(
             self.c.robot.y,
@@ -861,7 +897,8 @@ class DescendToStrip(_ServoSkill):
         """Publish where the servo ended."""
         ref = self._ref
         tip = (self._col, float(self.servo.last_value or math.nan))
-        self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual))
+        offset = float(np.median(self._offsets)) if self._offsets else math.nan
+        self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual, offset))
         self.feedback_message = f"tip on strip 1 (residual {self.servo.residual:+.3f} px)"
         if self.journal is not None:
             w = float(self.c.camera.resolution[0])
@@ -938,10 +975,15 @@ class AdvanceToStrip(_ServoSkill):
         # the pin's column drifts a little as it comes forward; follow it from the last frame
         strip1 = self.optional_input("strip1")
         self._col = strip1.tip[0] if strip1 is not None else ref.image[0]
+        offset = strip1.shoulder_offset_px if strip1 is not None else math.nan
+        # the shoulder-to-tip distance is a length on the pin: its image scales as strip 2's
+        # offset does with the depth at the hole
+        scale = st.offset_px / ref.strip_offset_px if ref.strip_offset_px > 0 else 1.0
+        shoulder = None if not math.isfinite(offset) else float(offset) * scale
 
         def measure(frame: Frame) -> float | None:
             return _tip_row(frame, self._col, self.params["window_px"], self._target + 25, self._target,
-                            self.servo.last_value)
+                            self.servo.last_value, shoulder_offset=shoulder)
 
         self.servo = ImageServo(
             self.c.wrist.z,

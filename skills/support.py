@@ -151,6 +151,8 @@ class ServoSettings:
         max_corrections: Look-and-move corrections at rest before giving up on the tolerance.
         max_travel: Travel (axis units) from the start beyond which the servo fails.
         lost_frames: Consecutive frames without the feature (after it was seen) that fail.
+        rest_frames: Frames at rest whose mean measurement judges the residual (sensor noise
+            in one frame is a large part of a 0.1 px tolerance).
     """
 
     fast_speed: float
@@ -161,6 +163,7 @@ class ServoSettings:
     max_corrections: int = 4
     max_travel: float = 50.0
     lost_frames: int = 5
+    rest_frames: int = 3
 
 
 class ImageServo:
@@ -218,6 +221,7 @@ class ImageServo:
         self._samples: deque[tuple[float, float]] = deque(maxlen=64)
         self._missing = 0
         self._rest_since = math.inf
+        self._rest_values: list[float] = []
 
     # -- the loop -------------------------------------------------------------------------
     def step(self, now: float, frame: Frame | None) -> ServoState:
@@ -289,8 +293,14 @@ class ImageServo:
     def _settle(self, now: float) -> None:
         self.state = ServoState.SETTLING
         self._rest_since = now
+        self._rest_values = []
 
     def _at_rest(self, value: float, pos: float) -> ServoState:
+        self._rest_values.append(value)
+        if len(self._rest_values) < self.s.rest_frames:
+            return self.state
+        value = sum(self._rest_values) / len(self._rest_values)
+        self._rest_values = []
         error = self.target - value
         self.residual = error
         if abs(error) <= self.s.tolerance_px:

@@ -7,6 +7,7 @@ the simulator's truth, and none of it is a calibration constant.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -87,6 +88,8 @@ class ServoPoint:
         tip: The tip's image (px) measured at rest at the end.
         target: The image target the phase servoed to (px; NaN where not servoed).
         residual_px: Target minus measurement along the servoed image axis.
+        shoulder_offset_px: The tip row minus the pin's shoulder row
+            (:func:`pinsert.vision.pin_shoulder`) at the end, px; NaN when not measured.
     """
 
     robot_y: float
@@ -95,3 +98,4 @@ class ServoPoint:
     tip: tuple[float, float]
     target: tuple[float, float]
     residual_px: float
+    shoulder_offset_px: float = math.nan

@@ -126,10 +126,14 @@ def test_descend_puts_the_tip_on_strip_1(mock_cell):
     assert result.status == Status.SUCCESS, skill.feedback_message
     ref = _reference()
     tip_row = CAMERA.project(PinFollowsTheMock(mock_cell).tip(mock_cell.clock.now())[None])[0][1]
-    # the rendered tip's lower end sits ~0.3 px above the projected point: the tolerance allows it
-    assert tip_row == pytest.approx(ref.strip1_row, abs=0.6)
+    # Lit from above, the rounded tip's last rows are dark: the end the strip sees lies 1-2 px
+    # above the projected tip, so the true tip stops that much below strip 1 (a fixed point
+    # of the pin is what the procedure needs; strip 2 measures the same point).
+    assert ref.strip1_row + 0.5 <= tip_row <= ref.strip1_row + 2.5
     point = skill.get_last_output("strip1")
     assert point.residual_px == pytest.approx(0.0, abs=0.2)
+    # and how far below the pin's shoulder that end lies, for strip 2
+    assert 0.0 < point.shoulder_offset_px < 3.0
 
 
 def test_descend_fails_when_the_pin_never_shows_and_stops(mock_cell):

@@ -50,13 +50,22 @@ def truth(con):
     return {h.number: px[i] for i, h in enumerate(lay.holes)}
 
 
-def pin_frame(ren, con, tip, *, finish="silver", level=1.0, gradient=(0.0, 0.0), wires=(), frame=0, axis=(0, 1, 0)):
+TIP_LIT = -60.0
+"""Front light elevation (from below) under which a pin's rounded end faces the light: its
+whole silhouette is visible, so estimates of the end can be compared with the true tip. Lit
+from above (the cell's 10 deg), the end's last rows are dark; see
+test_shoulder_does_not_move_with_the_background."""
+
+
+def pin_frame(ren, con, tip, *, finish="silver", level=1.0, gradient=(0.0, 0.0), wires=(), frame=0, axis=(0, 1, 0),
+              elevation=TIP_LIT):
     tip = np.asarray(tip, dtype=float)
     return ren.render(render.Scene(
         connector=con, wires=wires,
         pin=render.PinState(tip=tuple(tip), axis=axis, diameter=0.64, length=25.0, finish=finish),
         fingertips=render.Fingertips(centre=tuple(tip + np.array([0.0, 30.0, 0.0]))),
-        lights=render.Lights(front_level=level), gradient=gradient, frame_number=frame, noise_seed=1000 + frame,
+        lights=render.Lights(front_level=level, front_elevation_deg=elevation), gradient=gradient,
+        frame_number=frame, noise_seed=1000 + frame,
     ))
 
 
@@ -235,6 +244,35 @@ def test_find_pin_tip_centroid_and_lean(ren):
     p = vision.find_pin(pin_frame(ren, con, tip, axis=axis))
     assert p is not None and p.lean_deg == pytest.approx(-lean * 1.0, abs=1.5)  # tip left of the top
     assert vision.find_pin(ren.render(render.Scene(connector=con))) is None
+
+
+@pytest.mark.parametrize("finish", ["silver", "gold"])
+def test_shoulder_does_not_move_with_the_background(ren, finish):
+    """Lit from above, a rounded tip's end fades into a lit face: the silhouette's end moves
+    with the background, the shoulder does not (the same pin over the dark background above
+    the reference and over the face above a hole)."""
+    lay = layout()
+    con = render.ConnectorState(lay, centre=(0.0, 12.0, 0.0))
+    ends, shoulders = {}, {}
+    for where, uv in (("dark", lay.reference_touch), ("face", [lay.holes[4].u, lay.holes[4].v])):
+        foot = con.to_world([uv])[0]
+        e, sh = [], []
+        for k in range(8):
+            target = CAM.project([foot])[0][1] - 30.0 + k / 8.0
+            tip = foot + np.array([0.0, _height_for_row(foot, target), 0.0])
+            row = CAM.project([tip])[0][1]
+            img = pin_frame(ren, con, tip, finish=finish, frame=k, elevation=10.0)
+            r = vision.measure_strip(img, vision.Strip(y=row - 4.0, height=8.0, x0=0.0, x1=319.0))
+            assert r.tip_y is not None and r.x_centroid is not None
+            s = vision.pin_shoulder(img, r.x_centroid, r.tip_y)
+            assert s is not None
+            e.append(r.tip_y - row)
+            sh.append(s - row)
+        ends[where], shoulders[where] = float(np.mean(e)), float(np.mean(sh))
+    assert shoulders["dark"] < ends["dark"] - 0.2  # the shoulder is above the end
+    assert abs(shoulders["face"] - shoulders["dark"]) < 0.1
+    if finish == "gold":  # a dim end over the face: the silhouette's end moves up
+        assert ends["dark"] - ends["face"] > 0.3
 
 
 def test_find_led_bottom_is_the_reference_point(ren):

@@ -763,6 +763,21 @@ def _shoulder_offset(frame: Frame, column: float, half_width: float, row: float,
     return math.nan if shoulder is None else float(reading.tip_y - shoulder)
 
 
+SIDESTEP_BAND_PX = 4.0
+"""Height of the band just above the tip in which the sidestep measures the pin's x centroid."""
+
+
+def _band_strip(tip_row: float, band: float, width: float) -> vision.Strip:
+    """The sidestep's band: ``band`` rows ending one row above the tip."""
+    return vision.Strip(y=tip_row - band - 1.0, height=band, x0=0.0, x1=width - 1.0)
+
+
+def _band_x(frame: Frame, tip_row: float, band: float) -> float | None:
+    """The pin's x centroid in the sidestep's band above ``tip_row``."""
+    reading = vision.measure_strip(frame.image, _band_strip(tip_row, band, float(frame.image.shape[1])))
+    return None if reading.x_centroid is None else float(reading.x_centroid)
+
+
 class _ServoSkill(CellSkill):
     """Runs one :class:`ImageServo` and reports where it ended."""
 
@@ -818,7 +833,7 @@ class _ServoSkill(CellSkill):
         raise NotImplementedError
 
     def end_point(self, tip: tuple[float, float], target: tuple[float, float], residual: float,
-                  shoulder_offset_px: float = math.nan) -> ServoPoint:
+                  shoulder_offset_px: float = math.nan, band_x_px: float = math.nan) -> ServoPoint:
         return ServoPoint(
             robot_y=self.c.robot.y.position(),
             wrist_x=self.c.wrist.x.position(),
@@ -827,6 +842,7 @@ class _ServoSkill(CellSkill):
             target=target,
             residual_px=residual,
             shoulder_offset_px=shoulder_offset_px,
+            band_x_px=band_x_px,
         )
 
 
@@ -865,6 +881,7 @@ class DescendToStrip(_ServoSkill):
         self._col = col
 
         self._offsets: deque[float] = deque(maxlen=5)
+        self._band_x: deque[float] = deque(maxlen=5)
 
         def measure(frame: Frame) -> float | None:
             row = _tip_row(frame, col, self.params["window_px"], target + 25, target, self.servo.last_value)
@@ -874,6 +891,10 @@ class DescendToStrip(_ServoSkill):
                 offset = _shoulder_offset(frame, col, self.params["window_px"], target)
                 if math.isfinite(offset):
                     self._offsets.append(offset)
+                # and where the sidestep's band sees the pin's x here, above the reference
+                x = _band_x(frame, row, SIDESTEP_BAND_PX)
+                if x is not None:
+                    self._band_x.append(x)
             return row
 
         self.servo = ImageServo(
@@ -898,7 +919,9 @@ class DescendToStrip(_ServoSkill):
         ref = self._ref
         tip = (self._col, float(self.servo.last_value or math.nan))
         offset = float(np.median(self._offsets)) if self._offsets else math.nan
-        self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual, offset))
+        band_x = float(np.median(self._band_x)) if self._band_x else math.nan
+        self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual, offset,
+                                                  band_x))
         self.feedback_message = f"tip on strip 1 (residual {self.servo.residual:+.3f} px)"
         if self.journal is not None:
             w = float(self.c.camera.resolution[0])
@@ -950,6 +973,9 @@ class AdvanceToStrip(_ServoSkill):
         "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
         "creep_speed": Param(float, 1.0, "wrist speed in the last pixels, mm/s", min=0.01),
         "perspective": _PERSPECTIVE,
+        "tip_feature": Param(str, "shoulder", "what strip 2 measures near the target: the pin's shoulder plus "
+                             "the offset measured at strip 1 (shoulder), or the silhouette's end (end)",
+                             choices=("shoulder", "end")),
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
@@ -979,7 +1005,9 @@ class AdvanceToStrip(_ServoSkill):
         # the shoulder-to-tip distance is a length on the pin: its image scales as strip 2's
         # offset does with the depth at the hole
         scale = st.offset_px / ref.strip_offset_px if ref.strip_offset_px > 0 else 1.0
-        shoulder = None if not math.isfinite(offset) else float(offset) * scale
+        shoulder = None
+        if self.params["tip_feature"] == "shoulder" and math.isfinite(offset):
+            shoulder = float(offset) * scale
 
         def measure(frame: Frame) -> float | None:
             return _tip_row(frame, self._col, self.params["window_px"], self._target + 25, self._target,
@@ -1018,8 +1046,11 @@ class SidestepToHole(_ServoSkill):
     PARAMETERS = {
         "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
         "creep_speed": Param(float, 1.0, "wrist speed in the last pixels, mm/s", min=0.01),
-        "band_px": Param(float, 4.0, "height of the strip in which the x centroid is measured, px", min=1.0),
+        "band_px": Param(float, SIDESTEP_BAND_PX, "height of the strip in which the x centroid is measured, px",
+                         min=1.0),
         "perspective": _PERSPECTIVE,
+        "x_bias": Param(str, "strip1", "the x centroid's shading bias: learned at strip 1 above the reference "
+                        "(strip1), or not corrected (none)", choices=("strip1", "none")),
         **_SERVO_PARAMS,
     }
     INPUT_PORTS = {
@@ -1027,6 +1058,7 @@ class SidestepToHole(_ServoSkill):
         "holes": port(vision.HoleAnalysis, "hole images"),
         "hole": port(int, "the target hole's number"),
         "strip2": port(ServoPoint, "where the tip reached strip 2"),
+        "strip1": port(ServoPoint, "where the tip reached strip 1 (for the x bias)", required=False),
     }
     OUTPUT_PORTS = {"aligned": port(ServoPoint, "where the pin ended, over the hole")}
 
@@ -1042,10 +1074,13 @@ class SidestepToHole(_ServoSkill):
             self.failure_reason = f"hole {hole} is not in the connector's layout"
             return
         tip_row = strip2.tip[1]
-        self._target = hx + st.x_shift_px
         band = self.params["band_px"]
+        # the band's centre lies above the tip: a raised point's perspective shift grows with height
+        lift = 1.0 + (band / 2.0 + 1.0) / st.offset_px if st.offset_px > 0 else 1.0
+        self.x_bias_px = self._x_bias(ref, holes, band) * (st.offset_px / ref.strip_offset_px)
+        self._target = hx + st.x_shift_px * lift + self.x_bias_px
         width = self.c.camera.resolution[0]
-        self._strip = vision.Strip(y=tip_row - band - 1.0, height=band, x0=0.0, x1=float(width - 1))
+        self._strip = _band_strip(tip_row, band, float(width))
         self._tip_row = tip_row
 
         def measure(frame: Frame) -> float | None:
@@ -1062,6 +1097,30 @@ class SidestepToHole(_ServoSkill):
         )
         self.want_frame_after()
         self.set_phase(f"sidestepping to hole {hole}", 20.0)
+
+    def _x_bias(self, ref: Reference, holes: vision.HoleAnalysis, band: float) -> float:
+        """How far the pin's x centroid lies from its axis's image, px, learned at strip 1 (0 if unknown).
+
+        A side light brightens one flank of the pin, so the x centroid lies toward it (up to
+        about 1 px at 30 deg). Above the reference the pin's axis is where the LED's axis was
+        (the descent placed it there, compensating the grasp the beams measured), and the
+        LED, a self-lit sphere, has no such bias: the difference is the pin's bias, the same
+        above the hole (scaled with the depth). Only a descent straight above the reference
+        gives it; beside wires (``descent_dx``) the pin's expected image is not known well
+        enough.
+        """
+        strip1 = self.optional_input("strip1")
+        if self.params["x_bias"] == "none" or strip1 is None or not math.isfinite(strip1.band_x_px):
+            return 0.0
+        if abs(strip1.tip[0] - ref.image[0]) > 0.25 or holes.homography is None:
+            return 0.0
+        h = np.asarray(holes.homography, dtype=float)
+        ref_uv = geometry.apply_homography(np.linalg.inv(h), [ref.image])[0]
+        w, hh = self.c.camera.resolution
+        pp = ((w - 1) / 2.0, (hh - 1) / 2.0) if self.params["perspective"] == "full" else None
+        st_ref = geometry.strip_target(h, ref_uv, ref_uv, ref.strip_offset_px, principal_point=pp)
+        lift = 1.0 + (band / 2.0 + 1.0) / ref.strip_offset_px
+        return float(strip1.band_x_px - (ref.image[0] + st_ref.x_shift_px * lift))
 
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""

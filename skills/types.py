@@ -90,6 +90,8 @@ class ServoPoint:
         residual_px: Target minus measurement along the servoed image axis.
         shoulder_offset_px: The tip row minus the pin's shoulder row
             (:func:`pinsert.vision.pin_shoulder`) at the end, px; NaN when not measured.
+        band_x_px: The pin's x centroid in the sidestep's band just above the tip at the
+            end, px; NaN when not measured.
     """
 
     robot_y: float
@@ -99,3 +101,4 @@ class ServoPoint:
     target: tuple[float, float]
     residual_px: float
     shoulder_offset_px: float = math.nan
+    band_x_px: float = math.nan

@@ -32,6 +32,8 @@ OFFSET = 0.8  # the pin's line is this far along +zw from the platform centre
 class PinFollowsTheMock:
     """Camera script: renders the pin where the mocked axes put it at time t."""
 
+    azimuth = 0.0  # the front light's azimuth, deg (a test may set it)
+
     def __init__(self, cell, *, pin: bool = True) -> None:
         self.cell = cell
         self.pin = pin
@@ -48,7 +50,7 @@ class PinFollowsTheMock:
     def __call__(self, t: float) -> np.ndarray:
         self.frame += 1
         pin = PinState(tip=self.tip(t), length=30.0) if self.pin else None
-        lights = Lights(back_on=self.cell.back_light.is_on())
+        lights = Lights(back_on=self.cell.back_light.is_on(), front_azimuth_deg=self.azimuth)
         scene = Scene(connector=CONNECTOR, pin=pin, lights=lights, frame_number=self.frame, noise_seed=1)
         return self.renderer.render(scene)
 
@@ -192,6 +194,32 @@ def test_advance_and_sidestep_put_the_tip_over_the_hole(mock_cell, hole):
     h = LAYOUT.hole(hole)
     target = CONNECTOR.to_world([[h.u, h.v]])[0]
     assert math.hypot(tip[0] - target[0], tip[2] - target[2]) < 0.1  # mm, in the horizontal plane
+
+
+@pytest.mark.parametrize("x_bias", ["strip1", "none"])
+def test_sidestep_corrects_a_side_lights_x_bias_learned_at_strip_1(mock_cell, monkeypatch, x_bias):
+    """Lit from 30 deg to the side, the pin's x centroid lies toward its lit flank (about
+    0.1 mm here); the bias measured above the reference at strip 1 takes it out."""
+    monkeypatch.setattr(PinFollowsTheMock, "azimuth", 30.0)
+    hole = 9
+    holes = _holes(mock_cell)
+    strip1 = _at_strip1(mock_cell)
+    assert math.isfinite(strip1.band_x_px)
+    ref = _reference()
+    adv = setup_skill(AdvanceToStrip(), mock_cell,
+                      inputs={"reference": ref, "holes": holes, "hole": hole, "strip1": strip1})
+    assert tick_until_done(adv, mock_cell, max_ticks=20000).status == Status.SUCCESS, adv.feedback_message
+    side = setup_skill(SidestepToHole(x_bias=x_bias), mock_cell,
+                       inputs={"reference": ref, "holes": holes, "hole": hole, "strip2": adv.get_last_output("strip2"),
+                               "strip1": strip1})
+    assert tick_until_done(side, mock_cell, max_ticks=20000).status == Status.SUCCESS, side.feedback_message
+    tip = PinFollowsTheMock(mock_cell).tip(mock_cell.clock.now())
+    h = LAYOUT.hole(hole)
+    dx = tip[0] - CONNECTOR.to_world([[h.u, h.v]])[0][0]
+    if x_bias == "strip1":
+        assert abs(dx) < 0.03
+    else:
+        assert abs(dx) > 0.05
 
 
 def test_advance_preempted_stops_the_wrist(mock_cell):

@@ -196,7 +196,7 @@ subtrees:
                   strip2: "{strip2}"}
         - skill: sidestep_to_hole
           ports: {reference: "{reference}", holes: "{holes}", hole: "{hole}", strip2: "{strip2}",
-                  aligned: "{aligned}"}
+                  strip1: "{strip1}", aligned: "{aligned}"}
         - skill: insert_to_detent
           ports: {reference: "{reference}", peak_force: "{peak_force}", detent_depth: "{detent_depth}"}
 

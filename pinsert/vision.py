@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -139,6 +140,31 @@ def _noise_sigma(a: npt.NDArray[np.int16]) -> float:
     return float(d.sum()) / (d.size * 1.128)
 
 
+def _median(a: npt.ArrayLike) -> float:
+    """``np.median`` of a small array, by one sort (without NumPy's generic-reduction overhead)."""
+    b = np.sort(np.asarray(a, dtype=np.float64), axis=None)
+    n = b.size
+    return float(0.5 * (b[(n - 1) // 2] + b[n // 2]))
+
+
+def _percentile_u8(a: npt.NDArray[np.uint8], qs: tuple[float, ...]) -> list[float]:
+    """``np.percentile(a, qs)`` (linear interpolation) for 8-bit data, from a histogram.
+
+    The same values as NumPy's, without sorting: a 256-bin count and its cumulative sum.
+    """
+    counts = np.bincount(a.ravel(), minlength=256)
+    cum = np.cumsum(counts)
+    n = int(cum[-1])
+    out = []
+    for q in qs:
+        pos = q / 100.0 * (n - 1)
+        lo = math.floor(pos)
+        v_lo = int(np.searchsorted(cum, lo + 1))
+        v_hi = int(np.searchsorted(cum, min(lo + 2, n)))
+        out.append(v_lo + (pos - lo) * (v_hi - v_lo))
+    return out
+
+
 # ---------------------------------------------------------------------------------------- back-lit analysis
 
 
@@ -192,7 +218,7 @@ def _blob_centroid(
     if a.shape[0] < 3 or a.shape[1] < 3:
         return None
     border = np.concatenate([a[0], a[-1], a[1:-1, 0], a[1:-1, -1]])
-    bg = float(np.median(border))
+    bg = _median(border)
     # Something much darker than the face at the blob's edge: a wire passing in front.
     dark_edge = int(np.count_nonzero((border < 0.6 * bg) & (border < bg - 4.0 * sigma))) >= 2
     peak = float(a.max()) - bg
@@ -260,7 +286,7 @@ def analyse_backlit(
     off_x = off_y = 0
     if expected is not None:
         img, off_x, off_y = _roi(img, expected.grown(10))
-    lo, hi = (float(v) for v in np.percentile(img[::2, ::2], (1, 99.5)))
+    lo, hi = _percentile_u8(img[::2, ::2], (1.0, 99.5))
     if hi < 20 or hi - lo < 12:
         return HoleAnalysis(False, f"dark or flat frame (grey levels {lo:.0f}..{hi:.0f})")
     thr, _ = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
@@ -283,7 +309,7 @@ def analyse_backlit(
     tophat = cv2.morphologyEx(img, cv2.MORPH_TOPHAT, np.ones((1, k), np.uint8))
     sigma = _noise_sigma(img.astype(np.int16))
     th_vals = tophat[inside]
-    top = float(np.percentile(th_vals, 99.5)) if th_vals.size else 0.0
+    top = _percentile_u8(th_vals, (99.5,))[0] if th_vals.size else 0.0
     hole_thr = max(0.3 * top, 6.0 * sigma, 3.0)
     bright = ((tophat > hole_thr) & inside).astype(np.uint8)
     n, _, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=8)
@@ -309,7 +335,7 @@ def analyse_backlit(
     # Mark candidate: the blob whose size relative to the median blob is nearest the layout's
     # mark-to-hole area ratio; blobs far bigger than any feature (lit background seen through
     # a gap) are dropped.
-    med = float(np.median(masses))
+    med = _median(masses)
     rel = masses / max(med, 1e-9)
     mark_idx: list[int] = []
     if mark_ratio > 1.4 and len(blobs) > 3:
@@ -326,18 +352,9 @@ def analyse_backlit(
         return HoleAnalysis(False, f"too few bright holes in the face ({len(hp)})", window=mask_window)
     nn = np.linalg.norm(hp[:, None] - hp[None], axis=-1)
     np.fill_diagonal(nn, np.inf)
-    tol = 0.35 * float(np.median(nn.min(axis=1)))
+    tol = 0.35 * _median(nn.min(axis=1))
     # Hypotheses: three neighbouring blobs near the middle <-> a hole and two of its neighbours.
-    lnn = np.linalg.norm(lay_uv[:, None] - lay_uv[None], axis=-1)
-    np.fill_diagonal(lnn, np.inf)
-    trip: list[tuple[int, int, int]] = []
-    for k0 in range(len(lay_uv)):
-        ranked = np.argsort(lnn[k0])
-        near = [int(v) for v in ranked[: min(12, len(lay_uv) - 1)] if lnn[k0, v] <= 2.2 * lnn[k0, ranked[0]]]
-        trip.extend((k0, int(k1), int(k2)) for k1 in near for k2 in near if k1 != k2)
-    tri = np.array(trip)
-    src = np.concatenate([lay_uv[tri], np.ones((len(tri), 3, 1))], axis=2)  # (T, 3, 3)
-    src = src[np.abs(np.linalg.det(src)) > 1e-9]
+    src = _layout_triplets(tuple((float(u), float(v)) for u, v in lay_uv))
     lay_h = np.c_[lay_uv, np.ones(len(lay_uv))]
     marker = np.full(img.shape, 255, np.uint8)
     hh, ww = img.shape
@@ -430,6 +447,24 @@ def analyse_backlit(
     )
 
 
+@lru_cache(maxsize=32)
+def _layout_triplets(lay_uv: tuple[tuple[float, float], ...]) -> FloatArray:
+    """Every hole with two of its near neighbours, as ``[u v 1]`` rows (T, 3, 3); per layout, cached."""
+    uv = np.array(lay_uv, dtype=float)
+    lnn = np.linalg.norm(uv[:, None] - uv[None], axis=-1)
+    np.fill_diagonal(lnn, np.inf)
+    trip: list[tuple[int, int, int]] = []
+    for k0 in range(len(uv)):
+        ranked = np.argsort(lnn[k0])
+        near = [int(v) for v in ranked[: min(12, len(uv) - 1)] if lnn[k0, v] <= 2.2 * lnn[k0, ranked[0]]]
+        trip.extend((k0, k1, k2) for k1 in near for k2 in near if k1 != k2)
+    tri = np.array(trip)
+    src = np.concatenate([uv[tri], np.ones((len(tri), 3, 1))], axis=2)
+    src = src[np.abs(np.linalg.det(src)) > 1e-9]
+    src.flags.writeable = False
+    return src
+
+
 def _refine(
     current: FloatArray,
     pts: FloatArray,
@@ -443,6 +478,7 @@ def _refine(
     hmat: FloatArray | None = None
     matched: dict[int, int] = {}
     excluded = {j for j in range(len(pts)) if dark_edges[j]}
+    previous: tuple[dict[int, int], float] | None = None
     for _ in range(4):
         matched = {}
         used: set[int] = set()
@@ -459,11 +495,14 @@ def _refine(
         if hmat is not None and len(matched) >= 5:
             w3 = np.abs(lay_h @ hmat[2]) ** 3
             rel_m = {k: masses[j] * w3[k] for k, j in matched.items()}
-            ref = float(np.median(list(rel_m.values())))
+            ref = _median(list(rel_m.values()))
             for k in [k for k, r in rel_m.items() if r < 0.8 * ref]:
                 matched.pop(k, None)
         if len(matched) < 4:
             return None, matched
+        if hmat is not None and previous == (matched, tol):
+            break  # the same matches with the same tolerance: the same fit again
+        previous = (dict(matched), tol)
         ks = sorted(matched)
         try:
             hmat = fit_homography(lay_uv[ks], pts[[matched[k] for k in ks]])

@@ -10,7 +10,9 @@ Figures (issue 4):
 - the same with 1-4 wires inserted: error of the predicted image positions of the occluded
   holes (p95);
 - servo descents (silver and gold pins, random speed 2-10 mm/s at the camera's frame rate):
-  strip entry detected within one frame of the true entry (from the projected tip);
+  strip entry detected within one frame of the true entry (from the projected tip), under
+  the cell's front light (from 10 deg above: a rounded tip's last rows are dark) and under
+  a light from below that shows the whole tip (``servo_tip_lit``);
 - frames without a pin in the strip: false detections;
 - the strip rule: tip position error at the hole (mm, xw and zw) with the report's rule, the
   first-order (depth-ratio) and the full correction.
@@ -148,14 +150,21 @@ def run_backlit(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int
     return out
 
 
-def pin_scene(s: Setup, tip: np.ndarray, finish: str, protrusion: float, frame: int) -> Scene:
+CELL_LIGHT_DEG = 10.0
+"""The cell's front light elevation: from above, so a rounded tip's last rows are dark."""
+TIP_LIT_DEG = -60.0
+"""A front light from below, under which the pin's whole tip is visible."""
+
+
+def pin_scene(s: Setup, tip: np.ndarray, finish: str, protrusion: float, frame: int,
+              elevation: float = CELL_LIGHT_DEG) -> Scene:
     """A front-lit scene with a vertical pin whose tip is at ``tip``."""
     return Scene(
         connector=s.connector,
         wires=s.wires,
         pin=PinState(tip=tuple(tip), diameter=0.64, length=protrusion, finish=finish),
         fingertips=Fingertips(centre=tuple(tip + np.array([0.0, protrusion + 5.0, 0.0]))),
-        lights=Lights(front_level=s.level),
+        lights=Lights(front_level=s.level, front_elevation_deg=elevation),
         gradient=s.gradient,
         frame_number=frame,
         noise_seed=10_000_000 + frame,
@@ -163,11 +172,17 @@ def pin_scene(s: Setup, tip: np.ndarray, finish: str, protrusion: float, frame: 
 
 
 def run_servo(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
-              rng: np.random.Generator) -> dict[str, Any]:
-    """Simulated descents onto strip 1 (above the reference point); entry frame vs truth."""
+              rng: np.random.Generator, elevation: float = CELL_LIGHT_DEG) -> dict[str, Any]:
+    """Simulated descents onto strip 1 (above the reference point); entry frame vs truth.
+
+    Truth is the projected tip point. Under the cell's light (from above) a rounded tip's
+    last rows are dark, so the visible end enters later than the tip point; with
+    ``elevation`` = :data:`TIP_LIT_DEG` the whole tip is visible.
+    """
     fps = cam.frame_rate
     ok = 0
     late: list[int] = []
+    miss_info: list[dict[str, Any]] = []
     tip_errs: list[float] = []
     x_errs: list[float] = []
     frame_id = 0
@@ -193,7 +208,7 @@ def run_servo(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
         while k < 20 and (true_frame is None or det_frame is None or k < max(true_frame, det_frame) + 1):
             tip = foot + np.array([0.0, h, 0.0])
             trow = float(cam.project([tip])[0][1])
-            img = ren.render(pin_scene(s, tip, finish, prot, frame_id))
+            img = ren.render(pin_scene(s, tip, finish, prot, frame_id, elevation))
             frame_id += 1
             r = vision.measure_strip(img, strip)
             if true_frame is None and trow >= strip.y:
@@ -210,12 +225,14 @@ def run_servo(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
             ok += 1
         else:
             late.append(-99 if det_frame is None or true_frame is None else det_frame - true_frame)
+            miss_info.append({"frames_late": late[-1], "finish": finish, "speed_mm_s": round(speed, 2),
+                              "level": round(s.level, 3), "wires": len(s.wires)})
     te = np.abs(np.array(tip_errs)) if tip_errs else np.array([np.nan])
     xe = np.abs(np.array(x_errs)) if x_errs else np.array([np.nan])
     return {
         "runs": n,
         "within_one_frame_fraction": ok / max(n, 1),
-        "misses": late[:10],
+        "misses": miss_info[:10],
         "tip_row_err_px_p50": float(np.percentile(te, 50)),
         "tip_row_err_px_p99": float(np.percentile(te, 99)),
         "x_centroid_err_px_p50": float(np.percentile(xe, 50)),
@@ -320,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
         ("backlit", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=False)),
         ("backlit_wires", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=True)),
         ("servo", lambda: run_servo(cam, ren, layout, args.servo, rng)),
+        ("servo_tip_lit", lambda: run_servo(cam, ren, layout, args.servo, rng, TIP_LIT_DEG)),
         ("no_pin", lambda: run_empty(cam, ren, layout, args.empty, rng)),
         ("strip_rule", lambda: strip_rule_study(cam, layout, args.study, rng)),
     ]

@@ -308,7 +308,7 @@ def analyse_backlit(
     k = max(15, fw // 8) | 1
     tophat = cv2.morphologyEx(img, cv2.MORPH_TOPHAT, np.ones((1, k), np.uint8))
     sigma = _noise_sigma(img.astype(np.int16))
-    th_vals = tophat[inside]
+    th_vals = np.asarray(tophat[inside], dtype=np.uint8)  # a top-hat of 8-bit data is 8-bit
     top = _percentile_u8(th_vals, (99.5,))[0] if th_vals.size else 0.0
     hole_thr = max(0.3 * top, 6.0 * sigma, 3.0)
     bright = ((tophat > hole_thr) & inside).astype(np.uint8)

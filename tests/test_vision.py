@@ -246,6 +246,27 @@ def test_find_pin_tip_centroid_and_lean(ren):
     assert vision.find_pin(ren.render(render.Scene(connector=con))) is None
 
 
+@pytest.mark.parametrize("background", [10, 40, 120])
+def test_shoulder_is_where_the_centre_line_falls_to_the_level(background):
+    img = np.full((120, 200), background, np.uint8)
+    img[:50, 100:107] = 200
+    img[50, 100:107] = 150
+    img[51, 100:107] = 80
+    # 3 x 200 in the body, 3 x 150 then 3 x 80: 0.6 x 600 = 360 is crossed at 50 + 90 / 210
+    assert vision.pin_shoulder(img, 103.0, 52.0) == pytest.approx(50.0 + 90.0 / 210.0, abs=1e-9)
+    assert vision.pin_shoulder(img, 103.3, 52.0) == pytest.approx(50.0 + 90.0 / 210.0, abs=1e-9)
+
+
+def test_shoulder_is_none_without_a_pin_or_a_crossing():
+    flat = np.full((120, 200), 60, np.uint8)
+    assert vision.pin_shoulder(flat, 103.0, 52.0) is None
+    bar = flat.copy()
+    bar[:, 100:107] = 200  # the bar goes on: no shoulder within the rows searched
+    assert vision.pin_shoulder(bar, 103.0, 52.0) is None
+    assert vision.pin_shoulder(bar, 1.0, 52.0) is None  # too near the edge
+    assert vision.pin_shoulder(bar, 103.0, 5.0) is None  # the body's rows are off the frame
+
+
 @pytest.mark.parametrize("finish", ["silver", "gold"])
 def test_shoulder_does_not_move_with_the_background(ren, finish):
     """Lit from above, a rounded tip's end fades into a lit face: the silhouette's end moves

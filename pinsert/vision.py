@@ -901,15 +901,15 @@ def pin_shoulder(
     h, w = img.shape
     x0 = math.floor(x)
     fx = x - x0
-    r0 = math.floor(tip_y - body[0])
+    r0 = max(math.floor(tip_y - body[0]), 0)  # near the frame's top edge: fewer body rows
     r1 = math.ceil(tip_y + below) + 1
-    if not (0.0 < level < 1.0) or x0 < 1 or x0 + 2 >= w or r0 < 0 or r1 > h or r1 - r0 < 4:
+    b1 = math.floor(tip_y - body[1]) - r0 + 1
+    if not (0.0 < level < 1.0) or x0 < 1 or x0 + 2 >= w or r1 > h or b1 < 3:
         return None
     a = img[r0:r1, x0 - 1 : x0 + 3].astype(np.float64)
     # three samples one column apart, centred on x: columns x0-1..x0+2 interpolated by fx
     v = ((1.0 - fx) * a[:, :3] + fx * a[:, 1:]).sum(axis=1)
     b0 = 0
-    b1 = max(math.floor(tip_y - body[1]) - r0 + 1, 1)
     ref = float(np.median(v[b0:b1]))
     thr = level * ref
     sigma = _noise_sigma(img[r0 : r0 + b1, max(x0 - 8, 0) : x0 + 9].astype(np.int16))

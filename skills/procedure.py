@@ -741,13 +741,18 @@ def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, tar
         return coarse
     strip = vision.Strip(y=target - strip_px, height=2 * strip_px, x0=x0, x1=x1)
     reading = vision.measure_strip(frame.image, strip)
-    if reading.tip_y is None:
-        return coarse
-    if shoulder_offset is not None and reading.x_centroid is not None:
-        shoulder = vision.pin_shoulder(frame.image, reading.x_centroid, reading.tip_y)
+    if shoulder_offset is not None:
+        # The shoulder reads only the pin's own pixels: it needs the strip's reading only to
+        # know roughly where the end is, and the coarse tip does when the strip test fails
+        # (a bright hole rim beside a dim pin breaks its side comparison).
+        if reading.tip_y is not None and reading.x_centroid is not None:
+            x, end = reading.x_centroid, float(reading.tip_y)
+        else:
+            x, end = float(obs.tip[0]), coarse
+        shoulder = vision.pin_shoulder(frame.image, x, end, below=6.0)
         if shoulder is not None:
             return shoulder + shoulder_offset
-    return float(reading.tip_y)
+    return float(reading.tip_y) if reading.tip_y is not None else coarse
 
 
 def _shoulder_offset(frame: Frame, column: float, half_width: float, row: float,
@@ -767,9 +772,14 @@ SIDESTEP_BAND_PX = 4.0
 """Height of the band just above the tip in which the sidestep measures the pin's x centroid."""
 
 
+SIDESTEP_GAP_PX = 3.0
+"""Rows between the sidestep's band and the tip: the band lies on the pin's body, above the
+rounded tip, whose last rows are dim under a light from above."""
+
+
 def _band_strip(tip_row: float, band: float, width: float) -> vision.Strip:
-    """The sidestep's band: ``band`` rows ending one row above the tip."""
-    return vision.Strip(y=tip_row - band - 1.0, height=band, x0=0.0, x1=width - 1.0)
+    """The sidestep's band: ``band`` rows ending :data:`SIDESTEP_GAP_PX` rows above the tip."""
+    return vision.Strip(y=tip_row - band - SIDESTEP_GAP_PX, height=band, x0=0.0, x1=width - 1.0)
 
 
 def _band_x(frame: Frame, tip_row: float, band: float) -> float | None:
@@ -1076,7 +1086,7 @@ class SidestepToHole(_ServoSkill):
         tip_row = strip2.tip[1]
         band = self.params["band_px"]
         # the band's centre lies above the tip: a raised point's perspective shift grows with height
-        lift = 1.0 + (band / 2.0 + 1.0) / st.offset_px if st.offset_px > 0 else 1.0
+        lift = 1.0 + (band / 2.0 + SIDESTEP_GAP_PX) / st.offset_px if st.offset_px > 0 else 1.0
         self.x_bias_px = self._x_bias(ref, holes, band) * (st.offset_px / ref.strip_offset_px)
         self._target = hx + st.x_shift_px * lift + self.x_bias_px
         width = self.c.camera.resolution[0]
@@ -1119,7 +1129,7 @@ class SidestepToHole(_ServoSkill):
         w, hh = self.c.camera.resolution
         pp = ((w - 1) / 2.0, (hh - 1) / 2.0) if self.params["perspective"] == "full" else None
         st_ref = geometry.strip_target(h, ref_uv, ref_uv, ref.strip_offset_px, principal_point=pp)
-        lift = 1.0 + (band / 2.0 + 1.0) / ref.strip_offset_px
+        lift = 1.0 + (band / 2.0 + SIDESTEP_GAP_PX) / ref.strip_offset_px
         return float(strip1.band_x_px - (ref.image[0] + st_ref.x_shift_px * lift))
 
     def servo_failure(self, reason: str) -> str:

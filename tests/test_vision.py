@@ -255,6 +255,9 @@ def test_shoulder_is_where_the_centre_line_falls_to_the_level(background):
     # 3 x 200 in the body, 3 x 150 then 3 x 80: 0.6 x 600 = 360 is crossed at 50 + 90 / 210
     assert vision.pin_shoulder(img, 103.0, 52.0) == pytest.approx(50.0 + 90.0 / 210.0, abs=1e-9)
     assert vision.pin_shoulder(img, 103.3, 52.0) == pytest.approx(50.0 + 90.0 / 210.0, abs=1e-9)
+    # near the frame's top edge, with fewer body rows
+    top = np.roll(img, -40, axis=0)
+    assert vision.pin_shoulder(top, 103.0, 12.0) == pytest.approx(10.0 + 90.0 / 210.0, abs=1e-9)
 
 
 def test_shoulder_is_none_without_a_pin_or_a_crossing():

@@ -791,8 +791,14 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     xp = int(top.argmax())
     peak = float(top[xp]) * 0.5
     sigma = _noise_sigma(a)
-    side_l = 0.5 * (int(left[0, xp]) + int(left[1, xp]))
-    side_r = 0.5 * (int(right[0, xp]) + int(right[1, xp]))
+    # Each side's level: the median of samples k, k + 2 and k + 4 px out (on the two top rows;
+    # those inside the rows read), so that a narrow bright feature beside the pin (a hole's
+    # lit rim) is not taken for its side.
+    xa = c0 + k + xp
+    r_top = a[:2]
+    side_l = _median([0.5 * (int(r_top[0, j]) + int(r_top[1, j])) for j in (xp - d for d in (0, 2, 4)) if j >= 0])
+    side_r = _median([0.5 * (int(r_top[0, j]) + int(r_top[1, j]))
+                      for j in (xp + 2 * k + d for d in (0, 2, 4)) if j < a.shape[1]])
     bg = min(side_l, side_r) if background is None else float(background)
     bg_hi = max(side_l, side_r) if background is None else float(background)
     # A pin is a specular bar, much brighter than the diffuse surfaces around it: brighter than
@@ -807,7 +813,6 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
         return StripReading(False, noise=sigma)
     # A pin's tip hangs from a long body: the bar must continue well above the rows read
     # (a highlight on a chamfer, or a sliver of face between a wire and the rim, does not).
-    xa = c0 + k + xp
     above = [r for r in (r0 - 8, r0 - 16, r0 - 24) if r >= 0]
     if above and 3 + k <= xa < w - 3 - k:
         rows_a = image[above, xa - 3 - k : xa + 4 + k].astype(np.int16)

@@ -190,7 +190,7 @@ class TickLog:
         self.level = level
         self._fh: IO[str] | None = None
         self._order: list[py_trees.behaviour.Behaviour] = []
-        self._index: dict[uuid.UUID, int] = {}
+        self._index: dict[int, int] = {}  # id() of a node -> its index (a UUID hashes in Python, slowly)
         self._last_status: list[Status] = []
         self._last_feedback: list[str] = []
         self._live: set[int] = set()
@@ -215,7 +215,7 @@ class TickLog:
         self._fh = self.path.open("w", encoding="utf-8", buffering=1 << 16)
         self._root = root
         self._order, entries = structure(root, self.nodes_info)
-        self._index = {n.id: i for i, n in enumerate(self._order)}
+        self._index = {id(n): i for i, n in enumerate(self._order)}
         self._last_status = [n.status for n in self._order]
         self._last_feedback = [n.feedback_message for n in self._order]
         self._live = {i for i, st in enumerate(self._last_status) if st is not Status.INVALID}
@@ -240,7 +240,7 @@ class TickLog:
         if self._fh is None:
             return
         index = self._index
-        visited = [index[n.id] for n in self._visited if n.id in index]
+        visited = [j for j in map(index.get, map(id, self._visited)) if j is not None]
         self._visited.clear()
         changed: dict[int, str] = {}
         feedback: dict[int, str] = {}

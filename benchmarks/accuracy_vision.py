@@ -1,6 +1,7 @@
 """Accuracy of pinsert.vision and the strip rule against the simulated camera's ground truth.
 
     python -m benchmarks.accuracy_vision [--n 500] [--servo 1000] [--empty 10000] [--seed 1] [--json]
+        [--sections backlit,backlit_wires,backlit_wires_prior,servo,servo_tip_lit,no_pin,strip_rule]
 
 Figures (issue 4):
 
@@ -8,7 +9,8 @@ Figures (issue 4):
   gradients up to +-50 % across the frame, sensor noise): hole centroid error p99, fraction
   of frames with all holes found;
 - the same with 1-4 wires inserted: error of the predicted image positions of the occluded
-  holes (p95);
+  holes (p95); and again with the homography of the same connector found before its wires
+  went in as the prior (``backlit_wires_prior``, what ``locate_holes`` does);
 - servo descents (silver and gold pins, random speed 2-10 mm/s at the camera's frame rate):
   strip entry detected within one frame of the true entry (from the projected tip), under
   the cell's front light (from 10 deg above: a rounded tip's last rows are dark) and under
@@ -100,8 +102,12 @@ def visible_truth(cam: CameraModel, s: Setup) -> set[int]:
 
 
 def run_backlit(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int, rng: np.random.Generator,
-                wires: bool) -> dict[str, Any]:
-    """Back-lit accuracy figures over ``n`` frames."""
+                wires: bool, prior: bool = False) -> dict[str, Any]:
+    """Back-lit accuracy figures over ``n`` frames.
+
+    With ``prior``, each wired frame is analysed with the homography of the same connector
+    analysed before its wires went in (as ``locate_holes`` does when it re-locates).
+    """
     errs: list[float] = []
     pred_errs: list[float] = []
     all_found = 0
@@ -111,8 +117,13 @@ def run_backlit(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int
     for i in range(n):
         s = random_setup(rng, layout, int(rng.integers(1, 5)) if wires else 0)
         img = ren.render(backlit_scene(s, i))
+        h_prior = None
+        if prior:
+            before = Setup(s.connector, s.level, s.gradient, ())
+            first = vision.analyse_backlit(ren.render(backlit_scene(before, i)), layout)
+            h_prior = first.homography if first.ok else None
         t0 = time.perf_counter()
-        a = vision.analyse_backlit(img, layout)
+        a = vision.analyse_backlit(img, layout, prior=h_prior)
         times.append(time.perf_counter() - t0)
         truth = truth_holes(cam, s.connector)
         if not a.ok:
@@ -327,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--study", type=int, default=200, help="connector poses for the strip-rule study")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", action="store_true", help="print JSON")
+    ap.add_argument("--sections", default="", help="comma-separated sections to run (default: all)")
     args = ap.parse_args(argv)
     layout = load_connector(LAYOUT)
     cam = CameraModel()
@@ -336,13 +348,20 @@ def main(argv: list[str] | None = None) -> int:
     sections: list[tuple[str, Any]] = [
         ("backlit", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=False)),
         ("backlit_wires", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=True)),
+        ("backlit_wires_prior", lambda: run_backlit(cam, ren, layout, args.n, rng, wires=True, prior=True)),
         ("servo", lambda: run_servo(cam, ren, layout, args.servo, rng)),
         ("servo_tip_lit", lambda: run_servo(cam, ren, layout, args.servo, rng, TIP_LIT_DEG)),
         ("no_pin", lambda: run_empty(cam, ren, layout, args.empty, rng)),
         ("strip_rule", lambda: strip_rule_study(cam, layout, args.study, rng)),
     ]
+    wanted = {v.strip() for v in args.sections.split(",") if v.strip()}
+    unknown = wanted - {name for name, _ in sections}
+    if unknown:
+        ap.error(f"unknown sections {sorted(unknown)}; choose from {', '.join(name for name, _ in sections)}")
     out: dict[str, Any] = {}
     for name, fn in sections:
+        if wanted and name not in wanted:
+            continue
         out[name] = fn()
         if not args.json:
             print(f"[{name}]")

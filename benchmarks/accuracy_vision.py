@@ -1,7 +1,8 @@
 """Accuracy of pinsert.vision and the strip rule against the simulated camera's ground truth.
 
     python -m benchmarks.accuracy_vision [--n 500] [--servo 1000] [--empty 10000] [--seed 1] [--json]
-        [--sections backlit,backlit_wires,backlit_wires_prior,servo,servo_tip_lit,no_pin,strip_rule]
+        [--shading 40] [--sections backlit,backlit_wires,backlit_wires_prior,servo,servo_tip_lit,no_pin,
+                    strip_rule,tip_vs_background,x_bias_vs_light]
 
 Figures (issue 4):
 
@@ -17,7 +18,10 @@ Figures (issue 4):
   a light from below that shows the whole tip (``servo_tip_lit``);
 - frames without a pin in the strip: false detections;
 - the strip rule: tip position error at the hole (mm, xw and zw) with the report's rule, the
-  first-order (depth-ratio) and the full correction.
+  first-order (depth-ratio) and the full correction;
+- shading: how far the visible end and the shoulder (``vision.pin_shoulder``) lie from the
+  true tip over the dark background and over the lit face (``tip_vs_background``), and the
+  x centroid's bias by the front light's azimuth (``x_bias_vs_light``).
 
 Ground truth is the simulator's exact camera model; the vision code never sees it.
 """
@@ -28,7 +32,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -251,6 +255,84 @@ def run_servo(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
     }
 
 
+def _pin_over(cam: CameraModel, con: ConnectorState, uv: Any, row_above: float) -> tuple[np.ndarray, np.ndarray]:
+    """A tip ``row_above`` px above the image of face point ``uv``: (tip world, tip image)."""
+    foot = con.to_world([uv])[0]
+    target = float(cam.project([foot])[0][1]) - row_above
+    tip = foot + np.array([0.0, _height_for_row(cam, foot, target), 0.0])
+    return tip, cam.project([tip])[0]
+
+
+def tip_vs_background(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
+                      rng: np.random.Generator) -> dict[str, Any]:
+    """The visible end and the shoulder against the true tip row, over the dark background
+    above the reference (strip 1) and over the lit face above a hole (strip 2), by finish.
+
+    What matters to the procedure is the difference between the two places for one pin:
+    a fixed point of the pin moves by nothing.
+    """
+    con = ConnectorState(layout, centre=(0.0, 12.0, 0.0), rotation_deg=0.0)
+    places = {"above_reference": layout.reference_touch,
+              "above_hole": [[h.u, h.v] for h in layout.holes if h.number in (1, 5, 9)]}
+    out: dict[str, Any] = {}
+    for finish in ("silver", "gold"):
+        res: dict[str, dict[str, float]] = {}
+        for place, uvs in places.items():
+            ends: list[float] = []
+            shoulders: list[float] = []
+            for i in range(n):
+                uv = uvs if place == "above_reference" else uvs[i % len(uvs)]
+                tip, t = _pin_over(cam, con, uv, 30.0 + float(rng.uniform(-0.5, 0.5)))
+                s = Setup(con, float(rng.uniform(0.25, 1.0)), (0.0, 0.0), ())
+                scene = pin_scene(s, tip, finish, 25.0, i)
+                scene = replace(scene, lights=replace(scene.lights, front_azimuth_deg=float(rng.uniform(-30, 30))))
+                img = ren.render(scene)
+                r = vision.measure_strip(img, vision.Strip(y=t[1] - 4.0, height=8.0, x0=t[0] - 12.0, x1=t[0] + 12.0))
+                if r.tip_y is None or r.x_centroid is None:
+                    continue
+                ends.append(r.tip_y - t[1])
+                sh = vision.pin_shoulder(img, r.x_centroid, r.tip_y)
+                if sh is not None:
+                    shoulders.append(sh - t[1])
+            res[place] = {"end_minus_tip_px": float(np.mean(ends)), "shoulder_minus_tip_px": float(np.mean(shoulders)),
+                          "frames": len(ends)}
+        out[finish] = {
+            **{f"{p}_{k}": v for p, d in res.items() for k, v in d.items()},
+            "end_moves_px": res["above_hole"]["end_minus_tip_px"] - res["above_reference"]["end_minus_tip_px"],
+            "shoulder_moves_px": res["above_hole"]["shoulder_minus_tip_px"]
+            - res["above_reference"]["shoulder_minus_tip_px"],
+        }
+    return out
+
+
+def x_bias_vs_light(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
+                    rng: np.random.Generator) -> dict[str, Any]:
+    """The strip's x centroid against the pin axis's image, by the front light's azimuth.
+
+    The pin is over the face above holes 5 and 9, the band just above its tip (as in the
+    sidestep); the axis's image is the projection of a point on it at the band's height.
+    """
+    con = ConnectorState(layout, centre=(0.0, 12.0, 0.0), rotation_deg=0.0)
+    uvs = [[h.u, h.v] for h in layout.holes if h.number in (5, 9)]
+    out: dict[str, Any] = {}
+    for finish in ("silver", "gold"):
+        for az in (-30.0, -15.0, 0.0, 15.0, 30.0):
+            errs = []
+            for i in range(n):
+                tip, t = _pin_over(cam, con, uvs[i % 2], 30.0)
+                tip = tip + np.array([float(rng.uniform(-0.05, 0.05)), 0.0, 0.0])
+                t = cam.project([tip])[0]
+                axis_x = float(cam.project([tip + np.array([0.0, 0.6, 0.0])])[0][0])
+                s = Setup(con, 0.8, (0.0, 0.0), ())
+                scene = pin_scene(s, tip, finish, 25.0, i)
+                img = ren.render(replace(scene, lights=replace(scene.lights, front_azimuth_deg=az)))
+                r = vision.measure_strip(img, vision.Strip(y=t[1] - 9.0, height=4.0, x0=0.0, x1=cam.width - 1.0))
+                if r.x_centroid is not None:
+                    errs.append(r.x_centroid - axis_x)
+            out[f"{finish}_azimuth_{az:+.0f}_px"] = float(np.mean(errs)) if errs else float("nan")
+    return out
+
+
 def _height_for_row(cam: CameraModel, foot: np.ndarray, row: float) -> float:
     lo, hi = 0.0, 30.0
     for _ in range(60):
@@ -336,6 +418,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--servo", type=int, default=1000, help="simulated descents")
     ap.add_argument("--empty", type=int, default=10000, help="frames without a pin in the strip")
     ap.add_argument("--study", type=int, default=200, help="connector poses for the strip-rule study")
+    ap.add_argument("--shading", type=int, default=40, help="frames per case of the shading studies")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", action="store_true", help="print JSON")
     ap.add_argument("--sections", default="", help="comma-separated sections to run (default: all)")
@@ -353,6 +436,8 @@ def main(argv: list[str] | None = None) -> int:
         ("servo_tip_lit", lambda: run_servo(cam, ren, layout, args.servo, rng, TIP_LIT_DEG)),
         ("no_pin", lambda: run_empty(cam, ren, layout, args.empty, rng)),
         ("strip_rule", lambda: strip_rule_study(cam, layout, args.study, rng)),
+        ("tip_vs_background", lambda: tip_vs_background(cam, ren, layout, args.shading, rng)),
+        ("x_bias_vs_light", lambda: x_bias_vs_light(cam, ren, layout, args.shading, rng)),
     ]
     wanted = {v.strip() for v in args.sections.split(",") if v.strip()}
     unknown = wanted - {name for name, _ in sections}

@@ -56,3 +56,20 @@ def test_motion_bound_times_each_move_at_top_speed() -> None:
     ys = [0.0, 0.1, 0.2, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]
     both = motion_bound({"a": xs, "b": ys}, ts, limits)
     assert abs(both - alone) < 1e-12
+
+
+def test_trace_trial_splits_a_trial_with_the_truth(tmp_path: Path) -> None:
+    """benchmarks.trace_trial reports each servo's end and the reference against the truth."""
+    from benchmarks.trace_trial import trace
+    from pinsert import trials
+
+    spec = trials.make_specs(2, 2026, (), tmp_path, only=[1])[0]
+    r = trace(spec)
+    assert r["inserted"] and r["lateral_error_mm"] is not None
+    assert [s["skill"] for s in r["servos"]] == ["DescendToStrip", "AdvanceToStrip", "SidestepToHole"]
+    side = r["servos"][-1]
+    assert abs(side["dx_mm"]) < 0.1 and abs(side["dz_mm"]) < 0.1
+    assert r["reference"]["true_down_gain"] > 0
+    # both strips read the same point of the pin (within a fraction of a pixel)
+    d1, d2 = (s["reading"] - s["true_row"] for s in r["servos"][:2])
+    assert abs(d1 - d2) < 0.3

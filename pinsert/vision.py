@@ -147,6 +147,13 @@ def _median(a: npt.ArrayLike) -> float:
     return float(0.5 * (b[(n - 1) // 2] + b[n // 2]))
 
 
+def _median_few(values: list[float]) -> float:
+    """The median of a handful of numbers (plain Python: no array for three values)."""
+    v = sorted(values)
+    n = len(v)
+    return v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
+
+
 def _percentile_u8(a: npt.NDArray[np.uint8], qs: tuple[float, ...]) -> list[float]:
     """``np.percentile(a, qs)`` (linear interpolation) for 8-bit data, from a histogram.
 
@@ -796,9 +803,9 @@ def measure_strip(image: Image, strip: Strip, *, background: float | None = None
     # lit rim) is not taken for its side.
     xa = c0 + k + xp
     r_top = a[:2]
-    side_l = _median([0.5 * (int(r_top[0, j]) + int(r_top[1, j])) for j in (xp - d for d in (0, 2, 4)) if j >= 0])
-    side_r = _median([0.5 * (int(r_top[0, j]) + int(r_top[1, j]))
-                      for j in (xp + 2 * k + d for d in (0, 2, 4)) if j < a.shape[1]])
+    side_l = _median_few([0.5 * (int(r_top[0, j]) + int(r_top[1, j])) for j in (xp, xp - 2, xp - 4) if j >= 0])
+    side_r = _median_few([0.5 * (int(r_top[0, j]) + int(r_top[1, j]))
+                          for j in (xp + 2 * k, xp + 2 * k + 2, xp + 2 * k + 4) if j < a.shape[1]])
     bg = min(side_l, side_r) if background is None else float(background)
     bg_hi = max(side_l, side_r) if background is None else float(background)
     # A pin is a specular bar, much brighter than the diffuse surfaces around it: brighter than

@@ -646,6 +646,7 @@ def run_trials(
                         rerun_command(seed, int(row["index"]), names))
         bar.update(row)
 
+    commit = _git_state()  # the code the trials run: taken before they start, not after
     wall0 = time.perf_counter()
     interrupted = False
     try:
@@ -682,7 +683,7 @@ def run_trials(
                         "rerun": rerun_command(seed, int(r["index"]), names)} for r in failed],
         files=files,
         interrupted=interrupted,
-        commit=_git_state(),
+        commit=commit,
     )
     meta = {k: v for k, v in report.items() if k not in SUMMARY_KEYS}
     (out / "run.json").write_text(json.dumps(meta, indent=2))

@@ -711,7 +711,17 @@ class MoveAboveReference(CellSkill):
 def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, target: float,
              near: float | None = None, strip_px: float = 4.0, band_px: float = 24.0,
              shoulder_offset: float | None = None) -> float | None:
+    """The pin tip's image row near ``column`` (:func:`_tip_reading` without the strip's reading)."""
+    return _tip_reading(frame, column, half_width, max_row, target, near, strip_px, band_px, shoulder_offset)[0]
+
+
+def _tip_reading(frame: Frame, column: float, half_width: float, max_row: float, target: float,
+                 near: float | None = None, strip_px: float = 4.0, band_px: float = 24.0,
+                 shoulder_offset: float | None = None) -> tuple[float | None, vision.StripReading | None]:
     """The pin tip's image row near ``column``: coarse from the pin, fine from a strip at the target.
+
+    Returns the row and the strip's reading (``None`` when the tip was too far from the
+    target for the strip to be read).
 
     Far from the target the pin is found in a column band (:func:`vision.find_pin`): the
     rows down to ``max_row``, or only ``band_px`` either side of ``near`` (the last tip row)
@@ -730,15 +740,15 @@ def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, tar
     if near is not None:
         y0, y1 = max(0.0, near - band_px), min(y1, near + band_px)
     if x1 - x0 < 3 or y1 - y0 < 3:
-        return None
+        return None, None
     obs = vision.find_pin(frame.image, roi=vision.Window(x0, y0, x1, y1))
     if obs is None and near is not None:
         obs = vision.find_pin(frame.image, roi=vision.Window(x0, 0.0, x1, min(h - 1.0, max_row)))
     if obs is None:
-        return None
+        return None, None
     coarse = float(obs.tip[1])
     if abs(coarse - target) > strip_px:
-        return coarse
+        return coarse, None
     strip = vision.Strip(y=target - strip_px, height=2 * strip_px, x0=x0, x1=x1)
     reading = vision.measure_strip(frame.image, strip)
     if shoulder_offset is not None:
@@ -751,18 +761,13 @@ def _tip_row(frame: Frame, column: float, half_width: float, max_row: float, tar
             x, end = float(obs.tip[0]), coarse
         shoulder = vision.pin_shoulder(frame.image, x, end, below=6.0)
         if shoulder is not None:
-            return shoulder + shoulder_offset
-    return float(reading.tip_y) if reading.tip_y is not None else coarse
+            return shoulder + shoulder_offset, reading
+    return (float(reading.tip_y) if reading.tip_y is not None else coarse), reading
 
 
-def _shoulder_offset(frame: Frame, column: float, half_width: float, row: float,
-                     strip_px: float = 4.0) -> float:
-    """The tip row minus the shoulder row in ``frame`` (NaN when either is not measured)."""
-    w = frame.image.shape[1]
-    strip = vision.Strip(y=row - strip_px, height=2 * strip_px, x0=max(0.0, column - half_width),
-                         x1=min(w - 1.0, column + half_width))
-    reading = vision.measure_strip(frame.image, strip)
-    if reading.tip_y is None or reading.x_centroid is None:
+def _shoulder_offset(frame: Frame, reading: vision.StripReading | None) -> float:
+    """The tip row minus the shoulder row, from a strip's reading of ``frame`` (NaN when either is unknown)."""
+    if reading is None or reading.tip_y is None or reading.x_centroid is None:
         return math.nan
     shoulder = vision.pin_shoulder(frame.image, reading.x_centroid, reading.tip_y)
     return math.nan if shoulder is None else float(reading.tip_y - shoulder)
@@ -775,6 +780,15 @@ SIDESTEP_BAND_PX = 4.0
 SIDESTEP_GAP_PX = 3.0
 """Rows between the sidestep's band and the tip: the band lies on the pin's body, above the
 rounded tip, whose last rows are dim under a light from above."""
+
+
+def _band_lift(band: float, offset_px: float) -> float:
+    """How much farther than the tip the band's centre lies from the face, as a ratio.
+
+    A raised point's perspective shift grows with its height, and the band's centre lies
+    ``band / 2 + SIDESTEP_GAP_PX`` rows above the tip, which is ``offset_px`` above the face.
+    """
+    return 1.0 + (band / 2.0 + SIDESTEP_GAP_PX) / offset_px if offset_px > 0 else 1.0
 
 
 def _band_strip(tip_row: float, band: float, width: float) -> vision.Strip:
@@ -894,11 +908,12 @@ class DescendToStrip(_ServoSkill):
         self._band_x: deque[float] = deque(maxlen=5)
 
         def measure(frame: Frame) -> float | None:
-            row = _tip_row(frame, col, self.params["window_px"], target + 25, target, self.servo.last_value)
+            row, reading = _tip_reading(frame, col, self.params["window_px"], target + 25, target,
+                                        self.servo.last_value)
             if row is not None and abs(row - target) < 1.0:
                 # over the dark background above the reference the tip's end is seen whole:
                 # how far below the pin's shoulder it lies, for strip 2 over the lit face
-                offset = _shoulder_offset(frame, col, self.params["window_px"], target)
+                offset = _shoulder_offset(frame, reading)
                 if math.isfinite(offset):
                     self._offsets.append(offset)
                 # and where the sidestep's band sees the pin's x here, above the reference
@@ -1085,10 +1100,8 @@ class SidestepToHole(_ServoSkill):
             return
         tip_row = strip2.tip[1]
         band = self.params["band_px"]
-        # the band's centre lies above the tip: a raised point's perspective shift grows with height
-        lift = 1.0 + (band / 2.0 + SIDESTEP_GAP_PX) / st.offset_px if st.offset_px > 0 else 1.0
         self.x_bias_px = self._x_bias(ref, holes, band) * (st.offset_px / ref.strip_offset_px)
-        self._target = hx + st.x_shift_px * lift + self.x_bias_px
+        self._target = hx + st.x_shift_px * _band_lift(band, st.offset_px) + self.x_bias_px
         width = self.c.camera.resolution[0]
         self._strip = _band_strip(tip_row, band, float(width))
         self._tip_row = tip_row
@@ -1129,8 +1142,7 @@ class SidestepToHole(_ServoSkill):
         w, hh = self.c.camera.resolution
         pp = ((w - 1) / 2.0, (hh - 1) / 2.0) if self.params["perspective"] == "full" else None
         st_ref = geometry.strip_target(h, ref_uv, ref_uv, ref.strip_offset_px, principal_point=pp)
-        lift = 1.0 + (band / 2.0 + SIDESTEP_GAP_PX) / ref.strip_offset_px
-        return float(strip1.band_x_px - (ref.image[0] + st_ref.x_shift_px * lift))
+        return float(strip1.band_x_px - (ref.image[0] + st_ref.x_shift_px * _band_lift(band, ref.strip_offset_px)))
 
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""

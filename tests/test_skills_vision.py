@@ -178,30 +178,8 @@ def _at_strip1(mock_cell):
     return skill.get_last_output("strip1")
 
 
-@pytest.mark.parametrize("hole", [1, 9])
-def test_advance_and_sidestep_put_the_tip_over_the_hole(mock_cell, hole):
-    holes = _holes(mock_cell)
-    strip1 = _at_strip1(mock_cell)
-    ref = _reference()
-    adv = setup_skill(AdvanceToStrip(), mock_cell,
-                      inputs={"reference": ref, "holes": holes, "hole": hole, "strip1": strip1})
-    assert tick_until_done(adv, mock_cell, max_ticks=20000).status == Status.SUCCESS, adv.feedback_message
-    strip2: ServoPoint = adv.get_last_output("strip2")
-    side = setup_skill(SidestepToHole(), mock_cell,
-                       inputs={"reference": ref, "holes": holes, "hole": hole, "strip2": strip2})
-    assert tick_until_done(side, mock_cell, max_ticks=20000).status == Status.SUCCESS, side.feedback_message
-    tip = PinFollowsTheMock(mock_cell).tip(mock_cell.clock.now())
-    h = LAYOUT.hole(hole)
-    target = CONNECTOR.to_world([[h.u, h.v]])[0]
-    assert math.hypot(tip[0] - target[0], tip[2] - target[2]) < 0.1  # mm, in the horizontal plane
-
-
-@pytest.mark.parametrize("x_bias", ["strip1", "none"])
-def test_sidestep_corrects_a_side_lights_x_bias_learned_at_strip_1(mock_cell, monkeypatch, x_bias):
-    """Lit from 30 deg to the side, the pin's x centroid lies toward its lit flank (about
-    0.1 mm here); the bias measured above the reference at strip 1 takes it out."""
-    monkeypatch.setattr(PinFollowsTheMock, "azimuth", 30.0)
-    hole = 9
+def _over_the_hole(mock_cell, hole, *, strip1_to_sidestep=False, **side_params):
+    """Descend, advance and sidestep to ``hole``; the true tip minus the hole (world x, z), mm."""
     holes = _holes(mock_cell)
     strip1 = _at_strip1(mock_cell)
     assert math.isfinite(strip1.band_x_px)
@@ -209,13 +187,30 @@ def test_sidestep_corrects_a_side_lights_x_bias_learned_at_strip_1(mock_cell, mo
     adv = setup_skill(AdvanceToStrip(), mock_cell,
                       inputs={"reference": ref, "holes": holes, "hole": hole, "strip1": strip1})
     assert tick_until_done(adv, mock_cell, max_ticks=20000).status == Status.SUCCESS, adv.feedback_message
-    side = setup_skill(SidestepToHole(x_bias=x_bias), mock_cell,
-                       inputs={"reference": ref, "holes": holes, "hole": hole, "strip2": adv.get_last_output("strip2"),
-                               "strip1": strip1})
+    strip2: ServoPoint = adv.get_last_output("strip2")
+    inputs = {"reference": ref, "holes": holes, "hole": hole, "strip2": strip2}
+    if strip1_to_sidestep:
+        inputs["strip1"] = strip1
+    side = setup_skill(SidestepToHole(**side_params), mock_cell, inputs=inputs)
     assert tick_until_done(side, mock_cell, max_ticks=20000).status == Status.SUCCESS, side.feedback_message
     tip = PinFollowsTheMock(mock_cell).tip(mock_cell.clock.now())
     h = LAYOUT.hole(hole)
-    dx = tip[0] - CONNECTOR.to_world([[h.u, h.v]])[0][0]
+    target = CONNECTOR.to_world([[h.u, h.v]])[0]
+    return float(tip[0] - target[0]), float(tip[2] - target[2])
+
+
+@pytest.mark.parametrize("hole", [1, 9])
+def test_advance_and_sidestep_put_the_tip_over_the_hole(mock_cell, hole):
+    dx, dz = _over_the_hole(mock_cell, hole)
+    assert math.hypot(dx, dz) < 0.1  # mm, in the horizontal plane
+
+
+@pytest.mark.parametrize("x_bias", ["strip1", "none"])
+def test_sidestep_corrects_a_side_lights_x_bias_learned_at_strip_1(mock_cell, monkeypatch, x_bias):
+    """Lit from 30 deg to the side, the pin's x centroid lies toward its lit flank (about
+    0.1 mm here); the bias measured above the reference at strip 1 takes it out."""
+    monkeypatch.setattr(PinFollowsTheMock, "azimuth", 30.0)
+    dx, _ = _over_the_hole(mock_cell, 9, strip1_to_sidestep=True, x_bias=x_bias)
     if x_bias == "strip1":
         assert abs(dx) < 0.03
     else:

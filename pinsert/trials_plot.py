@@ -63,11 +63,7 @@ def plot_trials(rows: Sequence[dict[str, Any]], vary: Sequence[str], out_dir: Pa
         ax.set_ylabel("lateral error at insertion, mm")
         ax.set_title(f"lateral error vs {name} ({len(rows)} trials)")
         ax.legend(loc="upper right", fontsize=8)
-        fig.tight_layout()
-        path = out_dir / f"error_vs_{name}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out_dir / f"error_vs_{name}.png"))
         # success rate against the quantity, with Wilson intervals
         fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
         if var.numeric:
@@ -95,10 +91,16 @@ def plot_trials(rows: Sequence[dict[str, Any]], vary: Sequence[str], out_dir: Pa
         ax.set_ylabel("success rate (95 % Wilson interval)")
         ax.set_title(f"success vs {name} ({len(rows)} trials)")
         ax.legend(loc="lower right", fontsize=8)
-        fig.tight_layout()
-        path = out_dir / f"success_vs_{name}.png"
-        fig.savefig(path)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, out_dir / f"success_vs_{name}.png"))
     log.info("wrote %d plots to %s", len(written), out_dir)
     return written
+
+
+def _save(fig: Any, path: Path) -> Path:
+    """Lay out, write and close a figure; its path."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -15,7 +15,7 @@ from py_trees.common import Status
 from pinsert.errors import ConfigError, DeviceTimeout
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.interfaces import Cell, MotionState
-from pinsert.hal.mock import MockCell, MockForceSensor, MockRobot, setup_skill, tick_for, tick_until_done
+from pinsert.hal.mock import MockCell, MockForceSensor, MockRobot, preempt, setup_skill, tick_for, tick_until_done
 from pinsert.skill import Param, PortInformation, Skill
 
 REPO = Path(__file__).resolve().parents[1]
@@ -115,6 +115,20 @@ def test_preempted_skill_stops_the_motion_it_started(mock_cell: MockCell, mock_r
     y = mock_robot.y.position()
     mock_cell.advance(1.0)
     assert mock_robot.y.position() == y
+
+
+def test_preempt_stops_a_running_skill_and_says_when(mock_cell: MockCell, mock_robot: MockRobot) -> None:
+    skill = setup_skill(JogUntilForce(), mock_cell, inputs={"threshold": 1.0})
+    t = preempt(skill, mock_cell, 0.05)
+    assert t == pytest.approx(0.05) and skill.status == Status.INVALID
+    mock_robot.y.assert_stopped(since=t)
+
+
+def test_preempt_refuses_a_skill_that_already_ended(mock_cell: MockCell, mock_force: MockForceSensor) -> None:
+    mock_force.script([5.0])  # over the threshold at once: the skill succeeds on its first tick
+    skill = setup_skill(JogUntilForce(), mock_cell, inputs={"threshold": 1.0})
+    with pytest.raises(AssertionError, match="before it was pre-empted"):
+        preempt(skill, mock_cell, 0.05)
 
 
 class _Flag(py_trees.behaviour.Behaviour):

@@ -7,7 +7,7 @@ from py_trees.common import Status
 
 from pinsert.geometry import beams_from_grasp
 from pinsert.hal.interfaces import FixtureState, GripperState
-from pinsert.hal.mock import setup_skill, tick_for, tick_until_done
+from pinsert.hal.mock import preempt, setup_skill, tick_until_done
 from pinsert.skills.procedure import (
     AcquirePin,
     InsertToDetent,
@@ -74,10 +74,7 @@ def test_acquire_pin_fails_when_the_fingers_stick(mock_cell):
 def test_acquire_pin_preempted_stops_the_robot(mock_cell):
     skill = setup_skill(AcquirePin(which="led"), mock_cell)
     skill.tick_once()
-    tick_for(skill, mock_cell, 0.3)
-    assert skill.status == Status.RUNNING
-    t = mock_cell.clock.now()
-    skill.stop(Status.INVALID)
+    t = preempt(skill, mock_cell, 0.3)
     mock_cell.robot.y.assert_stopped(since=t)  # the axis that was moving
     mock_cell.advance(0.2)
     y = mock_cell.robot.y.position()
@@ -197,11 +194,7 @@ def test_insert_to_detent_fails_on_stale_force_data_and_stops(mock_cell):
 
 
 def test_insert_preempted_stops_the_descent(mock_cell):
-    skill = _insert_skill(mock_cell)
-    tick_for(skill, mock_cell, 0.1)
-    assert skill.status == Status.RUNNING
-    t = mock_cell.clock.now()
-    skill.stop(Status.INVALID)
+    t = preempt(_insert_skill(mock_cell), mock_cell, 0.1)
     mock_cell.robot.y.assert_stopped(since=t)
 
 

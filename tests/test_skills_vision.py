@@ -16,7 +16,7 @@ from py_trees.common import Status
 
 from pinsert.connector import load_connector
 from pinsert.hal.interfaces import Vec3
-from pinsert.hal.mock import setup_skill, tick_for, tick_until_done
+from pinsert.hal.mock import preempt, setup_skill, tick_until_done
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Lights, PinState, Renderer, Scene
 from pinsert.skills.procedure import AdvanceToStrip, DescendToStrip, LocateHoles, SidestepToHole
@@ -163,11 +163,7 @@ def test_descend_stops_at_once_when_the_pin_touches(mock_cell):
 
 
 def test_descend_preempted_stops_the_robot(mock_cell):
-    skill = _descend(mock_cell)
-    tick_for(skill, mock_cell, 0.2)
-    assert skill.status == Status.RUNNING
-    t = mock_cell.clock.now()
-    skill.stop(Status.INVALID)
+    t = preempt(_descend(mock_cell), mock_cell, 0.2)
     mock_cell.robot.y.assert_stopped(since=t)
 
 
@@ -222,10 +218,7 @@ def test_advance_preempted_stops_the_wrist(mock_cell):
     strip1 = _at_strip1(mock_cell)
     adv = setup_skill(AdvanceToStrip(), mock_cell,
                       inputs={"reference": _reference(), "holes": holes, "hole": 9, "strip1": strip1})
-    tick_for(adv, mock_cell, 0.2)
-    assert adv.status == Status.RUNNING
-    t = mock_cell.clock.now()
-    adv.stop(Status.INVALID)
+    t = preempt(adv, mock_cell, 0.2)
     mock_cell.wrist.z.assert_stopped(since=t)
 
 

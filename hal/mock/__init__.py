@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from pinsert.hal.mock.devices import MockWrist as MockWrist
     from pinsert.hal.mock.devices import make_mock_cell as make_mock_cell
     from pinsert.hal.mock.fixtures import TickResult as TickResult
+    from pinsert.hal.mock.fixtures import preempt as preempt
     from pinsert.hal.mock.fixtures import setup_skill as setup_skill
     from pinsert.hal.mock.fixtures import tick_for as tick_for
     from pinsert.hal.mock.fixtures import tick_until_done as tick_until_done
@@ -52,7 +53,10 @@ _LAZY = {
             "make_mock_cell",
         )
     },
-    **{name: "pinsert.hal.mock.fixtures" for name in ("TickResult", "setup_skill", "tick_for", "tick_until_done")},
+    **{
+        name: "pinsert.hal.mock.fixtures"
+        for name in ("TickResult", "preempt", "setup_skill", "tick_for", "tick_until_done")
+    },
     "MockBackend": "pinsert.hal.mock.backend",
 }
 

@@ -49,7 +49,7 @@ if TYPE_CHECKING:
         MockWrist,
     )
 
-__all__ = ["TickResult", "setup_skill", "tick_for", "tick_until_done"]
+__all__ = ["TickResult", "preempt", "setup_skill", "tick_for", "tick_until_done"]
 
 
 @dataclass(frozen=True)
@@ -114,6 +114,24 @@ def tick_for(behaviour: Behaviour, cell: Any, seconds: float, *, dt: float = 0.0
     """Tick ``behaviour`` for ``seconds`` of cell time (or until it finishes, if sooner)."""
     n = max(1, round(seconds / dt) + 1) if dt > 0 else 1
     return tick_until_done(behaviour, cell, max_ticks=n, dt=dt)
+
+
+def preempt(behaviour: Behaviour, cell: Any, after: float, *, dt: float = 0.001) -> float:
+    """Tick ``behaviour`` for ``after`` seconds, then stop it as a parent would; the time of the stop.
+
+    A higher-priority branch taking over stops the running child with INVALID. The returned
+    time is for ``axis.assert_stopped(since=t)``: the skill must stop what it started.
+
+    Raises:
+        AssertionError: the behaviour was no longer RUNNING when it was to be stopped.
+    """
+    from py_trees.common import Status
+
+    result = tick_for(behaviour, cell, after, dt=dt)
+    assert result.status == Status.RUNNING, f"{behaviour.name} ended ({result.status.value}) before it was pre-empted"
+    t = _clock_of(cell).now()
+    behaviour.stop(Status.INVALID)
+    return float(t)
 
 
 def setup_skill(

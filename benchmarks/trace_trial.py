@@ -34,11 +34,7 @@ SERVOS = ("DescendToStrip", "AdvanceToStrip", "SidestepToHole")
 
 def trace(spec: trials.TrialSpec) -> dict[str, Any]:
     """Run one trial; the truth at the end of each servo skill."""
-    sim, pin_type = trials.trial_overrides(spec)
-    out = Path(spec.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    job = out / "job.yaml"
-    job.write_text(trials._job_text(spec, pin_type))
+    job, sim = trials.prepare_trial(spec)
     ends: list[dict[str, Any]] = []
     taught: dict[str, Any] = {}
     last: dict[int, py_trees.common.Status] = {}
@@ -76,7 +72,7 @@ def trace(spec: trials.TrialSpec) -> dict[str, Any]:
             last[id(node)] = status
 
     py_trees.blackboard.Blackboard.clear()
-    res = run_job(job, spec.cell, spec.seed, out, progress=False, overrides={"sim": sim}, ticklog=False,
+    res = run_job(job, spec.cell, spec.seed, job.parent, progress=False, overrides={"sim": sim}, ticklog=False,
                   post_tick=[probe])
     wire = res["wires"][0]
     return {"index": spec.index, "hole": spec.hole, "values": spec.values, "inserted": wire["inserted"],

@@ -332,6 +332,16 @@ _ONE_AT_A_TIME = threading.Lock()
 with several threads) take turns."""
 
 
+def prepare_trial(spec: TrialSpec) -> tuple[Path, dict[str, Any]]:
+    """Write a trial's job file into its directory; the file and the simulator overrides to run it with."""
+    out = Path(spec.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sim, pin_type = trial_overrides(spec)
+    job_file = out / "job.yaml"
+    job_file.write_text(_job_text(spec, pin_type))
+    return job_file, sim
+
+
 def run_trial(spec: TrialSpec) -> dict[str, Any]:
     """Run one trial; return its CSV row (a dict of :data:`CSV_COLUMNS`).
 
@@ -350,11 +360,8 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
     failed. A rerun that ends differently is reported (``rerun_differs``): pinsert is meant
     to be deterministic for a seed.
     """
-    out = Path(spec.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    sim, pin_type = trial_overrides(spec)
-    job_file = out / "job.yaml"
-    job_file.write_text(_job_text(spec, pin_type))
+    job_file, sim = prepare_trial(spec)
+    out = job_file.parent
     row = _run_once(spec, job_file, sim, ticklog=spec.keep == "all")
     if spec.keep == "failures" and row["outcome"] != "inserted":
         again = _run_once(spec, job_file, sim, ticklog=True)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pinsert.jobs import run_job
+from pinsert.app.jobs import run_job
 
 ROOT = Path(__file__).resolve().parent.parent
 

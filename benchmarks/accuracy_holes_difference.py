@@ -13,10 +13,10 @@ import sys
 
 import numpy as np
 
-from pinsert import vision
-from pinsert.connector import load_connector
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Lights, Renderer, Scene
+from pinsert.perception import vision
+from pinsert.perception.connector import load_connector
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Accuracy of pinsert.vision and the strip rule against the simulated camera's ground truth.
+"""Accuracy of pinsert.perception.vision and the strip rule against the simulated camera's ground truth.
 
     python -m benchmarks.accuracy_vision [--n 500] [--servo 1000] [--empty 10000] [--seed 1] [--json]
         [--shading 40] [--sections backlit,backlit_wires,backlit_wires_prior,servo,servo_tip_lit,no_pin,
@@ -38,10 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from pinsert import geometry, vision
-from pinsert.connector import ConnectorLayout, load_connector
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Fingertips, Lights, PinState, Renderer, Scene
+from pinsert.perception import geometry, vision
+from pinsert.perception.connector import ConnectorLayout, load_connector
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUT = ROOT / "configs" / "connectors" / "circular13.yaml"

@@ -23,11 +23,11 @@ from typing import Any
 
 import py_trees
 
-from pinsert.clock import SimClock
-from pinsert.loader import load_tree, validate
-from pinsert.runner import Runner
+from pinsert.base.clock import SimClock
+from pinsert.bt.loader import load_tree, validate
+from pinsert.bt.runner import Runner
+from pinsert.bt.ticklog import TickLog
 from pinsert.skills.common import CheckValue, Count, SetValue, Wait
-from pinsert.ticklog import TickLog
 
 BRANCHES = 12
 

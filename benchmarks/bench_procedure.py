@@ -58,8 +58,8 @@ class _Timer:
 
 def _patch(timer: _Timer, steps: list[dict[str, float]]) -> Callable[[], None]:
     """Instrument the servo skills, the renderer, the camera, vision and motion commands."""
-    from pinsert import vision
     from pinsert.hal.sim import devices, render
+    from pinsert.perception import vision
     from pinsert.skills import procedure, support
 
     undo: list[tuple[Any, str, Any]] = []
@@ -175,7 +175,7 @@ def motion_bound(samples: dict[str, list[float]], ts: list[float], limits: dict[
 
 def _axis_limits(cell_file: Path) -> dict[str, tuple[float, float]]:
     """Top speed and acceleration of each axis from the cell config (defaults as the simulator's)."""
-    from pinsert import yamlio
+    from pinsert.base import yamlio
 
     d = yamlio.load_mapping(cell_file)
     sim = d.get("backends", {}).get("sim", {})
@@ -216,7 +216,7 @@ def run_instrumented(job: Path, seed: int, cell_file: Path) -> dict[str, Any]:
     """Run a job with the servo instrumented and the axes sampled; return figures 3 and 4."""
     import py_trees
 
-    from pinsert.jobs import run_job
+    from pinsert.app.jobs import run_job
 
     timer = _Timer()
     steps: list[dict[str, float]] = []
@@ -322,8 +322,8 @@ def run_full13(seed: int, cell_file: Path) -> dict[str, Any]:
     """Wall time of the 13-wire job and the simulator's rendered frames per wall second."""
     import py_trees
 
+    from pinsert.app.jobs import run_job
     from pinsert.hal.sim import devices
-    from pinsert.jobs import run_job
 
     cam = devices.SimCamera
     count = {"renders": 0}

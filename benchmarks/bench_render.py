@@ -27,9 +27,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pinsert.connector import load_connector
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Fingertips, LedPinState, Lights, PinState, Renderer, Scene
+from pinsert.perception.connector import load_connector
 
 ROOT = Path(__file__).resolve().parents[1]
 CAM = CameraModel()

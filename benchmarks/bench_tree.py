@@ -5,7 +5,7 @@
 The same tree three ways, each run from the same seed for the same ticks (placing the
 connector, locating the holes, the LED touch: every kind of node is ticked):
 
-- loaded from YAML (``pinsert.loader.load_tree``), tick log off;
+- loaded from YAML (``pinsert.bt.loader.load_tree``), tick log off;
 - loaded from YAML, tick log on;
 - built by hand in py_trees: fresh ``Sequence``/``Selector``/``Retry`` objects in the same
   structure, holding the same skill objects (the leaves' ports are set up as the loader set
@@ -57,11 +57,11 @@ def hand_clone(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behavio
 
 def per_tick(variant: str, ticks: int, seed: int) -> dict[str, float]:
     """Run one variant; return its per-tick costs in microseconds."""
+    from pinsert.bt.loader import load_tree
+    from pinsert.bt.runner import Runner
+    from pinsert.bt.ticklog import TickLog
     from pinsert.hal.cellconfig import open_cell
     from pinsert.hal.sim import render
-    from pinsert.loader import load_tree
-    from pinsert.runner import Runner
-    from pinsert.ticklog import TickLog
 
     py_trees.blackboard.Blackboard.clear()
     tree = load_tree(TREE)

@@ -1,4 +1,4 @@
-"""Speed of pinsert.vision on 320 x 244 frames of the simulated camera.
+"""Speed of pinsert.perception.vision on 320 x 244 frames of the simulated camera.
 
     python -m benchmarks.bench_vision [--repeat 2000] [--json]
 
@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from pinsert import vision
-from pinsert.connector import load_connector
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Fingertips, LedPinState, Lights, PinState, Renderer, Scene
+from pinsert.perception import vision
+from pinsert.perception.connector import load_connector
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 import py_trees
 
-from pinsert import trials
+from pinsert.app import trials
+from pinsert.app.jobs import run_job
 from pinsert.hal.sim.oracle import oracle_for
-from pinsert.jobs import run_job
 
 SERVOS = ("DescendToStrip", "AdvanceToStrip", "SidestepToHole")
 

@@ -34,9 +34,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.clock import SimClock, WallClock
-from pinsert.errors import ConfigError, HalError, Location
+from pinsert.base import yamlio
+from pinsert.base.clock import SimClock, WallClock
+from pinsert.base.errors import ConfigError, HalError, Location
+from pinsert.base.registry import Registry, RegistryError
 from pinsert.hal.interfaces import (
     Camera,
     Cell,
@@ -50,7 +51,6 @@ from pinsert.hal.interfaces import (
     Stations,
     Vec3,
 )
-from pinsert.registry import Registry, RegistryError
 
 log = logging.getLogger(__name__)
 

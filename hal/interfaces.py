@@ -2,8 +2,8 @@
 
 Skills see the cell only through these interfaces. Every backend (the simulated cell, the
 mocked HAL, the real drivers) implements them, and every device fails through the error
-hierarchy of :mod:`pinsert.errors` (:class:`~pinsert.errors.DeviceTimeout`,
-:class:`~pinsert.errors.DeviceFault`, ...) with the device named in the message.
+hierarchy of :mod:`pinsert.base.errors` (:class:`~pinsert.base.errors.DeviceTimeout`,
+:class:`~pinsert.base.errors.DeviceFault`, ...) with the device named in the message.
 
 Conventions (world frame of the cell, see BRIEF.md):
 

@@ -4,7 +4,7 @@ A :class:`CellSkill` is stepped once per tick through :meth:`CellSkill.step`, a 
 machine that never blocks. The base class takes care of what every skill of a real cell
 must do the same way:
 
-* a device error (:class:`~pinsert.errors.HalError`) during a tick stops every motion the
+* a device error (:class:`~pinsert.base.errors.HalError`) during a tick stops every motion the
   skill started and fails the skill with the device's message — the tree's recovery
   branches decide what happens next, and nothing crashes;
 * ``terminate()`` stops every motion the skill started whenever the skill ends without
@@ -18,9 +18,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from pinsert.errors import HalError
+from pinsert.base.errors import HalError
+from pinsert.bt.skill import PortInformation, Skill, Status
 from pinsert.hal.interfaces import Cell, Frame, MotionState
-from pinsert.skill import PortInformation, Skill, Status
 from pinsert.skills.support import FrameGate, MotionOwner
 
 

@@ -12,8 +12,8 @@ from typing import Any, ClassVar
 
 from py_trees.ports import NoDataAvailable
 
-from pinsert.clock import Clock
-from pinsert.skill import Param, PortInformation, Skill, Status
+from pinsert.base.clock import Clock
+from pinsert.bt.skill import Param, PortInformation, Skill, Status
 
 __all__ = ["CheckValue", "Count", "Fail", "LogMessage", "SetValue", "Succeed", "Wait"]
 

@@ -15,11 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pinsert import geometry, vision
-from pinsert.connector import ConnectorLayout, load_connector
-from pinsert.errors import ConfigError, HalError
+from pinsert.base.errors import ConfigError, HalError
+from pinsert.base.resources import SOURCE_ROOT
+from pinsert.bt.skill import Param, PortInformation, Status
 from pinsert.hal.interfaces import FixtureState, Frame, GripperState, MotionState, Vec3
-from pinsert.skill import Param, PortInformation, Status
+from pinsert.perception import geometry, vision
+from pinsert.perception.connector import ConnectorLayout, load_connector
 from pinsert.skills.base import CellSkill, port
 from pinsert.skills.support import AxisTrack, ImageServo, ServoSettings, ServoState
 from pinsert.skills.types import GraspInfo, ImageGains, Reference, ServoPoint
@@ -49,7 +50,7 @@ def resolve_connector(name_or_path: str) -> ConnectorLayout:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.exists():
         return load_connector(p)
-    here = Path(__file__).resolve().parent.parent / "configs" / "connectors"
+    here = SOURCE_ROOT / "configs" / "connectors"
     for d in [*CONNECTOR_DIRS, here]:
         candidate = d / f"{name_or_path}.yaml"
         if candidate.exists():

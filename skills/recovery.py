@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from pinsert import vision
+from pinsert.bt.skill import Param, PortInformation, Status
 from pinsert.hal.interfaces import MotionState
-from pinsert.skill import Param, PortInformation, Status
+from pinsert.perception import vision
 from pinsert.skills.base import CellSkill, port
 from pinsert.skills.procedure import resolve_connector
 

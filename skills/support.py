@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
-from pinsert.errors import HalError
+from pinsert.base.errors import HalError
 from pinsert.hal.interfaces import Axis, Camera, Frame, MotionState
 
 log = logging.getLogger(__name__)

@@ -89,7 +89,7 @@ class ServoPoint:
         target: The image target the phase servoed to (px; NaN where not servoed).
         residual_px: Target minus measurement along the servoed image axis.
         shoulder_offset_px: The tip row minus the pin's shoulder row
-            (:func:`pinsert.vision.pin_shoulder`) at the end, px; NaN when not measured.
+            (:func:`pinsert.perception.vision.pin_shoulder`) at the end, px; NaN when not measured.
         band_x_px: The pin's x centroid in the sidestep's band just above the tip at the
             end, px; NaN when not measured.
     """

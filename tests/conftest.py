@@ -1,6 +1,6 @@
 """Shared test set-up: a clean py_trees blackboard for every test, no thread left behind, scripted skills.
 
-The scripted skills (registered in ``pinsert.registry.SKILLS`` for the whole session under
+The scripted skills (registered in ``pinsert.bt.registry.SKILLS`` for the whole session under
 names starting with ``t_``) record every lifecycle call in :data:`BREADCRUMBS`, so tests can
 pin the order of ticks, terminations and shutdowns.
 """
@@ -15,8 +15,8 @@ from typing import Any
 import py_trees
 import pytest
 
-from pinsert.registry import SKILLS
-from pinsert.skill import Param, PortInformation, Skill, Status
+from pinsert.bt.registry import SKILLS
+from pinsert.bt.skill import Param, PortInformation, Skill, Status
 
 BREADCRUMBS: list[str] = []
 

@@ -61,7 +61,7 @@ def test_motion_bound_times_each_move_at_top_speed() -> None:
 def test_trace_trial_splits_a_trial_with_the_truth(tmp_path: Path) -> None:
     """benchmarks.trace_trial reports each servo's end and the reference against the truth."""
     from benchmarks.trace_trial import trace
-    from pinsert import trials
+    from pinsert.app import trials
 
     spec = trials.make_specs(2, 2026, (), tmp_path, only=[1])[0]
     r = trace(spec)

@@ -11,9 +11,9 @@ import can
 import numpy as np
 import pytest
 
-from pinsert import yamlio
-from pinsert.clock import SimClock, WallClock
-from pinsert.errors import ConfigError, DeviceFault, DeviceTimeout, Location
+from pinsert.base import yamlio
+from pinsert.base.clock import SimClock, WallClock
+from pinsert.base.errors import ConfigError, DeviceFault, DeviceTimeout, Location
 from pinsert.hal.cellconfig import OpenContext, parse_device_url
 from pinsert.hal.drivers.canforce import CanForceBackend, CanForceSensor, default_dbc, load_dbc
 from pinsert.hal.emulators.force_emulator import ForceEmulator

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from pinsert.cli import main
+from pinsert.app.cli import main
 
 REPO = Path(__file__).resolve().parent.parent
 FIX = REPO / "tests" / "fixtures" / "trees"
@@ -132,7 +132,7 @@ def test_help_and_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
     capsys.readouterr()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pinsert.halcheck") is not None, reason="pinsert.halcheck exists")
+@pytest.mark.skipif(importlib.util.find_spec("pinsert.app.halcheck") is not None, reason="pinsert.app.halcheck exists")
 def test_hal_check_without_halcheck_says_so(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hal", "check", "configs/cells/sim.yaml"]) == 2
     assert "not available" in capsys.readouterr().err
@@ -140,7 +140,7 @@ def test_hal_check_without_halcheck_says_so(capsys: pytest.CaptureFixture[str]) 
 
 def test_console_script_module_shows_no_traceback() -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "pinsert.cli", "validate", str(FIX / "bad" / "python_tag.yaml")],
+        [sys.executable, "-m", "pinsert.app.cli", "validate", str(FIX / "bad" / "python_tag.yaml")],
         capture_output=True,
         text=True,
         timeout=60,
@@ -150,7 +150,7 @@ def test_console_script_module_shows_no_traceback() -> None:
     assert "Traceback" not in proc.stderr
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pinsert.halcheck") is None, reason="no pinsert.halcheck yet")
+@pytest.mark.skipif(importlib.util.find_spec("pinsert.app.halcheck") is None, reason="no pinsert.app.halcheck yet")
 def test_hal_check_is_delegated(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hal", "check", str(REPO / "configs" / "cells" / "mock.yaml")]) == 0
     assert "every device answered" in capsys.readouterr().out

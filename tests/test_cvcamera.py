@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from pinsert import yamlio
-from pinsert.clock import SimClock
-from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, Location
+from pinsert.base import yamlio
+from pinsert.base.clock import SimClock
+from pinsert.base.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, Location
 from pinsert.hal.cellconfig import OpenContext, parse_device_url
 from pinsert.hal.drivers.cvcamera import CvCamera, CvCameraBackend, to_grey
 

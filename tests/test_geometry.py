@@ -1,4 +1,4 @@
-"""pinsert.geometry: grasp from the beams, face homography, perspective-corrected strip rule."""
+"""pinsert.perception.geometry: grasp from the beams, face homography, perspective-corrected strip rule."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from pinsert import geometry as g
-from pinsert.connector import load_connector
-from pinsert.errors import PinsertError
+from pinsert.base.errors import PinsertError
+from pinsert.perception import geometry as g
+from pinsert.perception.connector import load_connector
 
 R = 8.0
 

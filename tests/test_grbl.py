@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from pinsert.errors import DeviceFault, DeviceNotFound, DeviceTimeout, SafetyStop
+from pinsert.base.errors import DeviceFault, DeviceNotFound, DeviceTimeout, SafetyStop
 from pinsert.hal.drivers.grbl import AxisSpec, GrblAxis, GrblController, parse_status
 from pinsert.hal.emulators.grbl_emulator import GrblEmulator
 from pinsert.hal.interfaces import MotionState

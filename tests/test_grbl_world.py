@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from pinsert.errors import DeviceFault
+from pinsert.base.errors import DeviceFault
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.interfaces import Cell, GripperState, MotionState, Vec3
 
@@ -91,7 +91,7 @@ def test_a_stalled_axis_is_an_alarm_of_its_controller() -> None:
 
 def test_full_three_wire_job_through_the_drivers(tmp_path: Path) -> None:
     """The demo job (3 wires) on the simulated cell behind GRBL on ptys and CAN: all inserted."""
-    from pinsert.jobs import run_job
+    from pinsert.app.jobs import run_job
 
     results = run_job(ROOT / "configs" / "jobs" / "demo.yaml", CELL, seed=1, out_dir=tmp_path,
                       progress=False, ticklog=False)

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from pinsert import halcheck
+from pinsert.app import halcheck
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM_OVER_DRIVERS = ROOT / "configs" / "cells" / "sim-over-drivers.yaml"

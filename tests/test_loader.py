@@ -10,10 +10,10 @@ import pytest
 from conftest import BREADCRUMBS
 from py_trees.common import Status
 
-from pinsert.clock import SimClock
-from pinsert.errors import ConfigError
-from pinsert.loader import Guard, Timeout, load_tree, validate
-from pinsert.runner import Runner
+from pinsert.base.clock import SimClock
+from pinsert.base.errors import ConfigError
+from pinsert.bt.loader import Guard, Timeout, load_tree, validate
+from pinsert.bt.runner import Runner
 
 FIXTURES = Path(__file__).parent / "fixtures" / "trees"
 BAD = sorted((FIXTURES / "bad").glob("*.yaml"))

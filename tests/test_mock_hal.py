@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pinsert.clock import SimClock
-from pinsert.errors import DeviceFault, DeviceTimeout, HalError, SafetyStop
+from pinsert.base.clock import SimClock
+from pinsert.base.errors import DeviceFault, DeviceTimeout, HalError, SafetyStop
 from pinsert.hal.interfaces import FixtureState, GripperState, MotionState, Vec3
 from pinsert.hal.mock import (
     MockAxis,

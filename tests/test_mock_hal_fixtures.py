@@ -12,11 +12,11 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from pinsert.errors import ConfigError, DeviceTimeout
+from pinsert.base.errors import ConfigError, DeviceTimeout
+from pinsert.bt.skill import Param, PortInformation, Skill
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.interfaces import Cell, MotionState
 from pinsert.hal.mock import MockCell, MockForceSensor, MockRobot, preempt, setup_skill, tick_for, tick_until_done
-from pinsert.skill import Param, PortInformation, Skill
 
 REPO = Path(__file__).resolve().parents[1]
 

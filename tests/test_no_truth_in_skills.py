@@ -1,7 +1,7 @@
 """Skills, vision and geometry never reach the simulator's ground truth.
 
-Scans the source (ast) of every module under ``skills/`` and of ``pinsert/vision.py`` and
-``pinsert/geometry.py``: importing anything of ``pinsert.hal.sim`` (however spelt), naming it
+Scans the source (ast) of every module under ``skills/`` and of ``pinsert/perception/`` (vision,
+geometry, layouts): importing anything of ``pinsert.hal.sim`` (however spelt), naming it
 in a string (``importlib``), or touching a device's private world (``._world``, ``getattr(d,
 "_world")``, ``.__dict__``) fails the test.
 """
@@ -19,8 +19,11 @@ PRIVATE_WORLD = ("_world", "_oracle", "_truth")
 
 
 def guarded_files() -> list[Path]:
-    files = sorted((ROOT / "skills").rglob("*.py"))
-    files += [p for p in (ROOT / "pinsert" / "vision.py", ROOT / "pinsert" / "geometry.py") if p.exists()]
+    files: list[Path] = []
+    for folder in (ROOT / "skills", ROOT / "pinsert" / "perception"):
+        found = sorted(folder.rglob("*.py"))
+        assert found, f"no modules under {folder}: the guard would check nothing"
+        files += found
     return files
 
 

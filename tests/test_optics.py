@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
 from pinsert.hal.sim.optics import CameraModel
 
 

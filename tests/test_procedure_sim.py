@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from py_trees.common import Status
 
+from pinsert.app.jobs import load_job, run_job
 from pinsert.hal.sim.oracle import oracle_for
-from pinsert.jobs import load_job, run_job
 
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "procedure"

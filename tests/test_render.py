@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinsert import yamlio
-from pinsert.connector import ConnectorLayout, load_connector
-from pinsert.errors import ConfigError
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import (
     ConnectorState,
@@ -20,6 +19,7 @@ from pinsert.hal.sim.render import (
     Renderer,
     Scene,
 )
+from pinsert.perception.connector import ConnectorLayout, load_connector
 
 CONNECTORS = Path(__file__).resolve().parents[1] / "configs" / "connectors"
 CAM = CameraModel()

@@ -7,9 +7,9 @@ import pytest
 from conftest import BREADCRUMBS, Scripted
 from py_trees.common import Status
 
-from pinsert.clock import SimClock, WallClock
-from pinsert.errors import SafetyStop
-from pinsert.runner import Runner
+from pinsert.base.clock import SimClock, WallClock
+from pinsert.base.errors import SafetyStop
+from pinsert.bt.runner import Runner
 
 
 class FakeCell:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from sim_util import SIM_YAML, open_sim
 
-from pinsert.errors import ConfigError, DeviceFault
+from pinsert.base.errors import ConfigError, DeviceFault
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.sim.world import World
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from sim_util import grasp_pin, hover_over, idle, load, open_sim, run_until
 
-from pinsert.errors import ConfigError, DeviceFault, DeviceTimeout
+from pinsert.base.errors import ConfigError, DeviceFault, DeviceTimeout
 from pinsert.hal.interfaces import FixtureState, MotionState
 from pinsert.hal.sim.oracle import oracle_for
 

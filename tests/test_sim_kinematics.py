@@ -7,7 +7,7 @@ import math
 import pytest
 from sim_util import idle, open_sim, run_until
 
-from pinsert.errors import DeviceFault, SafetyStop
+from pinsert.base.errors import DeviceFault, SafetyStop
 from pinsert.hal.interfaces import MotionState, Vec3
 from pinsert.hal.sim.physics import AxisSim, plan_move
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from sim_util import grasp_pin, hover_over, load, open_sim, run_until
 
-from pinsert.errors import ConfigError, DeviceTimeout
+from pinsert.base.errors import ConfigError, DeviceTimeout
 from pinsert.hal.interfaces import FixtureState, GripperState, Vec3
 from pinsert.hal.sim.oracle import oracle_for
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 from py_trees.common import Status
 
-from pinsert.geometry import beams_from_grasp
 from pinsert.hal.interfaces import FixtureState, GripperState
 from pinsert.hal.mock import preempt, setup_skill, tick_until_done
+from pinsert.perception.geometry import beams_from_grasp
 from pinsert.skills.procedure import (
     AcquirePin,
     InsertToDetent,
@@ -220,7 +220,7 @@ def test_retract_stops_the_wrist_and_lifts(mock_cell):
 
 
 def test_skip_hole_records_the_last_failure(mock_cell):
-    from pinsert.journal import Journal
+    from pinsert.app.journal import Journal
 
     journal = Journal(mock_cell.clock)
     journal.begin_wire(7)

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from pinsert.connector import load_connector
 from pinsert.hal.interfaces import Vec3
 from pinsert.hal.mock import preempt, setup_skill, tick_until_done
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Lights, PinState, Renderer, Scene
+from pinsert.perception.connector import load_connector
 from pinsert.skills.procedure import AdvanceToStrip, DescendToStrip, LocateHoles, SidestepToHole
 from pinsert.skills.types import ImageGains, Reference, ServoPoint
 

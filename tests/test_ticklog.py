@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from pinsert import show
-from pinsert.clock import SimClock
-from pinsert.errors import ConfigError
-from pinsert.loader import load_tree
-from pinsert.runner import Runner
-from pinsert.ticklog import TickLog, read, summarise
+from pinsert.base.clock import SimClock
+from pinsert.base.errors import ConfigError
+from pinsert.bt import show
+from pinsert.bt.loader import load_tree
+from pinsert.bt.runner import Runner
+from pinsert.bt.ticklog import TickLog, read, summarise
 
 REPO = Path(__file__).resolve().parent.parent
 DEMO = REPO / "trees" / "demo.yaml"

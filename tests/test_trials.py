@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from pinsert import cli, trials
-from pinsert.errors import ConfigError
+from pinsert.app import cli, trials
+from pinsert.base.errors import ConfigError
 
 # Cheap trials: the 30 frames/s camera (fewest frames), two varied quantities.
 VARY = "light_level,finish"
@@ -201,7 +201,7 @@ def test_dask_scheduler_runs_the_same_trial(small_run: tuple[Path, dict], tmp_pa
 
 def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path) -> None:
     pytest.importorskip("distributed", reason="Dask is optional: pip install 'pinsert[cluster]'")
-    from pinsert.errors import PinsertError
+    from pinsert.base.errors import PinsertError
 
     with pytest.raises(PinsertError, match="cannot reach the Dask scheduler"):
         trials.run_trials(1, 0, vary="none", out_dir=tmp_path, scheduler="tcp://127.0.0.1:9", progress=False)

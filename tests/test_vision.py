@@ -1,4 +1,4 @@
-"""pinsert.vision against the simulated camera's ground truth (small versions of the benchmark).
+"""pinsert.perception.vision against the simulated camera's ground truth (small versions of the benchmark).
 
 The full-size figures come from ``python -m benchmarks.accuracy_vision``.
 """
@@ -12,9 +12,9 @@ import cv2
 import numpy as np
 import pytest
 
-from pinsert import geometry, vision
-from pinsert.connector import load_connector
-from pinsert.debugview import draw, save_png
+from pinsert.perception import geometry, vision
+from pinsert.perception.connector import load_connector
+from pinsert.perception.debugview import draw, save_png
 
 optics = pytest.importorskip("pinsert.hal.sim.optics")
 render = pytest.importorskip("pinsert.hal.sim.render")

@@ -34,8 +34,8 @@ import cantools
 import numpy as np
 import numpy.typing as npt
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Device, ForceSample, ForceSensor
 

@@ -9,7 +9,7 @@ Device strings::
 Options: ``width``, ``height``, ``fps`` (asked of the device; what it delivers is read back),
 ``exposure`` and ``gain`` (raw device values for ``CAP_PROP_EXPOSURE``/``CAP_PROP_GAIN``,
 where the device offers them), ``timeout`` (s, default 3 frame periods: an older newest
-frame is a :class:`~pinsert.errors.DeviceTimeout`), ``black_level`` (8: a frame whose
+frame is a :class:`~pinsert.base.errors.DeviceTimeout`), ``black_level`` (8: a frame whose
 brightest pixel is at or below it is refused as black), ``loop`` (files: start over at the
 end), ``backend`` (an OpenCV API name such as ``V4L2`` or ``FFMPEG``).
 
@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.errors import DeviceFault, DeviceNotFound, DeviceTimeout
+from pinsert.base.errors import DeviceFault, DeviceNotFound, DeviceTimeout
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Camera, Device, Frame
 

@@ -47,8 +47,8 @@ from typing import Any
 
 import serial
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, HalError, SafetyStop
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout, HalError, SafetyStop
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.drivers.grbl_codes import alarm_meaning, error_meaning
 from pinsert.hal.interfaces import (

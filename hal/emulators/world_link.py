@@ -1,6 +1,6 @@
 """Bind the protocol emulators to the simulated world, in lock-step with a simulated clock.
 
-Time. A simulated run advances a :class:`~pinsert.clock.SimClock` as fast as the CPU allows,
+Time. A simulated run advances a :class:`~pinsert.base.clock.SimClock` as fast as the CPU allows,
 so an emulator running on the wall clock behind a pty would see commands at arbitrary cell
 times. Instead, when the cell clock is simulated, nothing runs in a thread: on every clock
 advance (after the world has stepped to the new time) a :class:`Lockstep` link
@@ -28,8 +28,8 @@ import logging
 import math
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.errors import HalError
+from pinsert.base import yamlio
+from pinsert.base.errors import HalError
 from pinsert.hal.cellconfig import BACKENDS, OpenContext
 
 log = logging.getLogger(__name__)

@@ -25,8 +25,8 @@ import logging
 from collections.abc import Callable
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Device, StationPoses, Vec3
 from pinsert.hal.mock import devices as d

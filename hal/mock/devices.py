@@ -1,15 +1,15 @@
 """Fakes of every device of :mod:`pinsert.hal.interfaces`, for unit-testing skills.
 
-Every fake obeys its interface and the error hierarchy of :mod:`pinsert.errors`, and
+Every fake obeys its interface and the error hierarchy of :mod:`pinsert.base.errors`, and
 behaves like a real device where a skill could notice the difference:
 
 * Motion is not instantaneous. An axis starts moving after its command latency, moves at
   its speed on the cell's clock, reports ``MOVING`` until it arrives, stops after its stop
   latency (``STOPPING`` meanwhile), refuses targets outside its limits with
-  :class:`~pinsert.errors.SafetyStop` and can be scripted to fault, stall or time out.
+  :class:`~pinsert.base.errors.SafetyStop` and can be scripted to fault, stall or time out.
 * Sensors produce samples and frames at their rate, on the cell's clock: a camera frame
   exposed at ``n / fps`` is available one frame period later, so ``latest()`` raises
-  :class:`~pinsert.errors.DeviceTimeout` until the first frame is read out, and when frames
+  :class:`~pinsert.base.errors.DeviceTimeout` until the first frame is read out, and when frames
   stop coming.
 
 Every fake records what was asked of it (:attr:`MockDevice.calls`) and offers helpers to
@@ -17,7 +17,7 @@ assert on the record. Readings and frames are scripted with a fixed value, a seq
 element per sample or frame, the last one held) or a callable of the cell time.
 
 Nothing here moves the clock: the test (or :func:`pinsert.hal.mock.fixtures.tick_until_done`)
-advances the :class:`~pinsert.clock.SimClock` and the fakes compute their state lazily, exactly,
+advances the :class:`~pinsert.base.clock.SimClock` and the fakes compute their state lazily, exactly,
 at the time they are asked.
 """
 
@@ -36,8 +36,8 @@ from typing import Any, TypeVar, cast
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.clock import Clock, SimClock
-from pinsert.errors import DeviceFault, DeviceTimeout, SafetyStop
+from pinsert.base.clock import Clock, SimClock
+from pinsert.base.errors import DeviceFault, DeviceTimeout, SafetyStop
 from pinsert.hal.interfaces import (
     Axis,
     BeamEvents,
@@ -155,7 +155,7 @@ class MockDevice(Device):
 
     Args:
         name: The device's name, used in error messages and in :class:`Call`.
-        clock: The cell's clock (usually a :class:`~pinsert.clock.SimClock`).
+        clock: The cell's clock (usually a :class:`~pinsert.base.clock.SimClock`).
     """
 
     QUERIES: frozenset[str] = frozenset()
@@ -288,7 +288,7 @@ class MockDevice(Device):
         self._errors.append(_ScriptedError(error, method, self.clock.now() if at is None else at, times))
 
     def script_timeout(self, method: str | None = None, *, at: float | None = None, times: int | None = None) -> None:
-        """Make calls raise a :class:`~pinsert.errors.DeviceTimeout` naming this device."""
+        """Make calls raise a :class:`~pinsert.base.errors.DeviceTimeout` naming this device."""
         what = f"{method}()" if method else "the device"
         error = DeviceTimeout(self.name, f"no answer to {what} (scripted)")
         self.script_error(error, method=method, at=at, times=times)
@@ -1426,7 +1426,7 @@ class MockCell(Cell):
     options: dict[str, Any] = field(default_factory=dict)
 
     def advance(self, seconds: float) -> None:
-        """Advance the cell's :class:`~pinsert.clock.SimClock` by ``seconds``."""
+        """Advance the cell's :class:`~pinsert.base.clock.SimClock` by ``seconds``."""
         if not isinstance(self.clock, SimClock):
             raise TypeError("advance() needs a SimClock")
         self.clock.advance(seconds)

@@ -6,7 +6,7 @@ only when a fixture or helper is used.
 
 Fixtures:
     ``mock_cell``: a :class:`~pinsert.hal.mock.devices.MockCell` of fakes on a fresh
-        :class:`~pinsert.clock.SimClock` (``mock_clock``); the py_trees blackboard is cleared
+        :class:`~pinsert.base.clock.SimClock` (``mock_clock``); the py_trees blackboard is cleared
         before and after the test, and the cell is closed after it.
     ``mock_robot``, ``mock_wrist``, ``mock_platform``, ``mock_gripper``, ``mock_force`` (the
     first sensor), ``mock_forces`` (both), ``mock_front_light``, ``mock_back_light``,
@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from py_trees.behaviour import Behaviour
     from py_trees.common import Status
 
-    from pinsert.clock import SimClock
+    from pinsert.base.clock import SimClock
     from pinsert.hal.mock.devices import (
         MockCamera,
         MockCell,
@@ -87,7 +87,7 @@ def tick_until_done(behaviour: Behaviour, cell: Any, *, max_ticks: int = 10_000,
 
     Args:
         behaviour: A behaviour (a skill, or the root of a tree) already set up.
-        cell: The cell whose :class:`~pinsert.clock.SimClock` drives time (or the clock itself).
+        cell: The cell whose :class:`~pinsert.base.clock.SimClock` drives time (or the clock itself).
         max_ticks: Give up after this many ticks; the result's status is then RUNNING.
         dt: Seconds of cell time between ticks.
 
@@ -149,7 +149,7 @@ def setup_skill(
     ``skill.get_last_output(port)``.
 
     Args:
-        skill: A :class:`pinsert.skill.Skill` (any py_trees behaviour with ports).
+        skill: A :class:`pinsert.bt.skill.Skill` (any py_trees behaviour with ports).
         cell: The cell (usually the ``mock_cell`` fixture).
         inputs: Values for input ports.
         remappings: Port name -> blackboard key, as in a tree file.
@@ -185,8 +185,8 @@ def _clear_blackboard() -> None:
 
 @pytest.fixture
 def mock_clock() -> SimClock:
-    """A fresh :class:`~pinsert.clock.SimClock` at t = 0, shared by ``mock_cell``."""
-    from pinsert.clock import SimClock
+    """A fresh :class:`~pinsert.base.clock.SimClock` at t = 0, shared by ``mock_cell``."""
+    from pinsert.base.clock import SimClock
 
     return SimClock()
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 
-from pinsert.errors import ConfigError
+from pinsert.base.errors import ConfigError
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.interfaces import Device
 from pinsert.hal.sim.devices import (

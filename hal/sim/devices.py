@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.errors import DeviceFault, DeviceTimeout
+from pinsert.base.errors import DeviceFault, DeviceTimeout
 from pinsert.hal.interfaces import (
     Axis,
     BeamEvents,

@@ -32,8 +32,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, Location
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, Location
 
 __all__ = ["AXES", "KINDS", "Fault", "parse_fault", "parse_faults"]
 

@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, Location
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, Location
 
 log = logging.getLogger(__name__)
 
@@ -50,9 +50,9 @@ CONFIG_KEYS = (
 
 
 def as_locdict(d: Mapping[str, Any], source: str = "<camera config>") -> yamlio.LocDict:
-    """Wrap a plain mapping as a :class:`~pinsert.yamlio.LocDict` (no line numbers).
+    """Wrap a plain mapping as a :class:`~pinsert.base.yamlio.LocDict` (no line numbers).
 
-    A :class:`~pinsert.yamlio.LocDict` read from YAML is returned unchanged, so errors keep
+    A :class:`~pinsert.base.yamlio.LocDict` read from YAML is returned unchanged, so errors keep
     their file:line.
     """
     if isinstance(d, yamlio.LocDict):

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from pinsert.errors import PinsertError
+from pinsert.base.errors import PinsertError
 from pinsert.hal.interfaces import Cell
 from pinsert.hal.sim.faults import Fault
 from pinsert.hal.sim.optics import CameraModel

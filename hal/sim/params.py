@@ -1,7 +1,7 @@
 """Every number of the simulated cell, read from ``backends: sim:`` of a cell config.
 
 The defaults are the brief's table (``../shared/BRIEF.md``); ``configs/cells/sim.yaml``
-documents each of them. Every mistake is a :class:`~pinsert.errors.ConfigError` with the
+documents each of them. Every mistake is a :class:`~pinsert.base.errors.ConfigError` with the
 file, line and what was expected.
 """
 
@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, Location
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, Location
 from pinsert.hal.interfaces import StationPoses, Vec3
 from pinsert.hal.sim.optics import CONFIG_KEYS, CameraModel
 

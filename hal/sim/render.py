@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from pinsert import yamlio
-from pinsert.connector import ConnectorLayout
-from pinsert.errors import ConfigError
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
 from pinsert.hal.sim._render_pin import FINISHES, Patch, render_block, render_cylinder, render_led
 from pinsert.hal.sim._render_static import Materials, StaticGeometry, StaticLayer, render_static
 from pinsert.hal.sim.optics import CameraModel, as_locdict
+from pinsert.perception.connector import ConnectorLayout
 
 log = logging.getLogger(__name__)
 

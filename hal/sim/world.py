@@ -3,7 +3,7 @@
 A :class:`World` is headless: the HAL device adapters (:mod:`pinsert.hal.sim.devices`) and
 the protocol emulators (GRBL, CAN) drive it through the same small API — axis commands by
 name (``robot.x``, ``robot.y``, ``robot.z``, ``wrist.x``, ``wrist.z``, ``platform``), the
-gripper, lights, stations, and :meth:`World.advance_to` (or a :class:`~pinsert.clock.SimClock`
+gripper, lights, stations, and :meth:`World.advance_to` (or a :class:`~pinsert.base.clock.SimClock`
 it is attached to). Ground truth leaves it only through :mod:`pinsert.hal.sim.oracle`.
 
 Physics stepping. Axis motion is analytic (:class:`~pinsert.hal.sim.physics.AxisSim`), so
@@ -43,8 +43,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.connector import ConnectorLayout, load_connector
-from pinsert.errors import ConfigError, DeviceFault, HalError, SafetyStop
+from pinsert.base.errors import ConfigError, DeviceFault, HalError, SafetyStop
 from pinsert.hal.interfaces import BeamEvents, FixtureState, GripperState, MotionState
 from pinsert.hal.sim.faults import Fault, parse_fault, parse_faults
 from pinsert.hal.sim.params import AxisParams, SimParams
@@ -63,6 +62,7 @@ from pinsert.hal.sim.render import (
     PinState,
     Scene,
 )
+from pinsert.perception.connector import ConnectorLayout, load_connector
 
 log = logging.getLogger(__name__)
 
@@ -305,7 +305,7 @@ class World:
     Args:
         params: Every number of the cell.
         seed: The run's seed.
-        clock: A :class:`~pinsert.clock.SimClock` to follow (optional; see :meth:`attach`).
+        clock: A :class:`~pinsert.base.clock.SimClock` to follow (optional; see :meth:`attach`).
     """
 
     def __init__(self, params: SimParams, seed: int = 0, clock: Any = None) -> None:
@@ -410,7 +410,7 @@ class World:
         Raises:
             ConfigError: the config is wrong (file:line).
         """
-        from pinsert import yamlio
+        from pinsert.base import yamlio
         from pinsert.hal.cellconfig import read_cell_config
         from pinsert.hal.sim.params import parse_sim_params, to_locdict
 

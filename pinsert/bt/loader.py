@@ -49,10 +49,11 @@ from py_trees.parsers.behaviour_tree_xml import add_new_key_to_remapping_table, 
 from py_trees.ports import PortsMixin
 from py_trees.ports_utils import is_instance_of_type, sanitize_name_for_blackboard_use
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, Location, PinsertError
-from pinsert.registry import SKILLS, Registry, RegistryError
-from pinsert.yamlio import LocDict, LocList, did_you_mean, kind
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, Location, PinsertError
+from pinsert.base.registry import Registry, RegistryError
+from pinsert.base.yamlio import LocDict, LocList, did_you_mean, kind
+from pinsert.bt.registry import SKILLS
 
 log = logging.getLogger(__name__)
 

@@ -14,7 +14,7 @@ Every trial has its own seed, derived from the run's seed and the trial's index
 
 :func:`run_trials` writes ``trials.csv`` (one row a trial), ``summary.json`` (the keys of
 :func:`summarise`) and PNG plots of error and success against each varied quantity
-(:mod:`pinsert.trials_plot`). Trials run in parallel over processes, or on a Dask
+(:mod:`pinsert.app.trials_plot`). Trials run in parallel over processes, or on a Dask
 distributed cluster (``scheduler="tcp://host:port"``; needs ``pip install 'pinsert[cluster]'``).
 The trials never influence what the skills know: only the run report reads the oracle.
 """
@@ -39,11 +39,12 @@ from typing import Any
 
 import numpy as np
 
-from pinsert.errors import ConfigError, PinsertError
+from pinsert.base.errors import ConfigError, PinsertError
+from pinsert.base.resources import SOURCE_ROOT
 
 log = logging.getLogger(__name__)
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = SOURCE_ROOT
 """The project's root (trees/ and configs/ live here in a checkout)."""
 
 FORCE_LIMIT_N = 10.0
@@ -377,7 +378,7 @@ def _run_trial(spec: TrialSpec) -> dict[str, Any]:
 def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: bool) -> dict[str, Any]:
     import py_trees
 
-    from pinsert.jobs import run_job
+    from pinsert.app.jobs import run_job
 
     row: dict[str, Any] = {c: "" for c in CSV_COLUMNS}
     row.update(index=spec.index, seed=spec.seed, hole=spec.hole, **spec.values)
@@ -505,7 +506,7 @@ def summarise_csv(path: Path, out_dir: Path, *, plots: bool = True) -> dict[str,
     summary = summarise(rows)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     if plots:
-        from pinsert.trials_plot import plot_trials
+        from pinsert.app.trials_plot import plot_trials
 
         plot_trials(rows, vary, out_dir)
     return summary
@@ -675,7 +676,7 @@ def run_trials(
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     files = [str(out / "trials.csv"), str(out / "summary.json")]
     if plots:
-        from pinsert.trials_plot import plot_trials
+        from pinsert.app.trials_plot import plot_trials
 
         files += [str(p) for p in plot_trials(rows, names, out)]
     failed = sorted((r for r in rows if r["outcome"] != "inserted"), key=lambda r: int(r["index"]))

@@ -37,8 +37,8 @@ from typing import Any, ClassVar
 from py_trees.common import Status
 from py_trees.ports import BehaviourWithPorts, PortInformation
 
-from pinsert.clock import Clock
-from pinsert.errors import ConfigError
+from pinsert.base.clock import Clock
+from pinsert.base.errors import ConfigError
 
 __all__ = ["REQUIRED", "Param", "PortInformation", "Skill", "Status"]
 

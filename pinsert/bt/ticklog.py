@@ -36,12 +36,12 @@ from typing import IO, TYPE_CHECKING, Any
 import py_trees
 from py_trees.common import Status
 
-from pinsert.errors import ConfigError, Location
-from pinsert.loader import ForEach, Guard, Timeout
+from pinsert.base.errors import ConfigError, Location
+from pinsert.bt.loader import ForEach, Guard, Timeout
 
 if TYPE_CHECKING:
-    from pinsert.loader import NodeInfo
-    from pinsert.runner import RunResult
+    from pinsert.bt.loader import NodeInfo
+    from pinsert.bt.runner import RunResult
 
 log = logging.getLogger(__name__)
 

@@ -29,9 +29,9 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.connector import ConnectorLayout
-from pinsert.errors import PinsertError
-from pinsert.geometry import GeometryError, apply_homography, fit_homography
+from pinsert.base.errors import PinsertError
+from pinsert.perception.connector import ConnectorLayout
+from pinsert.perception.geometry import GeometryError, apply_homography, fit_homography
 
 log = logging.getLogger(__name__)
 
@@ -611,7 +611,7 @@ class LedBlob:
         radius ``r_px`` but its contact point appears only ``vertical_ratio * r_px`` below the
         centre, ``vertical_ratio`` being the image length of a vertical segment over that of
         an equal segment across the line of sight there (``cos`` of the view's elevation; see
-        :func:`pinsert.geometry.vertical_ratio`, measured from the face homography).
+        :func:`pinsert.perception.geometry.vertical_ratio`, measured from the face homography).
         """
         return (self.centroid[0], self.centroid[1] + vertical_ratio * self.radius_px)
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.errors import PinsertError
+from pinsert.base.errors import PinsertError
 
 log = logging.getLogger(__name__)
 
@@ -409,7 +409,7 @@ def vertical_ratio(h: npt.ArrayLike, uv: Sequence[float] | FloatArray, principal
     length estimated with :func:`estimate_focal_px`, principal point at the image centre):
     the face normal's direction in the camera frame gives the angle between the vertical and
     the line of sight at ``uv``. Used to find the contact point of the round LED
-    (:meth:`pinsert.vision.LedBlob.contact`).
+    (:meth:`pinsert.perception.vision.LedBlob.contact`).
 
     Returns:
         The ratio, or ``nan`` when the focal length cannot be estimated.

@@ -12,7 +12,7 @@ from typing import Any
 from py_trees import display
 from py_trees.common import Status
 
-from pinsert.ticklog import TickLogData, TickState
+from pinsert.bt.ticklog import TickLogData, TickState
 
 _SYMBOLS = {
     "sequence": "{-}",

@@ -17,7 +17,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from pinsert.errors import ConfigError, HalError, PinsertError
+from pinsert.base.errors import ConfigError, HalError, PinsertError
 from pinsert.hal.cellconfig import open_cell, read_cell_config
 from pinsert.hal.interfaces import Axis, Cell, MotionState
 

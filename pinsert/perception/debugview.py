@@ -15,8 +15,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.errors import PinsertError
-from pinsert.vision import Strip, Window
+from pinsert.base.errors import PinsertError
+from pinsert.perception.vision import Strip, Window
 
 log = logging.getLogger(__name__)
 

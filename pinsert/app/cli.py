@@ -18,12 +18,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, Location, PinsertError
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, Location, PinsertError
+from pinsert.base.resources import SOURCE_ROOT
 
 log = logging.getLogger(__name__)
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = SOURCE_ROOT
 """The project's root in a checkout (trees/ and configs/ live there)."""
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_BUG = 0, 1, 2, 3
@@ -53,7 +54,7 @@ def _err(text: str) -> None:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Check tree files; print every problem; 2 if any."""
-    from pinsert.loader import validate
+    from pinsert.bt.loader import validate
 
     bad = 0
     for f in args.files:
@@ -69,15 +70,15 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def _validate_job(path: Path) -> list[ConfigError]:
     """A job file: the job itself, then its tree with the inputs the job gives it."""
-    from pinsert.loader import validate
+    from pinsert.bt.loader import validate
 
     try:
-        jobs = importlib.import_module("pinsert.jobs")
+        jobs = importlib.import_module("pinsert.app.jobs")
         job = jobs.load_job(path)
     except ConfigError as exc:
         return list(exc.errors)
     except ModuleNotFoundError as exc:
-        if exc.name != "pinsert.jobs":
+        if exc.name != "pinsert.app.jobs":
             raise
         return [ConfigError("this is a harness job, and this pinsert cannot read jobs yet", Location(str(path)))]
     return validate(job.tree, inputs=job.tree_inputs())
@@ -89,14 +90,14 @@ def _validate_job(path: Path) -> list[ConfigError]:
 
 
 def _type_name(t: Any) -> str:
-    from pinsert.loader import type_name
+    from pinsert.bt.loader import type_name
 
     return type_name(t)
 
 
 def describe_skill(name: str, cls: Any) -> dict[str, Any]:
     """What ``pinsert skills --json`` prints for one skill."""
-    from pinsert.skill import REQUIRED
+    from pinsert.bt.skill import REQUIRED
 
     params = []
     for pname, p in getattr(cls, "PARAMETERS", {}).items():
@@ -136,7 +137,8 @@ def describe_skill(name: str, cls: Any) -> dict[str, Any]:
 
 def cmd_skills(args: argparse.Namespace) -> int:
     """List every registered skill."""
-    from pinsert.registry import SKILLS, RegistryError
+    from pinsert.base.registry import RegistryError
+    from pinsert.bt.registry import SKILLS
 
     described, failed = [], []
     for name in SKILLS.names():
@@ -205,11 +207,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _run_job(target: Path, args: argparse.Namespace) -> int:
     try:
-        jobs = importlib.import_module("pinsert.jobs")
+        jobs = importlib.import_module("pinsert.app.jobs")
     except ModuleNotFoundError as exc:
-        if exc.name != "pinsert.jobs":
+        if exc.name != "pinsert.app.jobs":
             raise
-        _err(f"pinsert: {target} is a harness job, and this pinsert cannot run jobs yet (no pinsert.jobs)")
+        _err(f"pinsert: {target} is a harness job, and this pinsert cannot run jobs yet (no pinsert.app.jobs)")
         return EXIT_BAD_INPUT
     if args.set:
         raise UsageError("--set gives tree inputs; a job supplies its tree's inputs itself")
@@ -229,11 +231,11 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
 
 
 def _run_tree(target: Path, args: argparse.Namespace, *, default_cell: bool) -> int:
-    from pinsert.clock import SimClock
-    from pinsert.loader import load_tree
-    from pinsert.runner import Runner
-    from pinsert.show import summary
-    from pinsert.ticklog import TickLog, read
+    from pinsert.base.clock import SimClock
+    from pinsert.bt.loader import load_tree
+    from pinsert.bt.runner import Runner
+    from pinsert.bt.show import summary
+    from pinsert.bt.ticklog import TickLog, read
 
     inputs = _parse_set(args.set)
     tree = load_tree(target, inputs=inputs)
@@ -301,8 +303,8 @@ def _run_tree(target: Path, args: argparse.Namespace, *, default_cell: bool) -> 
 
 def cmd_show(args: argparse.Namespace) -> int:
     """Summarise a tick log, or print the tree at one tick."""
-    from pinsert.show import render_tree, summary
-    from pinsert.ticklog import read
+    from pinsert.bt.show import render_tree, summary
+    from pinsert.bt.ticklog import read
 
     data = read(args.log)
     if args.tick is None:
@@ -318,13 +320,13 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 
 def cmd_hal(args: argparse.Namespace) -> int:
-    """``pinsert hal check CELL [--move]``: delegated to pinsert.halcheck."""
+    """``pinsert hal check CELL [--move]``: delegated to pinsert.app.halcheck."""
     try:
-        halcheck = importlib.import_module("pinsert.halcheck")
+        halcheck = importlib.import_module("pinsert.app.halcheck")
     except ModuleNotFoundError as exc:
-        if exc.name != "pinsert.halcheck":
+        if exc.name != "pinsert.app.halcheck":
             raise
-        _err("pinsert: 'hal check' is not available in this pinsert yet (no pinsert.halcheck)")
+        _err("pinsert: 'hal check' is not available in this pinsert yet (no pinsert.app.halcheck)")
         return EXIT_BAD_INPUT
     argv = [args.cell, "--seed", str(args.seed)] + (["--move"] if args.move else [])
     return int(halcheck.main(argv) or 0)
@@ -349,8 +351,8 @@ def _parse_only(text: str | None) -> list[int] | None:
 
 
 def cmd_trials(args: argparse.Namespace) -> int:
-    """Monte Carlo robustness trials on the simulated cell (pinsert.trials)."""
-    from pinsert import trials
+    """Monte Carlo robustness trials on the simulated cell (pinsert.app.trials)."""
+    from pinsert.app import trials
 
     if args.from_csv:
         src = Path(args.from_csv)

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from pinsert.clock import Clock
+from pinsert.base.clock import Clock
 
 log = logging.getLogger(__name__)
 
@@ -117,7 +117,7 @@ class Journal:
         """Save an annotated frame of a phase (one per phase per wire)."""
         if self.out_dir is None:
             return
-        from pinsert import debugview
+        from pinsert.perception import debugview
 
         cur = self.current
         prefix = f"wire{len(self.wires):02d}_hole{cur.hole}" if cur is not None else "setup"

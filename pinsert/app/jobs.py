@@ -27,14 +27,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError, PinsertError
-from pinsert.journal import Journal, WireEntry
+from pinsert.app.journal import Journal, WireEntry
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, PinsertError
+from pinsert.base.resources import SOURCE_ROOT
 
 log = logging.getLogger(__name__)
 
 SPEC = 1
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = SOURCE_ROOT
 """The project's root (trees/ and configs/ live here in a checkout)."""
 
 
@@ -211,11 +212,11 @@ def run_job(
     """
     import py_trees
 
+    from pinsert.bt.loader import load_tree
+    from pinsert.bt.runner import Runner
+    from pinsert.bt.ticklog import TickLog
     from pinsert.hal.cellconfig import open_cell
-    from pinsert.loader import load_tree
-    from pinsert.runner import Runner
-    from pinsert.safety import ForceWatchdog
-    from pinsert.ticklog import TickLog
+    from pinsert.hal.safety import ForceWatchdog
 
     job = load_job(job_path)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.

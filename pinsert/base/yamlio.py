@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from pinsert.errors import ConfigError, Location
+from pinsert.base.errors import ConfigError, Location
 
 T = TypeVar("T")
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Generic, TypeVar
 
-from pinsert.errors import PinsertError
-from pinsert.yamlio import did_you_mean
+from pinsert.base.errors import PinsertError
+from pinsert.base.yamlio import did_you_mean
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -127,15 +127,3 @@ def _describe(obj: Any) -> str:
     module = getattr(obj, "__module__", "?")
     qualname = getattr(obj, "__qualname__", type(obj).__name__)
     return f"{module}:{qualname}"
-
-
-def _builtin_skills() -> dict[str, str]:
-    from pinsert.skills import BUILTIN_SKILLS
-
-    return BUILTIN_SKILLS
-
-
-SKILLS: Registry[Any] = Registry("skill", group="pinsert.skills")
-"""Every skill a tree may name: the built-ins of :mod:`pinsert.skills` plus entry points."""
-for _name, _target in _builtin_skills().items():
-    SKILLS.add(_name, _target)

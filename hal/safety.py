@@ -11,7 +11,7 @@ import contextlib
 import logging
 from typing import Any
 
-from pinsert.errors import HalError
+from pinsert.base.errors import HalError
 
 log = logging.getLogger(__name__)
 

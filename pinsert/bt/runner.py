@@ -22,15 +22,15 @@ import py_trees
 from py_trees.common import Status
 from py_trees.ports import NoDataAvailable
 
-from pinsert.clock import Clock
-from pinsert.errors import PinsertError
-from pinsert.ticklog import TickLog
+from pinsert.base.clock import Clock
+from pinsert.base.errors import PinsertError
+from pinsert.bt.ticklog import TickLog
 
 log = logging.getLogger(__name__)
 
 Handler = Callable[["Runner"], None]
 """A pre- or post-tick handler: called with the runner; may call :meth:`Runner.request_stop`
-or raise a :class:`~pinsert.errors.PinsertError` (e.g. ``SafetyStop``) to end the run."""
+or raise a :class:`~pinsert.base.errors.PinsertError` (e.g. ``SafetyStop``) to end the run."""
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pinsert import yamlio
-from pinsert.errors import ConfigError
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
 
 SPEC = 1
 """The connector file format version this code reads."""

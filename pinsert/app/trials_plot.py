@@ -26,7 +26,7 @@ def plot_trials(rows: Sequence[dict[str, Any]], vary: Sequence[str], out_dir: Pa
     """Write ``error_vs_NAME.png`` and ``success_vs_NAME.png`` for each varied quantity.
 
     Args:
-        rows: Trial rows (:func:`pinsert.trials.run_trial`).
+        rows: Trial rows (:func:`pinsert.app.trials.run_trial`).
         vary: The varied quantities' names.
         out_dir: Where the PNGs go.
 
@@ -38,7 +38,7 @@ def plot_trials(rows: Sequence[dict[str, Any]], vary: Sequence[str], out_dir: Pa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pinsert.trials import VARIATIONS, wilson
+    from pinsert.app.trials import VARIATIONS, wilson
 
     written: list[Path] = []
     ok = [r["outcome"] == "inserted" for r in rows]

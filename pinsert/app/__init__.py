@@ -1,0 +1,1 @@
+"""The application: the command line, harness jobs and their records, trials, device checks."""

@@ -1,0 +1,1 @@
+"""Basics every layer uses: errors, clocks, YAML with locations, name registries."""

@@ -1,0 +1,1 @@
+"""Perception and geometry: image analysis, the grasp and camera geometry, connector layouts."""

@@ -37,6 +37,7 @@ import numpy.typing as npt
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
+from pinsert.hal.drivers.links import link_factory
 from pinsert.hal.interfaces import Device, ForceSample, ForceSensor
 
 log = logging.getLogger(__name__)
@@ -280,11 +281,12 @@ class CanForceSensor(ForceSensor):
 class CanForceBackend(Backend):
     """Opens ``canforce://INTERFACE/CHANNEL?sensor=N`` devices; one bus per interface/channel.
 
-    ``backends.canforce.emulator`` starts a force emulator
-    (:class:`~pinsert.hal.emulators.force_emulator.ForceEmulator`) on every channel a sensor
-    names: ``{world: true}`` publishes the simulated world's fingertip samples (``clock: sim``
-    only; the default then), otherwise a free-running emulator reads ``force`` (N, 0.0) with
-    ``noise`` (N, 0.05) at ``rate`` (Hz, 1000) on the wall clock.
+    ``backends.canforce.emulator`` starts a force emulator on every channel a sensor names,
+    through the device link registered as ``canforce`` in the entry point group
+    ``pinsert.hal.links`` (:func:`pinsert.hal.emulators.force_emulator.open_link`; the driver
+    never imports an emulator): ``{world: true}`` publishes the simulated world's fingertip
+    samples (``clock: sim`` only; the default then), otherwise a free-running emulator reads
+    ``force`` (N, 0.0) with ``noise`` (N, 0.05) at ``rate`` (Hz, 1000) on the wall clock.
     """
 
     def __init__(self, ctx: OpenContext) -> None:
@@ -296,32 +298,9 @@ class CanForceBackend(Backend):
         self._links: list[Any] = []
 
     def _start_emulator(self, interface: str, channel: str) -> None:
-        from pinsert.hal.emulators.force_emulator import ForceEmulator
-
-        cfg = self._emu_cfg
-        assert cfg is not None
-        yamlio.check_keys(cfg, ["world", "force", "noise", "rate"], "backends.canforce.emulator")
-        clock = self.ctx.clock
-        world = yamlio.get(cfg, "world", bool, bool(clock.simulated))
-        if world and not clock.simulated:
-            raise ConfigError("'backends.canforce.emulator.world' needs 'clock: sim'", cfg.where("world"))
-        rate = yamlio.get(cfg, "rate", float, 1000.0)
-        if world:
-            from pinsert.hal.emulators.world_link import WorldForceLink, sim_world
-
-            w = sim_world(self.ctx)
-            emu = ForceEmulator(channel, interface, noise=0.0, rate=1.0 / w.params.step)
-            self._links.append(WorldForceLink(w, emu, clock))
-        else:
-            emu = ForceEmulator(channel, interface, rate=rate, noise=yamlio.get(cfg, "noise", float, 0.05),
-                                seed=self.ctx.seed)
-            for n in emu.messages:
-                emu.set_force(n, yamlio.get(cfg, "force", float, 0.0))
-            if clock.simulated:
-                emu.bind(clock)
-            else:
-                emu.start()
-        self.emulators[(interface, channel)] = emu
+        link = link_factory("canforce")(self.ctx, interface, channel)
+        self._links.append(link)
+        self.emulators[(interface, channel)] = link.emulator
 
     def open(self, role: str, url: DeviceUrl) -> Device:
         """Open a force sensor."""
@@ -380,11 +359,10 @@ class CanForceBackend(Backend):
 
     def close(self) -> None:
         """Shut every bus down, then the emulators."""
-        for link in self._links:
-            link.close()
         for handle in self.buses.values():
             handle.close()
         self.buses.clear()
-        for emu in self.emulators.values():
-            emu.close()
+        for link in self._links:
+            link.close()
+        self._links.clear()
         self.emulators.clear()

@@ -168,3 +168,58 @@ class ForceEmulator:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+class ForceEmulatorLink:
+    """A force emulator started for the CAN driver (``backends.canforce.emulator``).
+
+    Attributes:
+        emulator: The :class:`ForceEmulator`.
+    """
+
+    def __init__(self, emulator: ForceEmulator, world_link: Any = None) -> None:
+        self.emulator = emulator
+        self._world_link = world_link
+
+    def close(self) -> None:
+        """Stop publishing, then close the emulator."""
+        if self._world_link is not None:
+            self._world_link.close()
+        self.emulator.close()
+
+
+def open_link(ctx: Any, interface: str, channel: str) -> ForceEmulatorLink:
+    """Start a force emulator on ``interface``/``channel`` (entry point ``canforce`` of ``pinsert.hal.links``).
+
+    ``backends.canforce.emulator``: ``{world: true}`` publishes the simulated world's fingertip
+    samples (``clock: sim`` only; the default then), otherwise a free-running emulator reads
+    ``force`` (N, 0.0) with ``noise`` (N, 0.05) at ``rate`` (Hz, 1000) on the wall clock.
+
+    Raises:
+        ConfigError: a wrong section, or ``world`` without ``clock: sim``.
+    """
+    from pinsert.base import yamlio
+    from pinsert.base.errors import ConfigError
+
+    cfg = yamlio.get(ctx.options, "emulator", yamlio.LocDict, None)
+    assert cfg is not None
+    yamlio.check_keys(cfg, ["world", "force", "noise", "rate"], "backends.canforce.emulator")
+    clock = ctx.clock
+    world = yamlio.get(cfg, "world", bool, bool(clock.simulated))
+    if world and not clock.simulated:
+        raise ConfigError("'backends.canforce.emulator.world' needs 'clock: sim'", cfg.where("world"))
+    rate = yamlio.get(cfg, "rate", float, 1000.0)
+    if world:
+        from pinsert.hal.emulators.world_link import WorldForceLink, sim_world
+
+        w = sim_world(ctx)
+        emu = ForceEmulator(channel, interface, noise=0.0, rate=1.0 / w.params.step)
+        return ForceEmulatorLink(emu, WorldForceLink(w, emu, clock))
+    emu = ForceEmulator(channel, interface, rate=rate, noise=yamlio.get(cfg, "noise", float, 0.05), seed=ctx.seed)
+    for n in emu.messages:
+        emu.set_force(n, yamlio.get(cfg, "force", float, 0.0))
+    if clock.simulated:
+        emu.bind(clock)
+    else:
+        emu.start()
+    return ForceEmulatorLink(emu)

@@ -1,0 +1,299 @@
+"""The GRBL controller: opening, the host-side API used by the devices, reset.
+
+One :class:`GrblController` per serial port, shared by every device on it; its wire (I/O
+thread, streaming, parsing) is :class:`~pinsert.hal.drivers.grbl_stream.GrblStream`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import re
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import serial
+
+from pinsert.base.errors import DeviceFault, DeviceNotFound, DeviceTimeout
+from pinsert.hal.drivers.grbl_codes import alarm_meaning, error_meaning
+from pinsert.hal.drivers.grbl_protocol import (
+    CYCLE_START,
+    FEED_HOLD,
+    JOG_CANCEL,
+    SOFT_RESET,
+    Status,
+    _Line,
+    _Motion,
+    _Owner,
+)
+from pinsert.hal.drivers.grbl_stream import GrblStream
+
+log = logging.getLogger("pinsert.hal.drivers.grbl")
+
+
+class GrblController(GrblStream):
+    """One GRBL controller on one serial port, shared by the devices on it.
+
+    Constructed as :class:`~pinsert.hal.drivers.grbl_stream.GrblStream` (port, ``baud``,
+    ``timeout``, ``poll_hz``, ``name``, ``opener``, ``clock``, ``pump``); :meth:`open` connects.
+    """
+
+    # -- opening -----------------------------------------------------------------------------
+
+    def open(self, *, home: bool = False, unlock: bool = False) -> None:
+        """Open the port, wait for the banner (soft-reset if none), read ``$$`` and ``$I``.
+
+        Raises:
+            DeviceNotFound: the port cannot be opened.
+            DeviceTimeout: the controller does not answer like GRBL.
+        """
+        try:
+            self._ser = self._opener(self.port, self.baud)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceNotFound(self.name, f"cannot open serial port '{self.port}': {exc}") from None
+        self.connected = True
+        self._running = True
+        if self.pump is None:
+            self._thread = threading.Thread(target=self._run, name=f"grbl-io {self.port}", daemon=True)
+            self._thread.start()
+        try:
+            self._handshake()
+            if self.alarm is not None or (self.status is not None and self.status.state == "Alarm"):
+                if home:
+                    self.command_sync("$H", timeout=max(self.timeout, 60.0))
+                elif unlock:
+                    self.command_sync("$X")
+                self._wait_status()
+                if self.status is not None and self.status.state != "Alarm":
+                    self.alarm = None
+                    self.fault = None
+        except BaseException:
+            self.close()
+            raise
+
+    def _wait(self, cond: Callable[[], bool], timeout: float) -> bool:
+        """Wait (wall time) until ``cond()``; pumping the lock-step link instead of sleeping."""
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                return False
+            if self.pump is not None:
+                self.pump()
+            else:
+                time.sleep(0.002)
+        return True
+
+    def _handshake(self) -> None:
+        first_wait = 0.02 if self.pump is not None else min(0.5, self.timeout)
+        if not self._wait(self._banner.is_set, first_wait):
+            self._expect_reset = True
+            self._write(SOFT_RESET)
+            if not self._wait(self._banner.is_set, self.timeout):
+                raise DeviceTimeout(
+                    self.name,
+                    f"no GRBL banner on '{self.port}' within {self.timeout:g} s after a soft reset "
+                    f"(is it a GRBL 1.1 controller, at {self.baud} baud?)",
+                )
+        self._expect_reset = False
+        for line in self.command_sync("$$"):
+            m = re.fullmatch(r"\$(\d+)=([-+]?\d*\.?\d+)", line)
+            if m:
+                self.settings[int(m.group(1))] = float(m.group(2))
+        for line in self.command_sync("$I"):
+            if line.startswith("[VER:"):
+                self.version = line[5:-1].split(":", 1)[0]
+            elif line.startswith("[OPT:"):
+                self.options = line[5:-1]
+        self._wait_status()
+
+    def _wait_status(self) -> None:
+        start = self._reports
+
+        def two_reports() -> bool:
+            if self.pump is not None:
+                self._last_poll = -1e9  # cell time stands still during set-up: ask at once
+            return self._reports > start + 1
+
+        if not self._wait(two_reports, self.timeout):
+            raise DeviceTimeout(self.name, f"no status report within {self.timeout:g} s")
+
+    def command_sync(self, text: str, timeout: float | None = None) -> list[str]:
+        """Send one line and wait for its ``ok`` (for set-up only, never in a tick).
+
+        Returns:
+            The lines the controller sent between the command and its ``ok``.
+
+        Raises:
+            DeviceFault: the controller answered ``error:N`` or raised an alarm.
+            DeviceTimeout: no answer in time.
+        """
+        line = _Line(text, None, sync=threading.Event())
+        with self._lock:
+            self._queue.append(line)
+        assert line.sync is not None
+        event = line.sync
+        if not self._wait(event.is_set, timeout or self.timeout):
+            with self._lock:
+                if line in self._queue:
+                    self._queue.remove(line)
+            raise DeviceTimeout(self.name, f"no answer to '{text}' within {timeout or self.timeout:g} s")
+        last = line.reply[-1] if line.reply else ""
+        if last.startswith("error:"):
+            code = int(last[6:]) if last[6:].isdigit() else -1
+            raise DeviceFault(self.name, f"'{text}' refused: {last} ({error_meaning(code)})")
+        if last.startswith("ALARM:"):
+            code = int(last[6:]) if last[6:].isdigit() else -1
+            raise DeviceFault(self.name, f"'{text}': {last} ({alarm_meaning(code)})")
+        return line.reply[:-1]
+
+    # -- closing -----------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Cancel any jog, stop the I/O thread, close the port. Safe to call twice."""
+        if self._ser is not None and self.connected:
+            with contextlib.suppress(Exception):
+                self._write(JOG_CANCEL)
+        self._running = False
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        self._thread = None
+        if self._ser is not None:
+            with contextlib.suppress(Exception):
+                self._ser.close()
+            self._ser = None
+        self.connected = False
+
+    # -- host-side API used by the devices ---------------------------------------------------
+
+    def register(self, owner: _Owner) -> None:
+        """Attach a device so it learns of alarms and faults."""
+        self._owners.append(owner)
+
+    def on_status(self, listener: Callable[[Status], None]) -> None:
+        """Call ``listener(status)`` (in the I/O thread) for every status report."""
+        self._listeners.append(listener)
+
+    def check(self, owner: _Owner) -> None:
+        """Raise the pending fault for ``owner`` (the alarm, a refused line, a lost port)."""
+        if not self.connected:
+            raise DeviceFault(owner.name, f"serial port '{self.port}' lost ({self.fault or 'disconnected'})")
+        if self.alarm is not None:
+            raise DeviceFault(
+                owner.name, f"controller alarm ALARM:{self.alarm}: {alarm_meaning(self.alarm)}; call reset()"
+            )
+        if self.fault is not None:
+            raise DeviceFault(owner.name, f"{self.fault}; call reset()")
+        if owner.error is not None:
+            err, owner.error = owner.error, None
+            raise err
+        state = self.status.state if self.status is not None else ""
+        if state in ("Alarm", "Door", "Sleep") and not self._resetting:
+            why = {"Alarm": "locked in Alarm ('$H' homes, '$X' unlocks: call reset())",
+                   "Door": "safety door open", "Sleep": "asleep ($SLP); call reset()"}[state]
+            raise DeviceFault(owner.name, f"controller is {why}")
+
+    def faulted(self, owner: _Owner) -> bool:
+        """Whether ``owner`` is in FAULT."""
+        state = self.status.state if self.status else ""
+        return (
+            not self.connected
+            or self.alarm is not None
+            or self.fault is not None
+            or owner.error is not None
+            or self._resetting
+            or state in ("Alarm", "Door", "Sleep")
+        )
+
+    def send(
+        self, text: str, owner: _Owner | None, motion: _Motion | None = None, on_ok: Callable[[], None] | None = None
+    ) -> None:
+        """Queue a line for the I/O thread (never blocks); ``on_ok`` runs when it is acknowledged."""
+        with self._lock:
+            if motion is not None:
+                self._motions.append(motion)
+            self._queue.append(_Line(text, owner, motion, epoch=self._epoch, on_ok=on_ok))
+
+    def jog_cancel(self, owner: _Owner | None = None) -> None:
+        """Write the real-time jog cancel now and drop queued jogs.
+
+        GRBL's jog cancel stops every jog of the controller. With ``owner``, only that
+        device's motions are meant to stop: the others' jogs (absolute targets) are sent
+        again once the controller has stopped, so they still arrive.
+        """
+        with self._lock:
+            again: list[_Line] = []
+            for line in list(self._queue):
+                if line.motion is not None:
+                    self._queue.remove(line)
+                    if owner is not None and owner not in line.motion.owners:
+                        again.append(line)
+                    else:
+                        line.motion.cancelled = True
+                        line.motion.done = True
+            active = [m for m in self._motions if not m.done]
+            for m in active:
+                if owner is not None and owner not in m.owners and m.segmented:
+                    again = [x for x in again if x.motion is not m]
+                    m.sent_to = None  # resumes from wherever the cancel left it
+                    m.final_line = None
+                    m.acked_at_request = None
+                elif owner is not None and owner not in m.owners and m.text and all(x.motion is not m for x in again):
+                    again.insert(0, _Line(m.text, m.owners[0], m, epoch=self._epoch))
+                    m.acked_at_request = None
+                else:
+                    m.cancelled = True
+            if active or (self.status is not None and self.status.state == "Jog"):
+                self._cancel_at = self._requests
+            self._queue.extendleft(reversed(again))
+        self._write(JOG_CANCEL)
+
+    def write_realtime(self, data: bytes) -> None:
+        """Write real-time command bytes now (they bypass the line stream)."""
+        self._write(data)
+
+    def feed_hold(self) -> None:
+        """Real-time feed hold ``!``."""
+        self._write(FEED_HOLD)
+
+    def resume(self) -> None:
+        """Real-time cycle start / resume ``~``."""
+        self._write(CYCLE_START)
+
+    def reset(self) -> None:
+        """Clear an alarm or fault: soft reset when GRBL demands one, then ``$X`` (never blocks)."""
+        with self._lock:
+            if not self.connected:
+                return
+            self._epoch += 1
+            if self.need_reset:
+                self._expect_reset = True
+                self._banner.clear()
+                self._write(SOFT_RESET)
+                self.need_reset = False
+            self._resetting = True
+
+            def unlocked() -> None:
+                self._resetting = False
+
+            self._queue.append(_Line("$X", None, epoch=self._epoch, on_ok=unlocked))
+            self.alarm = None
+            self.fault = None
+            for o in self._owners:
+                o.error = None
+
+    def moving(self, owner: _Owner) -> bool:
+        """Whether a motion of ``owner`` is queued, in flight or not yet seen finished."""
+        with self._lock:
+            return any(owner in m.owners and not m.done for m in self._motions)
+
+    def cancelling(self) -> bool:
+        """Whether a jog cancel was sent and the controller has not reported Idle since."""
+        return self._cancel_at is not None
+
+    def describe(self) -> dict[str, Any]:
+        """Firmware and port."""
+        return {"firmware": f"Grbl {self.version}" if self.version else "Grbl", "port": self.port,
+                "options": self.options, "state": self.status.state if self.status else "?"}
+

@@ -1,0 +1,168 @@
+"""``grbl://emulator/NAME``: GRBL emulators started from a cell config, as device links.
+
+The GRBL driver reaches an emulator through the link factory :func:`open_link`, registered
+under the entry point group ``pinsert.hal.links`` as ``grbl`` (``pyproject.toml``), so the
+driver never imports an emulator. The emulator's section of the cell config is read here::
+
+    backends:
+      grbl:
+        emulators:
+          effector:
+            axes: {X: wrist.x, Z: wrist.z, Y: platform}   # GRBL letter: world axis ('-' flips)
+            pins: {P: beam1, Z: beam2}                      # status-report pins: beams
+            outputs: {flood: gripper, spindle: front_light}
+            settings: {10: 3}                               # GRBL $-settings of the emulator
+
+An emulator with ``axes``, ``pins`` or ``outputs`` is bound to the simulated world
+(``clock: sim`` only) and runs in lock-step with the cell clock
+(:class:`~pinsert.hal.emulators.world_link.Lockstep`); without, it runs free on the wall clock.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
+from pinsert.hal.cellconfig import DeviceUrl, OpenContext
+from pinsert.hal.emulators.grbl_emulator import GrblEmulator
+from pinsert.hal.emulators.world_link import Lockstep, WorldDrive, sim_world
+
+log = logging.getLogger(__name__)
+
+WORLD_AXES = ("robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z", "platform")
+OUTPUT_KINDS = ("spindle", "flood", "mist")
+OUTPUT_ROLES = ("gripper", "front_light", "back_light")
+PIN_LETTERS = "XYZPDHRS"
+KEYS = ["axes", "pins", "outputs", "settings"]
+
+
+class GrblEmulatorLink:
+    """A GRBL emulator as the GRBL driver's device link.
+
+    Attributes:
+        port: The pseudo-terminal the driver opens.
+        simulated: Whether the driver runs in lock-step with the cell's simulated clock.
+        emulator: The :class:`GrblEmulator`.
+        machine_limits: GRBL letter -> machine range of a world-bound axis.
+        origins: GRBL letter -> where the world's origin is in machine coordinates (a HAL
+            offset of ``sign * origin`` makes HAL positions the world's).
+        truth: The simulated world behind the devices (the run report's oracle), or None.
+    """
+
+    def __init__(self, emulator: GrblEmulator, clock: Any, world: Any, letters: dict[str, tuple[str, float]],
+                 origins: dict[str, float]) -> None:
+        self.emulator = emulator
+        self.port = emulator.port
+        self.simulated = bool(clock.simulated)
+        self._clock = clock
+        self.truth = world
+        self.origins = origins
+        self.machine_limits: dict[str, tuple[float, float]] = {}
+        for letter, (axis_name, sign) in letters.items():
+            lo, hi = world.axis_params[axis_name].limits
+            a, b = sorted((sign * lo - origins.get(letter, 0.0), sign * hi - origins.get(letter, 0.0)))
+            self.machine_limits[letter] = (a, b)
+        self._lockstep: Lockstep | None = None
+
+    def bind(self, controller: Any) -> None:
+        """Before the driver opens: in lock-step, the driver pumps the link instead of a thread."""
+        if self.simulated:
+            self._lockstep = Lockstep(controller, self.emulator, self._clock)
+            controller.pump = self._lockstep.pump
+
+    def start(self) -> None:
+        """After the driver opened: pump on every advance of the cell clock."""
+        if self._lockstep is not None:
+            self._lockstep.attach()
+
+    def close(self) -> None:
+        """Stop pumping and close the emulator."""
+        if self._lockstep is not None:
+            self._lockstep.close()
+        self.emulator.close()
+
+
+def emulator_config(ctx: OpenContext, name: str, url: DeviceUrl) -> yamlio.LocDict:
+    """The section ``backends.grbl.emulators.NAME`` (checked keys)."""
+    section = yamlio.get(ctx.options, "emulators", yamlio.LocDict, None)
+    if section is None or name not in section:
+        known = ", ".join(section or []) or "none"
+        raise url.error(f"no emulator '{name}' in backends.grbl.emulators (configured: {known})")
+    cfg = section[name]
+    if cfg is None:
+        cfg = yamlio.loads("{}", str(ctx.path))
+    if not isinstance(cfg, yamlio.LocDict):
+        raise ConfigError(f"'backends.grbl.emulators.{name}' must be a mapping", section.where(name))
+    yamlio.check_keys(cfg, KEYS, f"backends.grbl.emulators.{name}")
+    return cfg
+
+
+def _axes(cfg: yamlio.LocDict, what: str) -> dict[int, tuple[str, float]]:
+    axes_cfg = yamlio.get(cfg, "axes", yamlio.LocDict, None)
+    axes: dict[int, tuple[str, float]] = {}
+    for letter, world_axis in (axes_cfg or {}).items():
+        if letter not in "XYZ" or len(letter) != 1 or not isinstance(world_axis, str) \
+                or world_axis.lstrip("-") not in WORLD_AXES:
+            raise ConfigError(f"'{what}.axes' maps a GRBL letter X, Y or Z to a world axis "
+                              f"({', '.join(WORLD_AXES)}, '-' to flip), got {letter}: {world_axis}",
+                              axes_cfg.where(letter) if axes_cfg is not None else cfg.where())
+        axes["XYZ".index(letter)] = (world_axis.lstrip("-"), -1.0 if world_axis.startswith("-") else 1.0)
+    return axes
+
+
+def _pins_outputs_settings(cfg: yamlio.LocDict, what: str) -> tuple[dict[str, str], dict[str, str], dict[int, float]]:
+    pins = dict(yamlio.get(cfg, "pins", yamlio.LocDict, None) or {})
+    for letter, beam in pins.items():
+        if letter not in PIN_LETTERS or beam not in ("beam1", "beam2"):
+            raise ConfigError(f"'{what}.pins' maps a pin letter (P, D, ...) to beam1 or beam2, got {letter}: "
+                              f"{beam}", cfg.where("pins"))
+    outputs = dict(yamlio.get(cfg, "outputs", yamlio.LocDict, None) or {})
+    for kind, role in outputs.items():
+        if kind not in OUTPUT_KINDS or role not in OUTPUT_ROLES:
+            raise ConfigError(f"'{what}.outputs' maps spindle/flood/mist to {', '.join(OUTPUT_ROLES)}, got "
+                              f"{kind}: {role}", cfg.where("outputs"))
+    settings: dict[int, float] = {}
+    for key, value in (yamlio.get(cfg, "settings", yamlio.LocDict, None) or {}).items():
+        if not str(key).isdigit() or not isinstance(value, int | float):
+            raise ConfigError(f"'{what}.settings' maps GRBL setting numbers to numbers, got {key}: {value}",
+                              cfg.where("settings"))
+        settings[int(key)] = float(value)
+    return pins, outputs, settings
+
+
+def open_link(ctx: OpenContext, name: str, url: DeviceUrl) -> GrblEmulatorLink:
+    """Start the emulator ``backends.grbl.emulators.NAME`` and return its link (entry point ``grbl``).
+
+    Raises:
+        ConfigError: the section is missing or wrong, or a bound emulator without ``clock: sim``.
+    """
+    cfg = emulator_config(ctx, name, url)
+    what = f"backends.grbl.emulators.{name}"
+    axes = _axes(cfg, what)
+    pins, outputs, extra = _pins_outputs_settings(cfg, what)
+    settings: dict[int, float] = {110: 12000.0, 111: 12000.0, 112: 12000.0, 10: 3}
+    clock = ctx.clock
+    bound = bool(axes or pins or outputs)
+    if bound and not clock.simulated:
+        raise ConfigError(f"'{what}' is bound to the simulated world, which needs 'clock: sim'", cfg.where())
+    drive = None
+    world = None
+    letters: dict[str, tuple[str, float]] = {}
+    origins: dict[str, float] = {}
+    if bound:
+        world = sim_world(ctx)
+        for i, (axis_name, sign) in axes.items():
+            ap = world.axis_params[axis_name]
+            settings[110 + i] = ap.max_speed * 60.0
+            settings[120 + i] = ap.accel
+            settings[130 + i] = max(abs(ap.limits[0]), abs(ap.limits[1]))
+            letters["XYZ"[i]] = (axis_name, sign)
+        settings.update(extra)
+        drive = WorldDrive(world, axes, pins, outputs, settings.get(30, 1000.0))
+    else:
+        settings.update(extra)
+    emu = GrblEmulator(settings, io=drive, drive=drive if axes else None, start=not clock.simulated,
+                       boot=not clock.simulated)
+    return GrblEmulatorLink(emu, clock, world, letters, origins)

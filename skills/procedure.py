@@ -10,17 +10,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
-from pinsert.base.errors import ConfigError, HalError
-from pinsert.base.resources import SOURCE_ROOT
+from pinsert.base.errors import HalError
 from pinsert.bt.skill import Param, PortInformation, Status
 from pinsert.hal.interfaces import FixtureState, Frame, GripperState, MotionState, Vec3
 from pinsert.perception import geometry, vision
-from pinsert.perception.connector import ConnectorLayout, load_connector
+from pinsert.perception.connector import ConnectorLayout, find_connector
 from pinsert.skills.base import CellSkill, port
 from pinsert.skills.support import AxisTrack, ImageServo, ServoSettings, ServoState
 from pinsert.skills.types import GraspInfo, ImageGains, Reference, ServoPoint
@@ -40,23 +37,9 @@ __all__ = [
     "SidestepToHole",
 ]
 
-CONNECTOR_DIRS = [Path("configs/connectors")]
-"""Where connector names are looked up (relative to the working directory, then the package's)."""
-
-
-@lru_cache(maxsize=32)
 def resolve_connector(name_or_path: str) -> ConnectorLayout:
-    """Load a connector layout by file path or by name (``configs/connectors/NAME.yaml``)."""
-    p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") and p.exists():
-        return load_connector(p)
-    here = SOURCE_ROOT / "configs" / "connectors"
-    for d in [*CONNECTOR_DIRS, here]:
-        candidate = d / f"{name_or_path}.yaml"
-        if candidate.exists():
-            return load_connector(candidate)
-    raise ConfigError(f"unknown connector '{name_or_path}': no file {name_or_path}.yaml in configs/connectors/")
-
+    """The layout of a connector type or file (:func:`pinsert.perception.connector.find_connector`)."""
+    return find_connector(name_or_path)
 
 
 # --------------------------------------------------------------------------------------

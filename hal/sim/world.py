@@ -62,7 +62,7 @@ from pinsert.hal.sim.render import (
     PinState,
     Scene,
 )
-from pinsert.perception.connector import ConnectorLayout, load_connector
+from pinsert.perception.connector import ConnectorLayout, find_connector
 
 log = logging.getLogger(__name__)
 
@@ -946,18 +946,9 @@ class World:
 
     # ------------------------------------------------------------------ stations
     def layout(self, connector: str) -> ConnectorLayout:
-        """The layout of a connector type (``connectors_dir/<type>.yaml``, or a layout file's path)."""
+        """The layout of a connector type or file (:func:`pinsert.perception.connector.find_connector`)."""
         if connector not in self._layouts:
-            path = Path(self.params.connectors_dir) / f"{connector}.yaml"
-            if connector.endswith((".yaml", ".yml")) and Path(connector).is_file():
-                path = Path(connector)
-            if not path.is_file():
-                known = sorted(p.stem for p in Path(self.params.connectors_dir).glob("*.yaml"))
-                raise ConfigError(
-                    f"unknown connector type '{connector}'; known in {self.params.connectors_dir}: "
-                    + (", ".join(known) or "none")
-                )
-            self._layouts[connector] = load_connector(path)
+            self._layouts[connector] = find_connector(connector)
         return self._layouts[connector]
 
     def load_connector(self, connector: str) -> None:

@@ -28,14 +28,13 @@ from pathlib import Path
 from typing import Any
 
 from pinsert.app.journal import Journal, WireEntry
-from pinsert.base import yamlio
+from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, PinsertError
-from pinsert.base.resources import SOURCE_ROOT
+from pinsert.perception.connector import find_connector
 
 log = logging.getLogger(__name__)
 
 SPEC = 1
-ROOT = SOURCE_ROOT
 """The project's root (trees/ and configs/ live here in a checkout)."""
 
 
@@ -86,21 +85,12 @@ def load_job(path: str | Path) -> Job:
                           d.where("pinsert_job"))
     name = yamlio.get(d, "job", str)
     connector = yamlio.get(d, "connector", str)
-    local = (p.parent / connector)
-    if connector.endswith((".yaml", ".yml")):
-        if not local.exists():
-            raise ConfigError(f"connector layout file '{connector}' not found (relative to the job)",
-                              d.where("connector"))
-        connector = str(local.resolve())
-    else:
-        from pinsert.skills.procedure import resolve_connector
-
-        try:
-            resolve_connector(connector)
-        except ConfigError as exc:
-            raise ConfigError(exc.message, d.where("connector")) from None
+    local = p.parent / connector
+    if connector.endswith((".yaml", ".yml")) and local.is_file():
+        connector = str(local.resolve())  # a layout file beside the job
+    layout = find_connector(connector, d.where("connector"))
     tree_rel = yamlio.get(d, "tree", str, "")
-    tree = (p.parent / tree_rel).resolve() if tree_rel else ROOT / "trees" / "harness.yaml"
+    tree = (p.parent / tree_rel).resolve() if tree_rel else resources.find("tree", "harness")
     if not tree.exists():
         raise ConfigError(f"tree file '{tree_rel or tree}' not found", d.where("tree"))
     pin = yamlio.get(d, "pin", yamlio.LocDict)
@@ -112,9 +102,6 @@ def load_job(path: str | Path) -> Job:
     raw = yamlio.get(d, "wires", yamlio.LocList)
     if not raw:
         raise ConfigError("a job needs at least one wire", d.where("wires"))
-    from pinsert.skills.procedure import resolve_connector
-
-    layout = resolve_connector(connector)
     wires: list[Wire] = []
     seen: set[int] = set()
     for i, item in enumerate(raw):
@@ -221,7 +208,7 @@ def run_job(
     job = load_job(job_path)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
     py_trees.blackboard.Blackboard.clear()
-    cell_file = Path(cell_path) if cell_path else ROOT / "configs" / "cells" / "sim.yaml"
+    cell_file = Path(cell_path) if cell_path else resources.find("cell", "sim")
     out = Path(out_dir) if out_dir else Path("runs") / f"{job.name}-seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
     tree = load_tree(job.tree, inputs=job.tree_inputs())

@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pinsert.base import yamlio
-from pinsert.base.errors import ConfigError
+from pinsert.base import resources, yamlio
+from pinsert.base.errors import ConfigError, Location
 
 SPEC = 1
 """The connector file format version this code reads."""
@@ -138,3 +138,17 @@ def load_connector(path: str | Path) -> ConnectorLayout:
             d.where("reference_touch"),
         )
     return layout
+
+
+def find_connector(name_or_path: str | Path, location: Location | None = None) -> ConnectorLayout:
+    """The layout of a connector type or file, found on pinsert's search path.
+
+    This is the one lookup every part of pinsert uses (skills, jobs, the simulated cell): a
+    layout file's path, or a type name found as ``configs/connectors/NAME.yaml`` in the project
+    folder, then ``PINSERT_PATH``, then the installed defaults (:mod:`pinsert.base.resources`).
+
+    Raises:
+        ConfigError: nothing found (the folders searched and the known types are named), or the
+            file is not a valid layout.
+    """
+    return load_connector(resources.find("connector", name_or_path, location))

@@ -1,6 +1,7 @@
 """Every shipped tree builds to the wiring recorded in ``tests/fixtures/wiring/``.
 
-Automatic remaps and typed ports must change no key. The snapshot of a tree lists, depth first, each node's class and name, the blackboard key
+Automatic remaps and typed ports must change no key. The snapshot of a tree lists, depth
+first, each node's class and name, the blackboard key
 each of its ports resolves to, and the constants the loader writes. Node ids (which appear in
 py_trees' default storage keys and in the keys of port constants) are replaced by ``<id>``.
 

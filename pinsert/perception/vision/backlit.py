@@ -1,0 +1,381 @@
+"""The back-lit frame: the connector's face, its holes and registration mark, their numbering.
+
+:func:`analyse_backlit` runs four stages: the face (the dark region in the bright back-lit
+surroundings), the bright blobs inside it, the candidates for holes and for the mark, and
+the numbering (:mod:`._numbering`: layout hypotheses, then a homography fitted and refined).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from pinsert.perception.connector import ConnectorLayout
+from pinsert.perception.geometry import apply_homography
+from pinsert.perception.vision._common import (
+    FloatArray,
+    Image,
+    Point,
+    Window,
+    _check_image,
+    _median,
+    _noise_sigma,
+    _percentile_u8,
+    _roi,
+)
+from pinsert.perception.vision._numbering import _layout_triplets, _refine, _score_hypotheses
+
+BoolArray = npt.NDArray[np.bool_]
+_Match = tuple[FloatArray, dict[int, int], float, Point | None]
+"""A numbering: homography, layout index -> blob index, rotation (deg), mark centroid."""
+
+
+@dataclass(frozen=True)
+class HoleAnalysis:
+    """What a back-lit frame shows of the connector.
+
+    Attributes:
+        ok: Whether the analysis succeeded (``reason`` says why not).
+        reason: Empty when ``ok``; otherwise what went wrong, for a log or a recovery.
+        window: Bounding box of the connector face's image.
+        found: Sub-pixel centroid ``(x, y)`` of every hole that was seen, by hole number.
+        missing: Hole numbers expected but not seen (occluded by wires, dark): reported, not
+            guessed; their positions are in ``predicted``.
+        mark: Centroid of the registration mark, or ``None`` if it was not seen.
+        homography: Layout ``(u, v)`` mm -> image px, 3 x 3 (``None`` when not ``ok``).
+        predicted: Image position of every hole from the homography, by hole number.
+        residual_px: RMS distance of found centroids from their predictions.
+        rotation_deg: Rough rotation of the layout in the image, degrees (diagnostic).
+    """
+
+    ok: bool
+    reason: str = ""
+    window: Window | None = None
+    found: dict[int, Point] = field(default_factory=dict)
+    missing: tuple[int, ...] = ()
+    mark: Point | None = None
+    homography: FloatArray | None = None
+    predicted: dict[int, Point] = field(default_factory=dict)
+    residual_px: float = math.nan
+    rotation_deg: float = math.nan
+
+
+@dataclass(frozen=True)
+class _Blob:
+    x: float
+    y: float
+    mass: float
+    peak: float
+    dark_edge: bool
+
+
+def _blob_centroid(
+    img: Image, x0: int, y0: int, bw: int, bh: int, sigma: float = 0.0, margin: int = 2
+) -> _Blob | None:
+    """Background-subtracted intensity centroid of a bright blob in its grown bounding box."""
+    h, w = img.shape
+    c0, r0 = max(x0 - margin, 0), max(y0 - margin, 0)
+    c1, r1 = min(x0 + bw + margin, w), min(y0 + bh + margin, h)
+    a = img[r0:r1, c0:c1].astype(np.float64)
+    if a.shape[0] < 3 or a.shape[1] < 3:
+        return None
+    border = np.concatenate([a[0], a[-1], a[1:-1, 0], a[1:-1, -1]])
+    bg = _median(border)
+    # Something much darker than the face at the blob's edge: a wire passing in front.
+    dark_edge = int(np.count_nonzero((border < 0.6 * bg) & (border < bg - 4.0 * sigma))) >= 2
+    peak = float(a.max()) - bg
+    if peak <= 0:
+        return None
+    # Weights above a fifth of the blob's height: the faint chamfer crescent that the front
+    # light puts on one side of a hole stays below it, and a symmetric blob stays unbiased
+    # (0.15-0.2 gave the smallest errors in the simulated cell, 0.5 about twice as large).
+    wts = a - (bg + 0.2 * peak)
+    np.clip(wts, 0.0, None, out=wts)
+    m = float(wts.sum())
+    if m <= 0:
+        return None
+    cx = float(wts.sum(axis=0) @ np.arange(c0, c1)) / m
+    cy = float(wts.sum(axis=1) @ np.arange(r0, r1)) / m
+    area = float(np.clip((a - bg) / peak, 0.0, 1.0).sum())
+    return _Blob(cx, cy, area, peak, dark_edge)
+
+
+@dataclass(frozen=True)
+class _Face:
+    """The face's dark region: its bounding box (frame coordinates), mask and width."""
+
+    window: Window
+    inside: BoolArray
+    width: int
+
+
+def _find_face(img: Image, off_x: int, off_y: int) -> _Face | str:
+    """The largest dark region of the frame (Otsu threshold), or why there is none."""
+    thr, _ = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    dark = (img < thr).astype(np.uint8)
+    contours, _ = cv2.findContours(dark, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return "no connector: no dark face in the back-lit frame"
+    face = max(contours, key=cv2.contourArea)
+    if cv2.contourArea(face) < 400:
+        return "no connector: the dark region is too small for a face"
+    fx, fy, fw, fh = cv2.boundingRect(face)
+    window = Window(float(fx + off_x), float(fy + off_y), float(fx + fw - 1 + off_x), float(fy + fh - 1 + off_y))
+    filled = np.zeros_like(dark)
+    cv2.drawContours(filled, [face], -1, 1, thickness=-1)
+    return _Face(window, filled > 0, fw)
+
+
+def _bright_blobs(img: Image, face: _Face) -> list[_Blob]:
+    """Bright blobs inside the face: holes, the mark, fragments of partly covered holes.
+
+    A horizontal top-hat (wider than the mark) takes away the face's own level and gradient.
+    """
+    inside = face.inside
+    k = max(15, face.width // 8) | 1
+    tophat = cv2.morphologyEx(img, cv2.MORPH_TOPHAT, np.ones((1, k), np.uint8))
+    sigma = _noise_sigma(img.astype(np.int16))
+    th_vals = np.asarray(tophat[inside], dtype=np.uint8)  # a top-hat of 8-bit data is 8-bit
+    top = _percentile_u8(th_vals, (99.5,))[0] if th_vals.size else 0.0
+    hole_thr = max(0.3 * top, 6.0 * sigma, 3.0)
+    bright = ((tophat > hole_thr) & inside).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=8)
+    blobs: list[_Blob] = []
+    for i in range(1, n):
+        x0, y0, bw, bh, area = (int(v) for v in stats[i])
+        if area < 3:
+            continue
+        b = _blob_centroid(img, x0, y0, bw, bh, sigma)
+        if b is not None:
+            blobs.append(b)
+    return blobs
+
+
+@dataclass
+class _Candidates:
+    """The blobs sorted into hole candidates (``hp``, indices ``hole_idx``) and a mark candidate."""
+
+    blobs: list[_Blob]
+    all_pts: FloatArray
+    rel: FloatArray
+    mark_idx: list[int]
+    hole_idx: npt.NDArray[np.intp]
+    hp: FloatArray
+    nn: FloatArray
+    tol: float
+    clean: list[int] = field(default_factory=list)
+    anchors: list[int] = field(default_factory=list)
+
+
+def _candidates(blobs: list[_Blob], layout: ConnectorLayout) -> _Candidates | str:
+    """Hole and mark candidates among the blobs, the matching tolerance and the anchors."""
+    pts = np.array([[b.x, b.y] for b in blobs])
+    masses = np.array([b.mass for b in blobs])
+    hole_area = math.pi * layout.hole_diameter**2 / 4.0
+    mark_ratio = layout.mark_size[0] * layout.mark_size[1] / hole_area
+    # Mark candidate: the blob whose size relative to the median blob is nearest the layout's
+    # mark-to-hole area ratio; blobs far bigger than any feature (lit background seen through
+    # a gap) are dropped.
+    med = _median(masses)
+    rel = masses / max(med, 1e-9)
+    mark_idx: list[int] = []
+    if mark_ratio > 1.4 and len(blobs) > 3:
+        fit = np.abs(np.log(np.maximum(rel, 1e-9) / mark_ratio))
+        cand = int(np.argmin(fit))
+        if fit[cand] < math.log(1.6):
+            mark_idx = [cand]
+    limit = 1.6 * max(mark_ratio, 1.0)
+    hole_idx = np.array([i for i in range(len(blobs)) if i not in mark_idx and rel[i] < limit])
+    if hole_idx.size < 3:
+        return f"too few bright holes in the face ({hole_idx.size})"
+    hp = pts[hole_idx]
+    nn = np.linalg.norm(hp[:, None] - hp[None], axis=-1)
+    np.fill_diagonal(nn, np.inf)
+    tol = 0.35 * _median(nn.min(axis=1))
+    # Anchors: clean blobs (no wire at their edge, normal size), most central first.
+    rel_h = rel[hole_idx]
+    clean = [j for j in range(len(hp)) if not blobs[int(hole_idx[j])].dark_edge and 0.6 < rel_h[j] < 1.6]
+    centre_h = np.median(hp, axis=0)
+    anchors = sorted(clean, key=lambda j: float(np.hypot(*(hp[j] - centre_h))))
+    return _Candidates(blobs, pts, rel, mark_idx, hole_idx, hp, nn, tol, clean, anchors)
+
+
+class _Numbering:
+    """Matches the layout to the hole candidates: by hypotheses, or from a prior homography."""
+
+    def __init__(self, cand: _Candidates, layout: ConnectorLayout, shape: tuple[int, int], off: tuple[int, int]):
+        self.c = cand
+        self.off = off
+        lay_uv = np.array([[h.u, h.v] for h in layout.holes])
+        self.lay_uv = lay_uv
+        self.lay_h = np.c_[lay_uv, np.ones(len(lay_uv))]
+        self.n_holes = len(layout.numbers)
+        self.mark_uv = np.array(layout.mark, dtype=float)
+        self.src = _layout_triplets(tuple((float(u), float(v)) for u, v in lay_uv))
+        hp = cand.hp
+        marker = np.full(shape, 255, np.uint8)
+        hh, ww = shape
+        rows = np.clip(np.round(hp[:, 1]).astype(int), 0, hh - 1)
+        marker[rows, np.clip(np.round(hp[:, 0]).astype(int), 0, ww - 1)] = 0
+        self.dist = np.asarray(cv2.distanceTransform(marker, cv2.DIST_L2, cv2.DIST_MASK_PRECISE), dtype=np.float32)
+        masses = np.array([b.mass for b in cand.blobs])
+        self.masses_h = masses[cand.hole_idx]
+        self.dark_edges = [cand.blobs[i].dark_edge for i in cand.hole_idx]
+
+    def attempt(self, mark_pt: FloatArray | None) -> _Match | str:
+        """The best hypothesis over up to four anchors, refined."""
+        c = self.c
+        best_score = -np.inf
+        current: FloatArray | None = None
+        rotation = math.nan
+        for j0 in c.anchors[:4]:
+            hyp = _score_hypotheses(c.hp, c.nn, j0, self.src, self.lay_h, self.dist, c.tol, self.mark_uv, mark_pt)
+            if hyp is None:
+                continue
+            sc, pr, rt = hyp
+            if sc > best_score:
+                best_score, current, rotation = sc, pr, rt
+            if sc >= 4.0 * 0.8 * len(c.clean) - 3.0:
+                break
+        if current is None:
+            return "cannot match the bright blobs to the layout"
+        return self.refined(current, rotation)
+
+    def refined(self, start: FloatArray, rotation: float) -> _Match | str:
+        """Fit and re-match from predicted hole images ``start``; look for the mark where the fit puts it."""
+        c = self.c
+        hmat, matched = _refine(start, c.hp, self.masses_h, self.dark_edges, self.lay_uv, self.lay_h, c.tol)
+        if hmat is None or len(matched) < 4:
+            return f"too few holes matched to the layout ({len(matched)} of {self.n_holes})"
+        # The mark: an unmatched blob, bigger than a hole, where the homography puts the mark.
+        pm_img = apply_homography(hmat, self.mark_uv)[0]
+        used = {int(c.hole_idx[j]) for j in matched.values()}
+        mark: Point | None = None
+        best_d = max(4.0, 0.5 * c.tol)
+        for i in range(len(c.blobs)):
+            if i in used or c.rel[i] < 1.3:
+                continue
+            dmk = float(np.hypot(*(c.all_pts[i] - pm_img)))
+            if dmk < best_d:
+                best_d = dmk
+                mark = (float(c.all_pts[i, 0] + self.off[0]), float(c.all_pts[i, 1] + self.off[1]))
+        return hmat, matched, rotation, mark
+
+    def best(self, prior: npt.ArrayLike | None) -> _Match | str:
+        """From the prior if it holds, else by hypotheses (with the mark candidate, then without)."""
+        c = self.c
+        off_x, off_y = self.off
+        mark_pt = c.all_pts[c.mark_idx[0]] if c.mark_idx else None
+        result: _Match | str = "no prior"
+        if prior is not None:
+            start = np.asarray(prior, dtype=float)
+            if off_x or off_y:
+                start = np.array([[1.0, 0.0, -off_x], [0.0, 1.0, -off_y], [0.0, 0.0, 1.0]]) @ start
+            result = self.refined(apply_homography(start, self.lay_uv), math.nan)
+        if isinstance(result, str):
+            result = self.attempt(mark_pt)
+        if mark_pt is not None and (isinstance(result, str) or result[3] is None):
+            # The mark candidate was not confirmed by the fit: number the holes by the nominal rotation.
+            alt = self.attempt(None)
+            if not isinstance(alt, str) and (isinstance(result, str) or len(alt[1]) >= len(result[1])):
+                result = alt
+        return result
+
+
+def analyse_backlit(
+    image: Image,
+    layout: ConnectorLayout,
+    *,
+    expected: Window | None = None,
+    prior: npt.ArrayLike | None = None,
+) -> HoleAnalysis:
+    """Analyse a back-lit frame: connector window, holes, registration mark, numbering.
+
+    The face is the dark region in the bright back-lit surroundings (Otsu threshold, wires
+    removed by a horizontal opening); holes are the bright blobs inside it, located by
+    background-subtracted intensity centroids. The layout is matched to the blobs by a
+    search over the in-plane rotation (the face's image moments give the rest of a first
+    affine guess), the registration mark (the largest bright blob that is not a hole)
+    resolving the layout's symmetry; then a homography is fitted from the matched holes and
+    the matching is repeated with it. Holes whose blob is much fainter than the others
+    (partly covered by a wire) are reported missing and left out of the fit.
+
+    Args:
+        image: Back-lit grey frame.
+        layout: The connector's layout.
+        expected: Where the connector should be (searched with a margin), if known.
+        prior: The face homography of an earlier analysis of the same connector (layout mm
+            -> image px), e.g. from before wires were inserted. The blobs are then matched to
+            its predictions first, which stays reliable when wires hide many holes; the
+            search below is the fall-back.
+
+    Returns:
+        The analysis (``ok`` False with a ``reason`` when it cannot be done).
+    """
+    img = _check_image(image)
+    off_x = off_y = 0
+    if expected is not None:
+        img, off_x, off_y = _roi(img, expected.grown(10))
+    lo, hi = _percentile_u8(img[::2, ::2], (1.0, 99.5))
+    if hi < 20 or hi - lo < 12:
+        return HoleAnalysis(False, f"dark or flat frame (grey levels {lo:.0f}..{hi:.0f})")
+    face = _find_face(img, off_x, off_y)
+    if isinstance(face, str):
+        return HoleAnalysis(False, face)
+    blobs = _bright_blobs(img, face)
+    if len(blobs) < 3:
+        return HoleAnalysis(False, f"too few bright holes in the face ({len(blobs)})", window=face.window)
+    cand = _candidates(blobs, layout)
+    if isinstance(cand, str):
+        return HoleAnalysis(False, cand, window=face.window)
+    numbering = _Numbering(cand, layout, img.shape, (off_x, off_y))
+    result = numbering.best(prior)
+    if isinstance(result, str):
+        return HoleAnalysis(False, result, window=face.window)
+    return _analysis(result, cand.hp, numbering.lay_uv, layout, (off_x, off_y))
+
+
+def _analysis(
+    result: _Match, pts: FloatArray, lay_uv: FloatArray, layout: ConnectorLayout, off: tuple[int, int]
+) -> HoleAnalysis:
+    """The analysis of a numbering, in frame coordinates."""
+    hmat, matched, rotation, mark = result
+    off_x, off_y = off
+    numbers = layout.numbers
+    if off_x or off_y:
+        hmat = np.array([[1.0, 0.0, off_x], [0.0, 1.0, off_y], [0.0, 0.0, 1.0]]) @ hmat
+    predicted_all = apply_homography(hmat, lay_uv)
+    found = {numbers[k]: (float(pts[j, 0] + off_x), float(pts[j, 1] + off_y)) for k, j in sorted(matched.items())}
+    res = np.array([np.hypot(*(np.array(found[numbers[k]]) - predicted_all[k])) for k in matched])
+    missing = tuple(numbers[k] for k in range(len(numbers)) if k not in matched)
+    window = _face_window(hmat, layout)
+    reason = "" if mark is not None else "registration mark not seen: numbering from the nominal rotation"
+    return HoleAnalysis(
+        ok=True,
+        reason=reason,
+        window=window,
+        found=found,
+        missing=missing,
+        mark=mark,
+        homography=hmat,
+        predicted={numbers[k]: (float(p[0]), float(p[1])) for k, p in enumerate(predicted_all)},
+        residual_px=float(np.sqrt((res**2).mean())),
+        rotation_deg=rotation,
+    )
+
+
+def _face_window(h: FloatArray, layout: ConnectorLayout) -> Window:
+    if layout.shape == "circle":
+        t = np.linspace(0.0, 2.0 * math.pi, 90, endpoint=False)
+        r = layout.size[0] / 2.0
+        outline = np.c_[r * np.cos(t), r * np.sin(t)]
+    else:
+        wu, dv = layout.size[0] / 2.0, layout.size[1] / 2.0
+        outline = np.array([[-wu, -dv], [wu, -dv], [wu, dv], [-wu, dv]])
+    p = apply_homography(h, outline)
+    return Window(float(p[:, 0].min()), float(p[:, 1].min()), float(p[:, 0].max()), float(p[:, 1].max()))
+

@@ -12,7 +12,7 @@ from pinsert.bt.skill import Param, PortInformation, Status
 from pinsert.hal.interfaces import MotionState
 from pinsert.perception import vision
 from pinsert.skills.base import CellSkill, port
-from pinsert.skills.procedure import resolve_connector
+from pinsert.skills.connector import resolve_connector
 
 __all__ = ["AdjustLighting", "BeginWire", "CheckDetentDepth", "CheckLighting", "RecordInserted", "Retract",
            "SetLight", "SkipHole"]

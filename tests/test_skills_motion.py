@@ -8,16 +8,11 @@ from py_trees.common import Status
 from pinsert.hal.interfaces import FixtureState, GripperState
 from pinsert.hal.mock import preempt, setup_skill, tick_until_done
 from pinsert.perception.geometry import beams_from_grasp
-from pinsert.skills.procedure import (
-    AcquirePin,
-    InsertToDetent,
-    MeasureOrientation,
-    MoveAboveReference,
-    PlaceConnector,
-    ReleasePin,
-    ReturnPin,
-)
+from pinsert.skills.connector import PlaceConnector
+from pinsert.skills.insert import InsertToDetent
+from pinsert.skills.pin import AcquirePin, MeasureOrientation, ReleasePin, ReturnPin
 from pinsert.skills.recovery import Retract, SkipHole
+from pinsert.skills.reference import MoveAboveReference
 from pinsert.skills.types import GraspInfo, ImageGains, Reference
 
 REFERENCE = Reference(

@@ -19,7 +19,8 @@ from pinsert.hal.mock import preempt, setup_skill, tick_until_done
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Lights, PinState, Renderer, Scene
 from pinsert.perception.connector import load_connector
-from pinsert.skills.procedure import AdvanceToStrip, DescendToStrip, LocateHoles, SidestepToHole
+from pinsert.skills.connector import LocateHoles
+from pinsert.skills.servo import AdvanceToStrip, DescendToStrip, SidestepToHole
 from pinsert.skills.types import ImageGains, Reference, ServoPoint
 
 LAYOUT = load_connector("configs/connectors/circular13.yaml")

@@ -1,0 +1,113 @@
+"""Step 10: down to the face, then slowly into the hole until the detent is felt."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pinsert.bt.skill import Param, Status
+from pinsert.hal.interfaces import MotionState
+from pinsert.skills.base import CellSkill, port
+from pinsert.skills.types import Reference
+
+__all__ = ["InsertToDetent"]
+
+
+# --------------------------------------------------------------------------------------
+# 10. insert to the detent
+# --------------------------------------------------------------------------------------
+class InsertToDetent(CellSkill):
+    """Servo down until the insertion detent is felt; stop well below the cell's force limit."""
+
+    PARAMETERS = {
+        "approach_speed": Param(float, 25.0, "speed down to just above the face, mm/s", min=0.1),
+        "insert_speed": Param(float, 6.0, "speed from just above the face on, mm/s", min=0.05),
+        "clearance_mm": Param(float, 0.8, "slow down this far above the face (height from strip 1), mm", min=0.0),
+        "detent_min_n": Param(float, 1.5, "smallest peak that counts as a detent, N", min=0.1),
+        "drop_fraction": Param(float, 0.3, "relative drop after the peak that means the detent, 0-1",
+                               min=0.05, max=0.95),
+        "stop_force_n": Param(float, 7.0, "stop and fail at this total force (below the cell limit), N", min=0.5),
+        "max_depth_mm": Param(float, 12.0, "fail if no detent within this depth below the face, mm", min=0.5),
+    }
+    INPUT_PORTS = {
+        "reference": port(Reference, "the taught reference"),
+    }
+    OUTPUT_PORTS = {
+        "peak_force": port(float, "peak insertion force, N"),
+        "detent_depth": port(float, "depth below the face at which the detent was felt, mm"),
+    }
+
+    def start(self) -> None:
+        """Tare the sensors and start the approach."""
+        ref: Reference = self.get_input("reference")
+        limit = float(self.options("force_limit_n", 10.0))
+        if self.params["stop_force_n"] >= limit:
+            self.failure_reason = (
+                f"stop_force_n {self.params['stop_force_n']} N must be below the cell's force limit {limit} N"
+            )
+            return
+        for f in self.c.forces:
+            f.tare()
+        y0 = self.c.robot.y.position()
+        height = ref.strip_offset_px / ref.gains.down_px_per_mm  # the tip's height above the face, mm
+        self._face_y = y0 - height
+        self._slow_y = self._face_y + self.params["clearance_mm"]
+        self._deepest_y = self._face_y - self.params["max_depth_mm"]
+        self._peak = 0.0
+        self._peak_y = math.nan
+        self._last_t = self.now()
+        self.motion.move_to(self.c.robot.y, self._slow_y, self.params["approach_speed"])
+        self.set_phase("approaching the face", 10.0)
+
+    def _forces_since(self) -> float:
+        """Largest total force in the samples since the last tick (both sensors)."""
+        now = self.now()
+        window = max(now - self._last_t, 0.0) + 1e-3
+        self._last_t = now
+        f1, f2 = self.c.forces[0], self.c.forces[1]
+        h1 = f1.history(window)
+        h2 = f2.history(window)
+        if len(h1) == 0 or len(h2) == 0:
+            return float(f1.latest().force + f2.latest().force)
+        n = min(len(h1), len(h2))
+        total = h1[-n:, 1] + h2[-n:, 1]
+        return float(np.max(total))
+
+    def step(self) -> Status:
+        """Watch the force every tick."""
+        robot_y = self.c.robot.y
+        force = self._forces_since()
+        current = float(sum(f.latest().force for f in self.c.forces))
+        if force > self._peak:
+            self._peak = force
+            self._peak_y = robot_y.position()
+        if force >= self.params["stop_force_n"]:
+            robot_y.stop()
+            self._set_output("peak_force", self._peak)
+            return self.fail(f"force {force:.2f} N reached without a detent: the pin met the face, not the hole")
+        if self.phase == "approaching the face":
+            if robot_y.state() is MotionState.IDLE:
+                self.motion.move_to(robot_y, self._deepest_y, self.params["insert_speed"])
+                self.set_phase("inserting", 20.0)
+            return Status.RUNNING
+        if self.phase == "inserting":
+            if self._peak >= self.params["detent_min_n"] and current <= (1 - self.params["drop_fraction"]) * self._peak:
+                robot_y.stop()
+                self.set_phase("stopping at the detent", 2.0)
+                return Status.RUNNING
+            if robot_y.state() is MotionState.IDLE:
+                self._set_output("peak_force", self._peak)
+                return self.fail(f"no detent within {self.params['max_depth_mm']} mm (peak {self._peak:.2f} N)")
+            return Status.RUNNING
+        if self.phase == "stopping at the detent":
+            if robot_y.state() is not MotionState.IDLE:
+                return Status.RUNNING
+            self._set_output("peak_force", self._peak)
+            self._set_output("detent_depth", self._face_y - self._peak_y)
+            self.feedback_message = f"detent at {self._face_y - self._peak_y:.2f} mm, peak {self._peak:.2f} N"
+            if self.journal is not None:
+                self.journal.note_peak(self._peak)
+            return Status.SUCCESS
+        return self.fail(f"unknown phase {self.phase}")
+

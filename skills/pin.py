@@ -1,0 +1,228 @@
+"""The pin in the fingers: pick and put back at the stations, the grasp from the beams, release (steps 4, 5).
+
+The LED pin of the reference teach (step 3) is picked, measured and put back with the same skills.
+"""
+
+from __future__ import annotations
+
+from pinsert.base.errors import HalError
+from pinsert.bt.skill import Param, PortInformation, Status
+from pinsert.hal.interfaces import GripperState, MotionState, Vec3
+from pinsert.perception import geometry
+from pinsert.skills.base import CellSkill, port
+from pinsert.skills.types import GraspInfo
+
+__all__ = ["AcquirePin", "MeasureOrientation", "ReleasePin", "ReturnPin"]
+
+
+# --------------------------------------------------------------------------------------
+# pick and place at the stations
+# --------------------------------------------------------------------------------------
+class _StationMove(CellSkill):
+    """Common moves: up to the safe height, across, down to a station, and back up."""
+
+    def _station(self, which: str) -> Vec3:
+        poses = self.c.stations.poses()
+        return poses.led_rest if which == "led" else poses.feeder
+
+    def _plan(self, target: Vec3, gripper_action: str) -> None:
+        poses = self.c.stations.poses()
+        pos = self.c.robot.position()
+        safe = max(poses.safe_height, target.y)
+        self._moves = [
+            Vec3(pos.x, safe, pos.z),
+            Vec3(target.x, safe, target.z),
+            target,
+        ]
+        self._after = [gripper_action, "settle", "up"]
+        self._safe = safe
+        self._target = target
+
+    def _step_moves(self) -> Status | None:
+        """Walk the planned moves; return SUCCESS when done, None while busy."""
+        robot = self.c.robot
+        if robot.state() is MotionState.FAULT:
+            raise HalError("robot", "faulted")
+        if robot.state() is not MotionState.IDLE:
+            return None
+        if self.c.gripper.state() is GripperState.MOVING:
+            return None
+        if self._moves:
+            nxt = self._moves.pop(0)
+            here = robot.position()
+            if max(abs(here.x - nxt.x), abs(here.y - nxt.y), abs(here.z - nxt.z)) > 1e-3:
+                robot.move_to(nxt)
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+            self.set_phase(f"moving to {nxt.x:.1f}, {nxt.y:.1f}, {nxt.z:.1f}", 10.0)
+            return None
+        if self._after:
+            action = self._after.pop(0)
+            if action == "close":
+                self.c.gripper.close_fingers()
+            elif action == "open":
+                self.c.gripper.open()
+            elif action == "up":
+                robot.move_to(Vec3(self._target.x, self._safe, self._target.z))
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+            self.set_phase(action, 5.0)
+            return None
+        return Status.SUCCESS
+
+
+class AcquirePin(_StationMove):
+    """Grasp a pin: the LED pin from its rest, or a production pin from the feeder."""
+
+    PARAMETERS = {
+        "which": Param(str, "production", "which pin", choices=("production", "led")),
+        "platform_speed": Param(float, 360.0, "platform turn speed to its start angle, deg/s", min=1.0),
+    }
+    INPUT_PORTS = {"pin_type": port(str, "pin type to ask the feeder for", required=False, default="default")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Open the fingers, turn the platform to its start angle and plan the pick."""
+        which = self.params["which"]
+        if which == "production":
+            self.c.stations.present_pin(self.get_input("pin_type"))
+        self.c.gripper.open()
+        self.motion.move_to(self.c.platform.axis, 0.0, self.params["platform_speed"])
+        self.c.wrist.x.move_to(0.0)
+        self.c.wrist.z.move_to(0.0)
+        self.motion.started(self.c.wrist.x)
+        self.motion.started(self.c.wrist.z)
+        self._plan(self._station(which), "close")
+        self.set_phase("preparing", 5.0)
+
+    def step(self) -> Status:
+        """Move, grasp, lift."""
+        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self.params["which"] == "production" and self.phase == "preparing" and not self.c.stations.pin_ready():
+            return Status.RUNNING
+        done = self._step_moves()
+        if done is None:
+            return Status.RUNNING
+        if self.c.gripper.state() is not GripperState.CLOSED:
+            return self.fail("the fingers did not close")
+        self.c.platform.zero()
+        return Status.SUCCESS
+
+
+class ReturnPin(_StationMove):
+    """Put the held pin back: the LED pin on its rest, a production pin into the feeder's reject."""
+
+    PARAMETERS = {"which": Param(str, "led", "which pin", choices=("production", "led"))}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Turn the pin back to its fed orientation, centre the wrist, plan the move to the station."""
+        self.motion.move_to(self.c.platform.axis, 0.0)
+        self.motion.move_to(self.c.wrist.x, 0.0)
+        self.motion.move_to(self.c.wrist.z, 0.0)
+        self._plan(self._station(self.params["which"]), "open")
+        self.set_phase("preparing", 5.0)
+
+    def step(self) -> Status:
+        """Move, release, lift."""
+        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        done = self._step_moves()
+        return Status.RUNNING if done is None else Status.SUCCESS
+
+
+# --------------------------------------------------------------------------------------
+# 5. measure the grasp with the beams, turn the pin vertical
+# --------------------------------------------------------------------------------------
+class MeasureOrientation(CellSkill):
+    """Turn the platform through the beams, compute the pin's grasp angle and offset, turn it vertical."""
+
+    PARAMETERS = {
+        "which": Param(str, "production", "which pin is held", choices=("production", "led")),
+        "turn_deg": Param(float, 180.0, "how far to turn counter-clockwise", min=10.0, max=180.0),
+        "speed": Param(float, 180.0, "turn speed, deg/s", min=1.0),
+        "stop_early": Param(bool, False, "end the turn soon after both beams were cut (exact beams only: a "
+                            "controller that reports beam intervals needs the whole turn)"),
+        "past_beams_deg": Param(float, 10.0, "with stop_early, turn this far past the later beam, deg", min=0.0),
+    }
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS = {"grasp": port(GraspInfo, "the pin's grasp angle and offset")}
+
+    def start(self) -> None:
+        """Arm the beams and start the turn."""
+        platform = self.c.platform
+        self._start_angle = platform.axis.position()
+        platform.arm_beams()
+        self.motion.move_to(platform.axis, self._start_angle + self.params["turn_deg"], self.params["speed"])
+        self.set_phase("turning through the beams", 10.0)
+
+    def step(self) -> Status:
+        """Turn until both beams were cut (at most ``turn_deg``), solve for the grasp, turn vertical."""
+        axis = self.c.platform.axis
+        if axis.state() is MotionState.FAULT:
+            return self.fail("platform faulted")
+        if self.params["stop_early"] and self.phase == "turning through the beams" and (
+            axis.state() is MotionState.MOVING
+        ):
+            ev = self.c.platform.beam_events()
+            if ev.beam1 is not None and ev.beam2 is not None:
+                # both angles are known: turn only a little further (past both beams, so that a
+                # controller that reports a beam's interval can close it), not the whole turn
+                end = max(ev.beam1, ev.beam2) + self.params["past_beams_deg"]
+                if end < self._start_angle + self.params["turn_deg"]:
+                    self.motion.move_to(axis, end, self.params["speed"])
+                self.set_phase("both beams cut", 5.0)
+            return Status.RUNNING
+        if axis.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self.phase in ("turning through the beams", "both beams cut"):
+            ev = self.c.platform.beam_events()
+            if ev.beam1 is None or ev.beam2 is None:
+                return self.fail(
+                    "a beam was never interrupted: no pin in the fingers, or it lies outside the beams' range"
+                )
+            try:
+                g = geometry.grasp_from_beams(ev.beam1 - self._start_angle, ev.beam2 - self._start_angle,
+                                              self.c.platform.radius)
+            except geometry.GeometryError as exc:
+                return self.fail(f"grasp not measurable: {exc}")
+            vertical = geometry.vertical_angle(g)
+            self._grasp = GraspInfo(g.theta_deg, g.offset_mm, vertical, self.params["which"])
+            self.motion.move_to(axis, self._start_angle + vertical, self.params["speed"])
+            self.set_phase("turning vertical", 10.0)
+            return Status.RUNNING
+        self._set_output("grasp", self._grasp)
+        self.feedback_message = f"theta {self._grasp.theta_deg:+.2f} deg, offset {self._grasp.offset_mm:+.3f} mm"
+        return Status.SUCCESS
+
+
+
+class ReleasePin(CellSkill):
+    """Open the fingers, leaving the pin in its hole, and lift to the safe height."""
+
+    PARAMETERS = {"lift_speed": Param(float, 50.0, "lift speed, mm/s", min=0.1)}
+    INPUT_PORTS: dict[str, PortInformation] = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def start(self) -> None:
+        """Open."""
+        self.c.gripper.open()
+        self.set_phase("opening", 3.0)
+
+    def step(self) -> Status:
+        """Open, then lift."""
+        if self.phase == "opening":
+            state = self.c.gripper.state()
+            if state is GripperState.MOVING:
+                return Status.RUNNING
+            if state is not GripperState.OPEN:
+                return self.fail("the fingers did not open")
+            safe = self.c.stations.poses().safe_height
+            self.motion.move_to(self.c.robot.y, max(safe, self.c.robot.y.position()), self.params["lift_speed"])
+            self.set_phase("lifting", 5.0)
+            return Status.RUNNING
+        if not self.robot_idle():
+            return Status.RUNNING
+        return Status.SUCCESS

@@ -1,0 +1,371 @@
+"""Reference point 1 and the image gains (step 3, the LED touch), and the move above it (step 6).
+
+Nothing here knows millimetres per pixel: the reference is a pixel, the gains are what the cell
+measures of its own motion, and the surface height is taught by touch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pinsert.bt.skill import Param, Status
+from pinsert.hal.interfaces import Frame, MotionState, Vec3
+from pinsert.perception import vision
+from pinsert.skills.base import CellSkill, port
+from pinsert.skills.connector import resolve_connector
+from pinsert.skills.support import AxisTrack
+from pinsert.skills.types import GraspInfo, ImageGains, Reference
+
+__all__ = ["LedTouch", "MoveAboveReference", "clear_column_offset"]
+
+
+# --------------------------------------------------------------------------------------
+# 3. the LED-pin touch: reference point 1 and the image gains
+# --------------------------------------------------------------------------------------
+def _led_point(frame: Frame, use: str) -> tuple[float, float] | None:
+    blob = vision.find_led(frame.image)
+    if blob is None:
+        return None
+    return tuple(blob.bottom if use == "bottom" else blob.centroid)  # type: ignore[return-value]
+
+
+def _led_reference(centroid: tuple[float, float], use: str, led_radius_mm: float, down_px_per_mm: float
+                   ) -> tuple[float, float]:
+    """Reference point 1 from the LED's image.
+
+    The LED is a lit sphere resting on the pin's end, so its image's centroid is the image
+    of a point one LED radius above the end, whatever the halo or saturation (both are
+    symmetric). The end's image is that centroid moved down by the radius times the image
+    gain the cell measured itself: a tool dimension and a self-measured number, no
+    calibration.
+    """
+    if use != "centre":
+        return centroid
+    return (centroid[0], centroid[1] + led_radius_mm * down_px_per_mm)
+
+
+class LedTouch(CellSkill):
+    """Lower the LED pin onto the connector face until the fingertips feel it: reference point 1.
+
+    The LED's image at contact is reference point 1, at surface height; strip 1 lies
+    ``strip_offset_px`` above it. The cell also learns its own image gains (pixels per
+    millimetre of each axis) without any calibration: the vertical gain from the LED's image
+    during the last millimetres of the descent, the wrist gains from two short moves after
+    the touch.
+    """
+
+    PARAMETERS = {
+        "approach_speed": Param(float, 15.0, "descent speed until just above the highest possible face, mm/s",
+                                min=0.1),
+        "touch_speed": Param(float, 2.5, "descent speed near the face, mm/s", min=0.05),
+        "contact_force": Param(float, 0.4, "mean total fingertip force over 5 ms that means contact, N",
+                               min=0.05),
+        "max_force": Param(float, 3.0, "force at which the touch is aborted, N", min=0.1),
+        "release_force": Param(float, 0.08, "after contact, back off until the force is below this, N", min=0.0),
+        "backoff_speed": Param(float, 0.2, "speed of the back-off after contact, mm/s", min=0.01),
+        "backoff_mm": Param(float, 0.2, "the back-off goes at most this far (the contact's deflection is less), mm",
+                            min=0.01),
+        "clearance": Param(float, 4.0, "start this far above the highest possible face, mm", min=0.5),
+        "strip_offset_px": Param(float, 30.0, "strip 1 lies this many px above the reference", min=4.0),
+        "probe_mm": Param(float, 2.0, "distance of the wrist gain-measuring moves, mm", min=0.2),
+        "reference_point": Param(
+            str, "centre", "the reference: the LED's centre moved down by its radius (centre), or the blob's "
+            "centroid or bottom point", choices=("centre", "centroid", "bottom")),
+    }
+    INPUT_PORTS = {
+        "connector": port(str, "connector type name or layout file"),
+        "grasp": port(GraspInfo, "the LED pin's measured grasp"),
+    }
+    OUTPUT_PORTS = {"reference": port(Reference, "the self-taught reference point and image gains")}
+
+    def start(self) -> None:
+        """Plan the move above the touch point."""
+        layout = resolve_connector(self.get_input("connector"))
+        grasp: GraspInfo = self.get_input("grasp")
+        poses = self.c.stations.poses()
+        self._axis_x = poses.fixture.x + layout.reference_touch[0]
+        self._axis_z = poses.fixture.z + layout.reference_touch[1]
+        led_len = float(self.options("led_protrusion_mm", 20.0))
+        height_tol = float(self.options("surface_height_tolerance_mm", 2.0))
+        highest_touch = poses.fixture.y + height_tol + led_len
+        self._start_y = highest_touch + self.params["clearance"]
+        self._slow_y = highest_touch + 2.0
+        self._lowest_y = poses.fixture.y - 2 * height_tol + led_len - 3.0
+        target = Vec3(self._axis_x, self._start_y, self._axis_z - grasp.offset_mm)
+        here = self.c.robot.position()
+        self._plan = [Vec3(here.x, max(here.y, self._start_y), here.z), target]
+        self._track = AxisTrack(self.c.robot.y)
+        self._descent: list[tuple[float, float]] = []
+        self.want_frame_after()
+        self._probe: list[tuple[str, float, float]] = []
+        for f in self.c.forces:
+            f.tare()
+        self.set_phase("moving above the touch point", 10.0)
+
+    def _mean_force(self, seconds: float = 0.005) -> float:
+        total = 0.0
+        for f in self.c.forces:
+            h = f.history(seconds)
+            total += float(np.mean(h[:, 1])) if len(h) else f.latest().force
+        return total
+
+    def step(self) -> Status:
+        """Approach, touch, look, then measure the wrist gains."""
+        robot = self.c.robot
+        phase = self.phase
+        if phase == "moving above the touch point":
+            if not self.robot_idle():
+                return Status.RUNNING
+            if self._plan:
+                nxt = self._plan.pop(0)
+                robot.move_to(nxt)
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+                return Status.RUNNING
+            self.motion.move_to(robot.y, self._slow_y, self.params["approach_speed"])
+            self.set_phase("approaching", 10.0)
+            return Status.RUNNING
+        if phase in ("approaching", "touching"):
+            self._track.sample(self.now())
+            force = self._mean_force()
+            if force >= self.params["contact_force"]:
+                robot.y.stop()
+                self.set_phase("stopping on contact", 2.0)
+                return Status.RUNNING
+            frame = self.fresh_frame()
+            if frame is not None:
+                point = _led_point(frame, "centroid")
+                if point is not None:
+                    self._descent.append((self._track.at(frame.timestamp), point[1]))
+            if phase == "approaching":
+                if robot.y.state() is MotionState.IDLE:
+                    self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
+                    self.set_phase("touching", 30.0)
+                return Status.RUNNING
+            if robot.y.state() is MotionState.IDLE:
+                return self.fail("the LED pin never touched the face within its travel (connector missing?)")
+            return Status.RUNNING
+        if phase == "stopping on contact":
+            if self._mean_force(0.002) > self.params["max_force"]:
+                return self.fail(f"contact force {self._mean_force(0.002):.2f} N above {self.params['max_force']} N")
+            if robot.y.state() is not MotionState.IDLE:
+                return Status.RUNNING
+            # the contact force deflects the fingertips and the face: back off until it is just touching
+            self.motion.move_to(robot.y, robot.y.position() + self.params["backoff_mm"], self.params["backoff_speed"])
+            self.set_phase("backing off", 10.0)
+            return Status.RUNNING
+        if phase == "backing off":
+            released = self._mean_force(0.003) <= self.params["release_force"]
+            if robot.y.state() is MotionState.IDLE:
+                if not released:
+                    return self.fail("the force never dropped while backing off the face")
+            elif not released:
+                return Status.RUNNING
+            else:
+                robot.y.stop()
+            self.set_phase("just touching", 2.0)
+            return Status.RUNNING
+        if phase == "just touching":
+            if robot.y.state() is not MotionState.IDLE:
+                return Status.RUNNING
+            self._contact_y = robot.y.position()
+            self.want_frame_after()
+            self.set_phase("looking at the LED", 2.0)
+            return Status.RUNNING
+        if phase == "looking at the LED":
+            frame = self.fresh_frame()
+            if frame is None:
+                return Status.RUNNING
+            use = self.params["reference_point"]
+            point = _led_point(frame, "bottom" if use == "bottom" else "centroid")
+            if point is None:
+                return self.fail("the LED is not visible in the image")
+            self._ref_image = point
+            if self.journal is not None:
+                self.journal.debug_frame("led_touch", frame.image, reference=point)
+            self._probe_plan = [
+                ("up", robot.y, self._contact_y + 1.0),
+                ("x", self.c.wrist.x, self.c.wrist.x.position() + self.params["probe_mm"]),
+                ("z", self.c.wrist.z, self.c.wrist.z.position() - self.params["probe_mm"]),
+            ]
+            self.set_phase("probing gains", 20.0)
+            self._probe_state = "move"
+            return Status.RUNNING
+        if phase == "probing gains":
+            return self._step_probe()
+        if phase == "returning":
+            if not (self.robot_idle() and self.c.wrist.state() is MotionState.IDLE):
+                return Status.RUNNING
+            self._set_output("reference", self._reference)
+            return Status.SUCCESS
+        return self.fail(f"unknown phase {phase}")
+
+    def _step_probe(self) -> Status:
+        if self._probe_state == "move":
+            if not self._probe_plan:
+                return self._finish_probe()
+            label, axis, target = self._probe_plan[0]
+            self.motion.move_to(axis, target, 5.0)
+            self._probe_state = "wait"
+            return Status.RUNNING
+        label, axis, target = self._probe_plan[0]
+        if axis.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self._probe_state == "wait":
+            self.want_frame_after()
+            self._probe_state = "look"
+            return Status.RUNNING
+        frame = self.fresh_frame()
+        if frame is None:
+            return Status.RUNNING
+        point = _led_point(frame, "centroid")
+        if point is None:
+            return self.fail(f"the LED left the image while probing {label}")
+        self._probe.append((label, point[0], point[1]))
+        self._probe_plan.pop(0)
+        self._probe_state = "move"
+        return Status.RUNNING
+
+    def _down_gain(self) -> float | None:
+        """Rows per mm of descent, fitted to the LED's image over the last 3 mm above the face."""
+        pts = [(y, r) for y, r in self._descent if y - self._contact_y <= 3.0]
+        if len(pts) < 6:
+            return None
+        ys = np.array([p[0] for p in pts])
+        rows = np.array([p[1] for p in pts])
+        if ys.max() - ys.min() < 1.5:
+            return None
+        slope = float(np.polyfit(ys, rows, 1)[0])
+        return -slope
+
+    def _finish_probe(self) -> Status:
+        pts = {label: (x, y) for label, x, y in self._probe}
+        d = self.params["probe_mm"]
+        down = self._down_gain()
+        if down is None:
+            return self.fail("too few frames of the LED during the descent to measure the vertical image gain")
+        right = (pts["x"][0] - pts["up"][0]) / d
+        forward = (pts["z"][1] - pts["x"][1]) / d
+        forward_col = (pts["z"][0] - pts["x"][0]) / d
+        if not (down > 0 and right > 0 and forward > 0):
+            return self.fail(
+                f"image gains have unexpected signs (down {down:.2f}, right {right:.2f}, "
+                f"forward {forward:.2f} px/mm): is the camera where the cell config says?"
+            )
+        gains = ImageGains(down, forward, right, forward_col)
+        ref_image = _led_reference(self._ref_image, self.params["reference_point"],
+                                   float(self.options("led_radius_mm", 0.8)), down)
+        self._reference = Reference(
+            image=(float(ref_image[0]), float(ref_image[1])),
+            axis_x=self._axis_x,
+            axis_z=self._axis_z,
+            contact_y=self._contact_y,
+            strip_offset_px=self.params["strip_offset_px"],
+            gains=gains,
+            taught_at=self.now(),
+        )
+        self.feedback_message = (
+            f"reference at ({ref_image[0]:.2f}, {ref_image[1]:.2f}) px; gains "
+            f"down {down:.3f}, forward {forward:.3f}, right {right:.3f} px/mm"
+        )
+        poses = self.c.stations.poses()
+        robot = self.c.robot
+        self.motion.move_to(self.c.wrist.x, 0.0)
+        self.motion.move_to(self.c.wrist.z, 0.0)
+        self.motion.move_to(robot.y, max(poses.safe_height, robot.y.position()))
+        self.set_phase("returning", 10.0)
+        return Status.RUNNING
+
+
+# --------------------------------------------------------------------------------------
+# 6. above the reference, high enough for the longest pin
+# --------------------------------------------------------------------------------------
+def clear_column_offset(
+    ref: Reference, holes: vision.HoleAnalysis | None, occupied: list[int], clearance_px: float, width: int,
+    step_mm: float = 0.5, max_mm: float = 18.0,
+) -> float:
+    """The smallest sideways offset (mm of ``xw``) of the descent that no inserted wire hides.
+
+    A wire rises from each occupied hole and hides what lies behind it in its image column.
+    The image row of a point does not depend on its ``xw`` (the camera has no roll), so strip 1
+    works the same at any ``xw`` along the reference's ``zw``: the descent moves sideways until
+    its column is ``clearance_px`` from every wire's column, beside the connector if the
+    wires leave no gap over it. Pixels and the measured gain only.
+    """
+    if not occupied or holes is None:
+        return 0.0
+    wire_cols = []
+    for n in occupied:
+        xy = holes.found.get(n) or holes.predicted.get(n)
+        if xy is not None:
+            wire_cols.append(xy[0])
+    candidates = [0.0]
+    k = 1
+    while k * step_mm <= max_mm:
+        candidates += [k * step_mm, -k * step_mm]
+        k += 1
+    for dx in candidates:
+        col = ref.image[0] + dx * ref.gains.right_px_per_mm
+        if not clearance_px <= col <= width - 1 - clearance_px:
+            continue
+        if all(abs(col - wc) >= clearance_px for wc in wire_cols):
+            return dx
+    return 0.0
+
+
+class MoveAboveReference(CellSkill):
+    """Bring the pin's axis above reference point 1, high enough that the longest pin's tip clears strip 1.
+
+    When wires already stand in front of the reference, the pin goes to the same ``zw`` but
+    sideways of them (``descent_dx``), where the camera still sees it.
+    """
+
+    PARAMETERS = {
+        "margin_mm": Param(float, 3.0, "extra height above strip 1 for the longest pin, mm", min=0.0),
+        "clearance_px": Param(float, 22.0, "keep the pin's image this far from an inserted wire's column, px",
+                              min=0.0),
+    }
+    INPUT_PORTS = {
+        "reference": port(Reference, "the taught reference"),
+        "grasp": port(GraspInfo, "the production pin's measured grasp"),
+        "pin_length_max": port(float, "longest pin protrusion the job allows, mm", required=False, default=40.0),
+        "holes": port(vision.HoleAnalysis, "hole images (to see where wires stand)", required=False),
+        "occupied": port(list, "holes that already hold a wire", required=False, default=[]),
+    }
+    OUTPUT_PORTS = {"descent_dx": port(float, "sideways offset of the descent from the reference, mm")}
+
+    def start(self) -> None:
+        """Plan: wrist to zero, up, across, down to the start height."""
+        ref: Reference = self.get_input("reference")
+        holes = self.optional_input("holes")
+        dx = clear_column_offset(ref, holes, list(self.get_input("occupied")), self.params["clearance_px"],
+                                 self.c.camera.resolution[0])
+        self._set_output("descent_dx", dx)
+        grasp: GraspInfo = self.get_input("grasp")
+        led_len = float(self.options("led_protrusion_mm", 20.0))
+        strip_h = ref.strip_offset_px / ref.gains.down_px_per_mm
+        surface_y = ref.contact_y - led_len  # robot y that puts a tip of zero protrusion on the face
+        y = surface_y + self.get_input("pin_length_max") + strip_h + self.params["margin_mm"]
+        target = Vec3(ref.axis_x + dx, y, ref.axis_z - grasp.offset_mm)
+        here = self.c.robot.position()
+        safe = max(self.c.stations.poses().safe_height, y, here.y)
+        self._plan = [Vec3(here.x, safe, here.z), Vec3(target.x, safe, target.z), target]
+        self.motion.move_to(self.c.wrist.x, 0.0)
+        self.motion.move_to(self.c.wrist.z, 0.0)
+        self.set_phase("moving above the reference", 10.0)
+
+    def step(self) -> Status:
+        """Walk the plan."""
+        if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if self._plan:
+            nxt = self._plan.pop(0)
+            robot = self.c.robot
+            here = robot.position()
+            if max(abs(here.x - nxt.x), abs(here.y - nxt.y), abs(here.z - nxt.z)) > 1e-4:
+                robot.move_to(nxt)
+                for ax in (robot.x, robot.y, robot.z):
+                    self.motion.started(ax)
+            return Status.RUNNING
+        return Status.SUCCESS
+

@@ -117,7 +117,9 @@ def test_bad_inputs_from_the_caller_are_load_errors() -> None:
         load_tree(demo, inputs={"cycels": 2, "cycle_time": "slow"})
     messages = [e.message for e in info.value.errors]
     assert (
-        "unknown tree input 'cycels' given (did you mean 'cycles'?); this tree declares: cycles, cycle_time" in messages
+        "unknown tree input 'cycels' given (did you mean 'cycles'?); the caller gives: cycels, cycle_time; "
+        "this tree declares: cycles (int), cycle_time (float) (declare 'cycels' under 'inputs', or do not give it)"
+        in messages
     )
     assert "tree input 'cycle_time' must be float, got a string 'slow'" in messages
     assert all(str(e).startswith(f"{demo}:") for e in info.value.errors)

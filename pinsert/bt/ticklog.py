@@ -37,10 +37,10 @@ import py_trees
 from py_trees.common import Status
 
 from pinsert.base.errors import ConfigError, Location
-from pinsert.bt.loader import ForEach, Guard, Timeout
+from pinsert.bt.nodes import ForEach, Guard, Timeout
 
 if TYPE_CHECKING:
-    from pinsert.bt.loader import NodeInfo
+    from pinsert.bt.nodes import NodeInfo
     from pinsert.bt.runner import RunResult
 
 log = logging.getLogger(__name__)

@@ -15,18 +15,10 @@ inputs:
 root:
   name: Harness
   sequence:
-    - subtree: teach_reference
-      remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
+    - {subtree: teach_reference, autoremap: true}
     - name: Every wire
       for_each: {items: "{wires}", item: "{hole}"}
       child:
         subtree: wire
-        remap:
-          connector: "{connector}"
-          holes: "{holes}"
-          reference: "{reference}"
-          hole: "{hole}"
-          pin_type: "{pin_type}"
-          pin_length_min: "{pin_length_min}"
-          pin_length_max: "{pin_length_max}"
-          occupied: "{occupied}"
+        autoremap: true
+        remap: {occupied: "{occupied}"}  # the wires inserted so far, kept from one wire to the next

@@ -11,16 +11,5 @@ inputs:
   pin_length_max: {type: float, default: 40.0}
 root:
   sequence:
-    - subtree: teach_reference
-      remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
-    - subtree: insert_pin
-      remap:
-        connector: "{connector}"
-        holes: "{holes}"
-        reference: "{reference}"
-        hole: "{hole}"
-        pin_type: "{pin_type}"
-        pin_length_min: "{pin_length_min}"
-        pin_length_max: "{pin_length_max}"
-        peak_force: "{peak_force}"
-        detent_depth: "{detent_depth}"
+    - {subtree: teach_reference, autoremap: true}
+    - {subtree: insert_pin, autoremap: true}  # 'occupied' keeps its default: no wire is in yet

@@ -5,6 +5,4 @@ description: Place the connector, locate its holes, and self-teach the reference
 include: [lib/procedure.yaml]
 inputs:
   connector: {type: str, default: circular13}
-root:
-  subtree: teach_reference
-  remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
+root: {subtree: teach_reference, autoremap: true}

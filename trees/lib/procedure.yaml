@@ -10,28 +10,31 @@
 #  - no detent, or the force stop -> retract, re-servo once (the wire is skipped after that);
 #  - occluded holes are targeted at their predicted image position (locate_holes gives both);
 #  - a detent felt at the wrong depth -> the reference is suspect: re-teach it.
+#
+# Wiring: `autoremap: true` wires each port of a node that is not listed to the key of the
+# port's own name, so only the ports wired to another name are written out (a subtree port
+# with a default keeps it unless listed). The ports carry the procedure's own types
+# (HoleAnalysis, Reference, GraspInfo, ServoPoint), checked across every subtree.
 pinsert_tree: 1
 description: Subtrees of the insertion procedure.
 subtrees:
   teach_reference:
     ports:
       connector: {type: str, direction: in}
-      holes: {type: any, direction: out}
-      reference: {type: any, direction: out}
+      holes: {type: HoleAnalysis, direction: out}
+      reference: {type: Reference, direction: out}
     root:
       name: Place and teach
       sequence:
-        - skill: place_connector
-          ports: {connector: "{connector}"}
-        - subtree: teach
-          remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
+        - {skill: place_connector, autoremap: true}
+        - {subtree: teach, autoremap: true}
 
   # Locate the holes and touch the face with the LED pin; also the re-teach branch.
   teach:
     ports:
       connector: {type: str, direction: in}
-      holes: {type: any, direction: out}
-      reference: {type: any, direction: out}
+      holes: {type: HoleAnalysis, direction: out}
+      reference: {type: Reference, direction: out}
     root:
       name: Teach
       sequence:
@@ -42,24 +45,23 @@ subtrees:
           retry: 1
           child:
             skill: locate_holes
-            ports: {connector: "{connector}", previous: "{holes}", holes: "{holes}"}
+            autoremap: true
+            ports: {previous: "{holes}"}
         - name: LED touch
           fallback:
-            - subtree: led_touch
-              remap: {connector: "{connector}", reference: "{reference}"}
+            - {subtree: led_touch, autoremap: true}
             # a failed touch: put the LED pin back and try once more from the start
             - name: Touch again
               sequence:
                 - skill: retract
                 - skill: return_pin
                   params: {which: led}
-                - subtree: led_touch
-                  remap: {connector: "{connector}", reference: "{reference}"}
+                - {subtree: led_touch, autoremap: true}
 
   led_touch:
     ports:
       connector: {type: str, direction: in}
-      reference: {type: any, direction: out}
+      reference: {type: Reference, direction: out}
     root:
       name: Touch with the LED pin
       sequence:
@@ -69,15 +71,16 @@ subtrees:
           params: {which: led}
           ports: {grasp: "{led_grasp}"}
         - skill: led_touch
-          ports: {connector: "{connector}", grasp: "{led_grasp}", reference: "{reference}"}
+          autoremap: true
+          ports: {grasp: "{led_grasp}"}
         - skill: return_pin
           params: {which: led}
 
   insert_pin:
     ports:
       connector: {type: str, direction: in}
-      holes: {type: any, direction: in}
-      reference: {type: any, direction: in}
+      holes: {type: HoleAnalysis, direction: in}
+      reference: {type: Reference, direction: in}
       hole: {type: int, direction: in}
       pin_type: {type: str, direction: in}
       pin_length_min: {type: float, direction: in}
@@ -93,8 +96,7 @@ subtrees:
           child:
             name: Acquire or put back
             fallback:
-              - subtree: acquire
-                remap: {pin_type: "{pin_type}", grasp: "{grasp}"}
+              - {subtree: acquire, autoremap: true}
               - name: Put it back
                 sequence:
                   - skill: retract
@@ -104,107 +106,70 @@ subtrees:
                     params: {message: "grasp failed; regrasping"}
         - name: Reach strip 1
           fallback:
-            - subtree: to_strip1
-              remap: &strip1
-                reference: "{reference}"
-                holes: "{holes}"
-                occupied: "{occupied}"
-                grasp: "{grasp}"
-                pin_length_min: "{pin_length_min}"
-                pin_length_max: "{pin_length_max}"
-                strip1: "{strip1}"
+            - {subtree: to_strip1, autoremap: true}
             - name: Pin too dark
               sequence:
                 - skill: adjust_lighting
-                - subtree: to_strip1
-                  remap: *strip1
+                - {subtree: to_strip1, autoremap: true}
             - name: Regrasp
               sequence:
                 - skill: retract
                 - skill: return_pin
                   params: {which: production}
-                - subtree: acquire
-                  remap: {pin_type: "{pin_type}", grasp: "{grasp}"}
-                - subtree: to_strip1
-                  remap: *strip1
+                - {subtree: acquire, autoremap: true}
+                - {subtree: to_strip1, autoremap: true}
         - name: Over the hole and in
           fallback:
-            - subtree: over_hole_and_in
-              remap: &in
-                reference: "{reference}"
-                holes: "{holes}"
-                hole: "{hole}"
-                strip1: "{strip1}"
-                peak_force: "{peak_force}"
-                detent_depth: "{detent_depth}"
+            - {subtree: over_hole_and_in, autoremap: true}
             - name: Re-servo once
               sequence:
                 - skill: retract
-                - subtree: to_strip1
-                  remap: *strip1
-                - subtree: over_hole_and_in
-                  remap: *in
+                - {subtree: to_strip1, autoremap: true}
+                - {subtree: over_hole_and_in, autoremap: true}
         - skill: release_pin
 
   acquire:
     ports:
       pin_type: {type: str, direction: in}
-      grasp: {type: any, direction: out}
+      grasp: {type: GraspInfo, direction: out}
     root:
       sequence:
-        - skill: acquire_pin
-          params: {which: production}
-          ports: {pin_type: "{pin_type}"}
-        - skill: measure_orientation
-          params: {which: production}
-          ports: {grasp: "{grasp}"}
+        - {skill: acquire_pin, params: {which: production}, autoremap: true}
+        - {skill: measure_orientation, params: {which: production}, autoremap: true}
 
   to_strip1:
     ports:
-      reference: {type: any, direction: in}
-      holes: {type: any, direction: in}
+      reference: {type: Reference, direction: in}
+      holes: {type: HoleAnalysis, direction: in}
       occupied: {type: list, direction: in}
-      grasp: {type: any, direction: in}
+      grasp: {type: GraspInfo, direction: in}
       pin_length_min: {type: float, direction: in}
       pin_length_max: {type: float, direction: in}
-      strip1: {type: any, direction: out}
+      strip1: {type: ServoPoint, direction: out}
     root:
       sequence:
-        - skill: move_above_reference
-          ports: {reference: "{reference}", grasp: "{grasp}", pin_length_max: "{pin_length_max}",
-                  holes: "{holes}", occupied: "{occupied}", descent_dx: "{descent_dx}"}
-        - skill: descend_to_strip
-          ports:
-            reference: "{reference}"
-            pin_length_min: "{pin_length_min}"
-            pin_length_max: "{pin_length_max}"
-            descent_dx: "{descent_dx}"
-            strip1: "{strip1}"
+        - {skill: move_above_reference, autoremap: true}
+        - {skill: descend_to_strip, autoremap: true}
 
   over_hole_and_in:
     ports:
-      reference: {type: any, direction: in}
-      holes: {type: any, direction: in}
+      reference: {type: Reference, direction: in}
+      holes: {type: HoleAnalysis, direction: in}
       hole: {type: int, direction: in}
-      strip1: {type: any, direction: in}
+      strip1: {type: ServoPoint, direction: in}
       peak_force: {type: float, direction: out}
       detent_depth: {type: float, direction: out}
     root:
       sequence:
-        - skill: advance_to_strip
-          ports: {reference: "{reference}", holes: "{holes}", hole: "{hole}", strip1: "{strip1}",
-                  strip2: "{strip2}"}
-        - skill: sidestep_to_hole
-          ports: {reference: "{reference}", holes: "{holes}", hole: "{hole}", strip2: "{strip2}",
-                  strip1: "{strip1}", aligned: "{aligned}"}
-        - skill: insert_to_detent
-          ports: {reference: "{reference}", peak_force: "{peak_force}", detent_depth: "{detent_depth}"}
+        - {skill: advance_to_strip, autoremap: true}
+        - {skill: sidestep_to_hole, autoremap: true}
+        - {skill: insert_to_detent, autoremap: true}
 
   wire:
     ports:
       connector: {type: str, direction: in}
-      holes: {type: any, direction: inout}
-      reference: {type: any, direction: inout}
+      holes: {type: HoleAnalysis, direction: inout}
+      reference: {type: Reference, direction: inout}
       hole: {type: int, direction: in}
       pin_type: {type: str, direction: in}
       pin_length_min: {type: float, direction: in}
@@ -213,27 +178,17 @@ subtrees:
     root:
       name: Wire
       sequence:
-        - skill: begin_wire
-          ports: {hole: "{hole}"}
+        - {skill: begin_wire, autoremap: true}
         - name: Insert or skip
           fallback:
             - name: Insert
               sequence:
                 - subtree: insert_pin
-                  remap:
-                    connector: "{connector}"
-                    holes: "{holes}"
-                    reference: "{reference}"
-                    hole: "{hole}"
-                    pin_type: "{pin_type}"
-                    pin_length_min: "{pin_length_min}"
-                    pin_length_max: "{pin_length_max}"
-                    occupied: "{occupied}"
-                    peak_force: "{peak_force}"
-                    detent_depth: "{detent_depth}"
+                  autoremap: true
+                  remap: {occupied: "{occupied}"}  # a port with a default is never autoremapped
                 - skill: record_inserted
-                  ports: {peak_force: "{peak_force}", hole: "{hole}", occupied: "{occupied}",
-                          now_occupied: "{occupied}"}
+                  autoremap: true
+                  ports: {now_occupied: "{occupied}"}
             - name: Skip
               sequence:
                 - skill: skip_hole
@@ -242,7 +197,5 @@ subtrees:
                   params: {which: production}
         - name: Reference still good
           fallback:
-            - skill: check_detent_depth
-              ports: {connector: "{connector}", detent_depth: "{detent_depth}"}
-            - subtree: teach
-              remap: {connector: "{connector}", holes: "{holes}", reference: "{reference}"}
+            - {skill: check_detent_depth, autoremap: true}
+            - {subtree: teach, autoremap: true}

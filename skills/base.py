@@ -11,12 +11,35 @@ must do the same way:
   success: pre-empted by a guard or a timeout (INVALID) or failed;
 * a failure's reason goes to the feedback message (the tick log shows it) and to the run's
   journal, which the job report reads.
+
+Phases: a skill with more than one step declares them as a nested ``enum.Enum`` named
+``Phase`` whose values are the readable text the tick log shows, and one handler method
+per member, named ``on_`` + the member's name in lower case. The default :meth:`CellSkill.step`
+calls the handler of the current phase. A member without a handler, or a handler without a
+member, is a ``TypeError`` when the class is defined (so at import, not on the cell)::
+
+    class Lift(CellSkill):
+        class Phase(enum.Enum):
+            OPENING = "opening"
+            LIFTING = "lifting"
+
+        def start(self) -> None:
+            self.c.gripper.open()
+            self.set_phase(self.Phase.OPENING, timeout=3.0)
+
+        def on_opening(self) -> Status: ...
+
+        def on_lifting(self) -> Status: ...
+
+A skill that finishes in one tick declares no ``Phase`` and overrides :meth:`CellSkill.step`.
 """
 
 from __future__ import annotations
 
+import enum
 import math
-from typing import Any
+from collections.abc import Callable
+from typing import Any, ClassVar
 
 from pinsert.base.errors import HalError
 from pinsert.bt.skill import PortInformation, Skill, Status
@@ -29,19 +52,63 @@ def port(t: Any, doc: str, required: bool = True, default: Any = None) -> PortIn
     return PortInformation(data_type=t, required=required, description=doc, default_value=default)
 
 
+class SkillPhase(enum.Enum):
+    """The phases every skill has before its own: built, and starting."""
+
+    IDLE = "idle"
+    START = "start"
+
+
+HANDLER_PREFIX = "on_"
+"""A phase handler's name: this prefix and the member's name in lower case."""
+
+
+def _phase_table(cls: type) -> dict[enum.Enum, Callable[[Any], Status]]:
+    """Each member of ``cls.Phase`` and its handler; TypeError when the two do not match one to one."""
+    handlers = {n for n in dir(cls) if n.startswith(HANDLER_PREFIX) and callable(getattr(cls, n))}
+    phases = getattr(cls, "Phase", None)
+    if phases is None:
+        if handlers:
+            raise TypeError(f"{cls.__qualname__}: phase handlers {sorted(handlers)} but no Phase enum")
+        return {}
+    if not (isinstance(phases, type) and issubclass(phases, enum.Enum)):
+        raise TypeError(f"{cls.__qualname__}.Phase must be an enum.Enum, not {phases!r}")
+    expected = {HANDLER_PREFIX + m.name.lower(): m for m in phases}
+    missing = [f"{m.name} (needs {h}())" for h, m in expected.items() if h not in handlers]
+    extra = sorted(handlers - set(expected))
+    if missing or extra:
+        members = ", ".join(m.name for m in phases)
+        why = []
+        if missing:
+            why.append("no handler for phase " + ", ".join(missing))
+        if extra:
+            why.append(f"handler {', '.join(extra)} matches no member of Phase ({members})")
+        raise TypeError(f"{cls.__qualname__}: " + "; ".join(why))
+    return {m: getattr(cls, h) for h, m in expected.items()}
+
+
 class CellSkill(Skill):
     """A skill that drives the cell (see the module docstring).
 
-    Subclasses implement :meth:`start` (called from ``initialise``) and :meth:`step`
+    Subclasses implement :meth:`start` (called from ``initialise``) and either declare a
+    ``Phase`` enum with one ``on_<phase>`` handler per member, or override :meth:`step`
     (called from ``update``), returning a Status.
     """
+
+    _phase_handlers: ClassVar[dict[enum.Enum, Callable[[Any], Status]]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Check that every phase of ``cls.Phase`` has exactly one handler (see the module docstring)."""
+        super().__init_subclass__(**kwargs)
+        cls._phase_handlers = _phase_table(cls)
 
     def __init__(self, name: str = "", **params: Any) -> None:
         super().__init__(name, **params)
         self.motion = MotionOwner()
         self.journal: Any = None
         self.gate: FrameGate | None = None
-        self.phase = "idle"
+        self.phase: enum.Enum = SkillPhase.IDLE
+        self.phase_text = SkillPhase.IDLE.value
         self._phase_since = 0.0
         self._deadline = math.inf
         self.failure_reason = ""
@@ -65,7 +132,7 @@ class CellSkill(Skill):
         self.motion = MotionOwner()
         self.failure_reason = ""
         self._deadline = math.inf
-        self.set_phase("start")
+        self.set_phase(SkillPhase.START)
         try:
             self.start()
         except HalError as exc:
@@ -77,12 +144,12 @@ class CellSkill(Skill):
             return self.fail(self.failure_reason)
         try:
             if self.now() > self._deadline:
-                return self.fail(f"timed out in phase '{self.phase}'")
+                return self.fail(f"timed out in phase '{self.phase_text}'")
             status = self.step()
         except HalError as exc:
             return self.fail(str(exc))
         if status is Status.RUNNING and not self.feedback_message:
-            self.feedback_message = self.phase
+            self.feedback_message = self.phase_text
         return status
 
     def terminate(self, new_status: Status) -> None:
@@ -92,20 +159,35 @@ class CellSkill(Skill):
             for err in errors:
                 self.log.warning("%s: while stopping: %s", self.name, err)
             if new_status is Status.INVALID:
-                self.log.debug("%s pre-empted in phase %s; motion stopped", self.name, self.phase)
+                self.log.debug("%s pre-empted in phase %s; motion stopped", self.name, self.phase_text)
 
     # -- for subclasses ------------------------------------------------------------------
     def start(self) -> None:
         """Called when the skill starts (override)."""
 
     def step(self) -> Status:
-        """Called every tick (override)."""
-        raise NotImplementedError
+        """Called every tick: the current phase's handler (override when the skill has no ``Phase``)."""
+        handler = self._phase_handlers.get(self.phase)
+        if handler is None:
+            return self.fail(f"unknown phase {self.phase_text}")
+        return handler(self)
 
-    def set_phase(self, phase: str, timeout: float | None = None) -> None:
-        """Enter ``phase``; optionally fail if it lasts longer than ``timeout`` seconds."""
+    def set_phase(self, phase: enum.Enum, timeout: float | None = None, text: str | None = None) -> None:
+        """Enter ``phase``; optionally fail if it lasts longer than ``timeout`` seconds.
+
+        Args:
+            phase: A member of the skill's ``Phase`` (or :class:`SkillPhase`).
+            timeout: Seconds after which the skill fails, naming the phase.
+            text: What the tick log shows for it (default the member's value).
+
+        Raises:
+            TypeError: ``phase`` belongs to neither the skill's ``Phase`` nor :class:`SkillPhase`.
+        """
+        if not isinstance(phase, SkillPhase) and phase not in self._phase_handlers:
+            raise TypeError(f"{type(self).__name__}: {phase!r} is not one of its phases")
         self.phase = phase
-        self.feedback_message = phase
+        self.phase_text = phase.value if text is None else text
+        self.feedback_message = self.phase_text
         self._phase_since = self.now() if self.clock is not None else 0.0
         self._deadline = self._phase_since + timeout if timeout is not None else math.inf
 

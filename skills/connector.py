@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import enum
+
 import numpy as np
 
 from pinsert.base.errors import HalError
@@ -29,13 +31,18 @@ class PlaceConnector(CellSkill):
     INPUT_PORTS = {"connector": port(str, "connector type name or layout file")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
+    class Phase(enum.Enum):
+        """What the skill waits for."""
+
+        LOADING = "loading"
+
     def start(self) -> None:
         """Ask the stations to load the connector."""
         self._layout = resolve_connector(self.get_input("connector"))
         self.c.stations.load_connector(self.get_input("connector"))
-        self.set_phase("loading", self.params["timeout_s"])
+        self.set_phase(self.Phase.LOADING, self.params["timeout_s"])
 
-    def step(self) -> Status:
+    def on_loading(self) -> Status:
         """SUCCESS when the fixture reports the connector seated."""
         state = self.c.stations.fixture_state()
         if state is FixtureState.LOADED:
@@ -69,6 +76,12 @@ class LocateHoles(CellSkill):
     }
     OUTPUT_PORTS = {"holes": port(vision.HoleAnalysis, "hole images, found and predicted")}
 
+    class Phase(enum.Enum):
+        """Which frame of the pair the skill waits for."""
+
+        FRONT_LIT = "waiting for a front-lit frame"
+        BACK_LIT = "waiting for a back-lit frame"
+
     def start(self) -> None:
         """Back light off; wait for a front-lit frame."""
         self._layout = resolve_connector(self.get_input("connector"))
@@ -82,22 +95,27 @@ class LocateHoles(CellSkill):
         if self.params["difference"]:
             self.c.back_light.set(False)
             self.want_frame_after()
-            self.set_phase("waiting for a front-lit frame", 2.0)
+            self.set_phase(self.Phase.FRONT_LIT, 2.0)
         else:
             self.c.back_light.set(True)
             self.want_frame_after()
-            self.set_phase("waiting for a back-lit frame", 2.0)
+            self.set_phase(self.Phase.BACK_LIT, 2.0)
 
-    def step(self) -> Status:
-        """Take the frame pair, analyse, repeat until a good fit."""
+    def on_front_lit(self) -> Status:
+        """Keep the front-lit frame, switch the back light on."""
         frame = self.fresh_frame()
         if frame is None:
             return Status.RUNNING
-        if self.phase == "waiting for a front-lit frame":
-            self._dark = frame.image
-            self.c.back_light.set(True)
-            self.want_frame_after()
-            self.set_phase("waiting for a back-lit frame", 2.0)
+        self._dark = frame.image
+        self.c.back_light.set(True)
+        self.want_frame_after()
+        self.set_phase(self.Phase.BACK_LIT, 2.0)
+        return Status.RUNNING
+
+    def on_back_lit(self) -> Status:
+        """Analyse the back-lit frame (minus the front-lit one); repeat until a good fit."""
+        frame = self.fresh_frame()
+        if frame is None:
             return Status.RUNNING
         self._tries += 1
         image = frame.image

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import math
 
 import numpy as np
@@ -38,6 +39,13 @@ class InsertToDetent(CellSkill):
         "detent_depth": port(float, "depth below the face at which the detent was felt, mm"),
     }
 
+    class Phase(enum.Enum):
+        """Fast to just above the face, slowly in until the detent, stop."""
+
+        APPROACHING = "approaching the face"
+        INSERTING = "inserting"
+        STOPPING = "stopping at the detent"
+
     def start(self) -> None:
         """Tare the sensors and start the approach."""
         ref: Reference = self.get_input("reference")
@@ -58,7 +66,7 @@ class InsertToDetent(CellSkill):
         self._peak_y = math.nan
         self._last_t = self.now()
         self.motion.move_to(self.c.robot.y, self._slow_y, self.params["approach_speed"])
-        self.set_phase("approaching the face", 10.0)
+        self.set_phase(self.Phase.APPROACHING, 10.0)
 
     def _forces_since(self) -> float:
         """Largest total force in the samples since the last tick (both sensors)."""
@@ -75,10 +83,10 @@ class InsertToDetent(CellSkill):
         return float(np.max(total))
 
     def step(self) -> Status:
-        """Watch the force every tick."""
+        """Watch the force every tick (fail at ``stop_force_n``); then the phase's handler."""
         robot_y = self.c.robot.y
         force = self._forces_since()
-        current = float(sum(f.latest().force for f in self.c.forces))
+        self._current = float(sum(f.latest().force for f in self.c.forces))
         if force > self._peak:
             self._peak = force
             self._peak_y = robot_y.position()
@@ -86,28 +94,36 @@ class InsertToDetent(CellSkill):
             robot_y.stop()
             self._set_output("peak_force", self._peak)
             return self.fail(f"force {force:.2f} N reached without a detent: the pin met the face, not the hole")
-        if self.phase == "approaching the face":
-            if robot_y.state() is MotionState.IDLE:
-                self.motion.move_to(robot_y, self._deepest_y, self.params["insert_speed"])
-                self.set_phase("inserting", 20.0)
-            return Status.RUNNING
-        if self.phase == "inserting":
-            if self._peak >= self.params["detent_min_n"] and current <= (1 - self.params["drop_fraction"]) * self._peak:
-                robot_y.stop()
-                self.set_phase("stopping at the detent", 2.0)
-                return Status.RUNNING
-            if robot_y.state() is MotionState.IDLE:
-                self._set_output("peak_force", self._peak)
-                return self.fail(f"no detent within {self.params['max_depth_mm']} mm (peak {self._peak:.2f} N)")
-            return Status.RUNNING
-        if self.phase == "stopping at the detent":
-            if robot_y.state() is not MotionState.IDLE:
-                return Status.RUNNING
-            self._set_output("peak_force", self._peak)
-            self._set_output("detent_depth", self._face_y - self._peak_y)
-            self.feedback_message = f"detent at {self._face_y - self._peak_y:.2f} mm, peak {self._peak:.2f} N"
-            if self.journal is not None:
-                self.journal.note_peak(self._peak)
-            return Status.SUCCESS
-        return self.fail(f"unknown phase {self.phase}")
+        return super().step()
 
+    def on_approaching(self) -> Status:
+        """Once just above the face, go on at the insertion speed."""
+        robot_y = self.c.robot.y
+        if robot_y.state() is MotionState.IDLE:
+            self.motion.move_to(robot_y, self._deepest_y, self.params["insert_speed"])
+            self.set_phase(self.Phase.INSERTING, 20.0)
+        return Status.RUNNING
+
+    def on_inserting(self) -> Status:
+        """Stop at the detent (a peak, then a drop); fail at the deepest point."""
+        robot_y = self.c.robot.y
+        dropped = self._current <= (1 - self.params["drop_fraction"]) * self._peak
+        if self._peak >= self.params["detent_min_n"] and dropped:
+            robot_y.stop()
+            self.set_phase(self.Phase.STOPPING, 2.0)
+            return Status.RUNNING
+        if robot_y.state() is MotionState.IDLE:
+            self._set_output("peak_force", self._peak)
+            return self.fail(f"no detent within {self.params['max_depth_mm']} mm (peak {self._peak:.2f} N)")
+        return Status.RUNNING
+
+    def on_stopping(self) -> Status:
+        """Publish the peak and the detent's depth once stopped."""
+        if self.c.robot.y.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        self._set_output("peak_force", self._peak)
+        self._set_output("detent_depth", self._face_y - self._peak_y)
+        self.feedback_message = f"detent at {self._face_y - self._peak_y:.2f} mm, peak {self._peak:.2f} N"
+        if self.journal is not None:
+            self.journal.note_peak(self._peak)
+        return Status.SUCCESS

@@ -5,6 +5,8 @@ The LED pin of the reference teach (step 3) is picked, measured and put back wit
 
 from __future__ import annotations
 
+import enum
+
 from pinsert.base.errors import HalError
 from pinsert.bt.skill import Param, PortInformation, Status
 from pinsert.hal.interfaces import GripperState, MotionState, Vec3
@@ -19,7 +21,21 @@ __all__ = ["AcquirePin", "MeasureOrientation", "ReleasePin", "ReturnPin"]
 # pick and place at the stations
 # --------------------------------------------------------------------------------------
 class _StationMove(CellSkill):
-    """Common moves: up to the safe height, across, down to a station, and back up."""
+    """Common moves: up to the safe height, across, down to a station, and back up.
+
+    The platform and the wrist must be at rest before any phase goes on; every phase then
+    walks the same plan (the moves, then the gripper's action, a settling tick and the lift).
+    """
+
+    class Phase(enum.Enum):
+        """The plan's steps; ``MOVING`` shows its target in the tick log."""
+
+        PREPARING = "preparing"
+        MOVING = "moving to"
+        CLOSE = "close"
+        OPEN = "open"
+        SETTLE = "settle"
+        UP = "up"
 
     def _station(self, which: str) -> Vec3:
         poses = self.c.stations.poses()
@@ -54,7 +70,7 @@ class _StationMove(CellSkill):
                 robot.move_to(nxt)
                 for ax in (robot.x, robot.y, robot.z):
                     self.motion.started(ax)
-            self.set_phase(f"moving to {nxt.x:.1f}, {nxt.y:.1f}, {nxt.z:.1f}", 10.0)
+            self.set_phase(self.Phase.MOVING, 10.0, text=f"moving to {nxt.x:.1f}, {nxt.y:.1f}, {nxt.z:.1f}")
             return None
         if self._after:
             action = self._after.pop(0)
@@ -66,8 +82,25 @@ class _StationMove(CellSkill):
                 robot.move_to(Vec3(self._target.x, self._safe, self._target.z))
                 for ax in (robot.x, robot.y, robot.z):
                     self.motion.started(ax)
-            self.set_phase(action, 5.0)
+            self.set_phase(self.Phase(action), 5.0)
             return None
+        return Status.SUCCESS
+
+    def step(self) -> Status:
+        """Nothing goes on while the platform or the wrist is moving; then the phase's handler."""
+        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        return super().step()
+
+    def _walk(self) -> Status:
+        """The next step of the plan; :meth:`arrived` once it is done."""
+        done = self._step_moves()
+        return Status.RUNNING if done is None else self.arrived()
+
+    on_preparing = on_moving = on_close = on_open = on_settle = on_up = _walk
+
+    def arrived(self) -> Status:
+        """The plan is done (override to check its outcome)."""
         return Status.SUCCESS
 
 
@@ -93,17 +126,16 @@ class AcquirePin(_StationMove):
         self.motion.started(self.c.wrist.x)
         self.motion.started(self.c.wrist.z)
         self._plan(self._station(which), "close")
-        self.set_phase("preparing", 5.0)
+        self.set_phase(self.Phase.PREPARING, 5.0)
 
-    def step(self) -> Status:
-        """Move, grasp, lift."""
-        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
+    def on_preparing(self) -> Status:
+        """A production pin: wait until the feeder presents it, then start the plan."""
+        if self.params["which"] == "production" and not self.c.stations.pin_ready():
             return Status.RUNNING
-        if self.params["which"] == "production" and self.phase == "preparing" and not self.c.stations.pin_ready():
-            return Status.RUNNING
-        done = self._step_moves()
-        if done is None:
-            return Status.RUNNING
+        return self._walk()
+
+    def arrived(self) -> Status:
+        """Grasped and lifted: the fingers must be closed."""
         if self.c.gripper.state() is not GripperState.CLOSED:
             return self.fail("the fingers did not close")
         self.c.platform.zero()
@@ -123,14 +155,7 @@ class ReturnPin(_StationMove):
         self.motion.move_to(self.c.wrist.x, 0.0)
         self.motion.move_to(self.c.wrist.z, 0.0)
         self._plan(self._station(self.params["which"]), "open")
-        self.set_phase("preparing", 5.0)
-
-    def step(self) -> Status:
-        """Move, release, lift."""
-        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
-            return Status.RUNNING
-        done = self._step_moves()
-        return Status.RUNNING if done is None else Status.SUCCESS
+        self.set_phase(self.Phase.PREPARING, 5.0)
 
 
 # --------------------------------------------------------------------------------------
@@ -150,22 +175,31 @@ class MeasureOrientation(CellSkill):
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS = {"grasp": port(GraspInfo, "the pin's grasp angle and offset")}
 
+    class Phase(enum.Enum):
+        """The turn through the beams, then to vertical."""
+
+        TURNING = "turning through the beams"
+        BOTH_CUT = "both beams cut"
+        VERTICAL = "turning vertical"
+
     def start(self) -> None:
         """Arm the beams and start the turn."""
         platform = self.c.platform
         self._start_angle = platform.axis.position()
         platform.arm_beams()
         self.motion.move_to(platform.axis, self._start_angle + self.params["turn_deg"], self.params["speed"])
-        self.set_phase("turning through the beams", 10.0)
+        self.set_phase(self.Phase.TURNING, 10.0)
 
     def step(self) -> Status:
-        """Turn until both beams were cut (at most ``turn_deg``), solve for the grasp, turn vertical."""
-        axis = self.c.platform.axis
-        if axis.state() is MotionState.FAULT:
+        """Fail if the platform faulted; else the phase's handler."""
+        if self.c.platform.axis.state() is MotionState.FAULT:
             return self.fail("platform faulted")
-        if self.params["stop_early"] and self.phase == "turning through the beams" and (
-            axis.state() is MotionState.MOVING
-        ):
+        return super().step()
+
+    def on_turning(self) -> Status:
+        """Turn until both beams were cut (at most ``turn_deg``)."""
+        axis = self.c.platform.axis
+        if self.params["stop_early"] and axis.state() is MotionState.MOVING:
             ev = self.c.platform.beam_events()
             if ev.beam1 is not None and ev.beam2 is not None:
                 # both angles are known: turn only a little further (past both beams, so that a
@@ -173,25 +207,34 @@ class MeasureOrientation(CellSkill):
                 end = max(ev.beam1, ev.beam2) + self.params["past_beams_deg"]
                 if end < self._start_angle + self.params["turn_deg"]:
                     self.motion.move_to(axis, end, self.params["speed"])
-                self.set_phase("both beams cut", 5.0)
+                self.set_phase(self.Phase.BOTH_CUT, 5.0)
             return Status.RUNNING
+        return self.on_both_cut()
+
+    def on_both_cut(self) -> Status:
+        """Once the turn ends, solve for the grasp and turn the pin vertical."""
+        axis = self.c.platform.axis
         if axis.state() is not MotionState.IDLE:
             return Status.RUNNING
-        if self.phase in ("turning through the beams", "both beams cut"):
-            ev = self.c.platform.beam_events()
-            if ev.beam1 is None or ev.beam2 is None:
-                return self.fail(
-                    "a beam was never interrupted: no pin in the fingers, or it lies outside the beams' range"
-                )
-            try:
-                g = geometry.grasp_from_beams(ev.beam1 - self._start_angle, ev.beam2 - self._start_angle,
-                                              self.c.platform.radius)
-            except geometry.GeometryError as exc:
-                return self.fail(f"grasp not measurable: {exc}")
-            vertical = geometry.vertical_angle(g)
-            self._grasp = GraspInfo(g.theta_deg, g.offset_mm, vertical, self.params["which"])
-            self.motion.move_to(axis, self._start_angle + vertical, self.params["speed"])
-            self.set_phase("turning vertical", 10.0)
+        ev = self.c.platform.beam_events()
+        if ev.beam1 is None or ev.beam2 is None:
+            return self.fail(
+                "a beam was never interrupted: no pin in the fingers, or it lies outside the beams' range"
+            )
+        try:
+            g = geometry.grasp_from_beams(ev.beam1 - self._start_angle, ev.beam2 - self._start_angle,
+                                          self.c.platform.radius)
+        except geometry.GeometryError as exc:
+            return self.fail(f"grasp not measurable: {exc}")
+        vertical = geometry.vertical_angle(g)
+        self._grasp = GraspInfo(g.theta_deg, g.offset_mm, vertical, self.params["which"])
+        self.motion.move_to(axis, self._start_angle + vertical, self.params["speed"])
+        self.set_phase(self.Phase.VERTICAL, 10.0)
+        return Status.RUNNING
+
+    def on_vertical(self) -> Status:
+        """Publish the grasp once the pin is vertical."""
+        if self.c.platform.axis.state() is not MotionState.IDLE:
             return Status.RUNNING
         self._set_output("grasp", self._grasp)
         self.feedback_message = f"theta {self._grasp.theta_deg:+.2f} deg, offset {self._grasp.offset_mm:+.3f} mm"
@@ -206,23 +249,31 @@ class ReleasePin(CellSkill):
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
+    class Phase(enum.Enum):
+        """Open, then lift."""
+
+        OPENING = "opening"
+        LIFTING = "lifting"
+
     def start(self) -> None:
         """Open."""
         self.c.gripper.open()
-        self.set_phase("opening", 3.0)
+        self.set_phase(self.Phase.OPENING, 3.0)
 
-    def step(self) -> Status:
-        """Open, then lift."""
-        if self.phase == "opening":
-            state = self.c.gripper.state()
-            if state is GripperState.MOVING:
-                return Status.RUNNING
-            if state is not GripperState.OPEN:
-                return self.fail("the fingers did not open")
-            safe = self.c.stations.poses().safe_height
-            self.motion.move_to(self.c.robot.y, max(safe, self.c.robot.y.position()), self.params["lift_speed"])
-            self.set_phase("lifting", 5.0)
+    def on_opening(self) -> Status:
+        """Once the fingers are open, lift to the safe height."""
+        state = self.c.gripper.state()
+        if state is GripperState.MOVING:
             return Status.RUNNING
+        if state is not GripperState.OPEN:
+            return self.fail("the fingers did not open")
+        safe = self.c.stations.poses().safe_height
+        self.motion.move_to(self.c.robot.y, max(safe, self.c.robot.y.position()), self.params["lift_speed"])
+        self.set_phase(self.Phase.LIFTING, 5.0)
+        return Status.RUNNING
+
+    def on_lifting(self) -> Status:
+        """SUCCESS once the robot is at rest."""
         if not self.robot_idle():
             return Status.RUNNING
         return Status.SUCCESS

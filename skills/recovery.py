@@ -6,6 +6,7 @@ recovery branches are made of.
 
 from __future__ import annotations
 
+import enum
 from typing import ClassVar
 
 from pinsert.bt.skill import Param, PortInformation, Status
@@ -29,24 +30,36 @@ class Retract(CellSkill):
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
+    class Phase(enum.Enum):
+        """Stop, then lift."""
+
+        WAITING = "waiting for rest"
+        LIFTING = "lifting"
+
     def start(self) -> None:
         """Stop every axis; the lift starts once they are at rest."""
         self.c.wrist.stop()
         self.c.robot.stop()
         safe = self.c.stations.poses().safe_height + self.params["extra_mm"]
         self._target = max(safe, self.c.robot.y.position())
-        self.set_phase("waiting for rest", 5.0)
+        self.set_phase(self.Phase.WAITING, 5.0)
 
     def step(self) -> Status:
-        """Lift once everything is at rest."""
-        robot = self.c.robot
+        """Nothing goes on until the robot and the wrist are at rest; then the phase's handler."""
         if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
             return Status.RUNNING
-        if self.phase == "waiting for rest":
-            self._target = max(self._target, robot.y.position())
-            self.motion.move_to(robot.y, self._target, self.params["speed"])
-            self.set_phase("lifting", 10.0)
-            return Status.RUNNING
+        return super().step()
+
+    def on_waiting(self) -> Status:
+        """At rest: lift."""
+        robot = self.c.robot
+        self._target = max(self._target, robot.y.position())
+        self.motion.move_to(robot.y, self._target, self.params["speed"])
+        self.set_phase(self.Phase.LIFTING, 10.0)
+        return Status.RUNNING
+
+    def on_lifting(self) -> Status:
+        """Lifted and at rest."""
         return Status.SUCCESS
 
 
@@ -78,12 +91,17 @@ class CheckLighting(CellSkill):
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
+    class Phase(enum.Enum):
+        """One phase: the look at a fresh frame."""
+
+        LOOKING = "looking"
+
     def start(self) -> None:
         """Wait for a frame exposed now."""
         self.want_frame_after()
-        self.set_phase("looking", 2.0)
+        self.set_phase(self.Phase.LOOKING, 2.0)
 
-    def step(self) -> Status:
+    def on_looking(self) -> Status:
         """SUCCESS when the lighting is good enough."""
         frame = self.fresh_frame()
         if frame is None:
@@ -108,13 +126,19 @@ class AdjustLighting(CellSkill):
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
+    class Phase(enum.Enum):
+        """The first look, then one look after each adjustment (the tick log counts them)."""
+
+        LOOKING = "looking"
+        ADJUSTED = "adjusted"
+
     def start(self) -> None:
         """Look at a fresh frame."""
         self._tries = 0
         self.want_frame_after()
-        self.set_phase("looking", 3.0)
+        self.set_phase(self.Phase.LOOKING, 3.0)
 
-    def step(self) -> Status:
+    def on_looking(self) -> Status:
         """Measure, adjust, repeat."""
         frame = self.fresh_frame()
         if frame is None:
@@ -135,8 +159,10 @@ class AdjustLighting(CellSkill):
             cam = self.c.camera
             cam.set_exposure(min(self.params["max_exposure"], cam.exposure() * gain))
         self.want_frame_after()
-        self.set_phase(f"adjusted ({self._tries})", 3.0)
+        self.set_phase(self.Phase.ADJUSTED, 3.0, text=f"adjusted ({self._tries})")
         return Status.RUNNING
+
+    on_adjusted = on_looking
 
 
 class CheckDetentDepth(CellSkill):

@@ -6,6 +6,8 @@ measures of its own motion, and the surface height is taught by touch.
 
 from __future__ import annotations
 
+import enum
+
 import numpy as np
 
 from pinsert.bt.skill import Param, Status
@@ -44,6 +46,14 @@ def _led_reference(centroid: tuple[float, float], use: str, led_radius_mm: float
     return (centroid[0], centroid[1] + led_radius_mm * down_px_per_mm)
 
 
+class _Probe(enum.Enum):
+    """The steps of one gain-measuring move: command it, wait for rest, look."""
+
+    MOVE = "move"
+    WAIT = "wait"
+    LOOK = "look"
+
+
 class LedTouch(CellSkill):
     """Lower the LED pin onto the connector face until the fingertips feel it: reference point 1.
 
@@ -78,6 +88,19 @@ class LedTouch(CellSkill):
     }
     OUTPUT_PORTS = {"reference": port(Reference, "the self-taught reference point and image gains")}
 
+    class Phase(enum.Enum):
+        """From above the touch point down to contact, back to just touching, the look, the gains."""
+
+        MOVING_ABOVE = "moving above the touch point"
+        APPROACHING = "approaching"
+        TOUCHING = "touching"
+        STOPPING = "stopping on contact"
+        BACKING_OFF = "backing off"
+        JUST_TOUCHING = "just touching"
+        LOOKING = "looking at the LED"
+        PROBING = "probing gains"
+        RETURNING = "returning"
+
     def start(self) -> None:
         """Plan the move above the touch point."""
         layout = resolve_connector(self.get_input("connector"))
@@ -100,7 +123,7 @@ class LedTouch(CellSkill):
         self._probe: list[tuple[str, float, float]] = []
         for f in self.c.forces:
             f.tare()
-        self.set_phase("moving above the touch point", 10.0)
+        self.set_phase(self.Phase.MOVING_ABOVE, 10.0)
 
     def _mean_force(self, seconds: float = 0.005) -> float:
         total = 0.0
@@ -109,111 +132,133 @@ class LedTouch(CellSkill):
             total += float(np.mean(h[:, 1])) if len(h) else f.latest().force
         return total
 
-    def step(self) -> Status:
-        """Approach, touch, look, then measure the wrist gains."""
+    def on_moving_above(self) -> Status:
+        """Walk the plan above the touch point, then start the approach."""
         robot = self.c.robot
-        phase = self.phase
-        if phase == "moving above the touch point":
-            if not self.robot_idle():
-                return Status.RUNNING
-            if self._plan:
-                nxt = self._plan.pop(0)
-                robot.move_to(nxt)
-                for ax in (robot.x, robot.y, robot.z):
-                    self.motion.started(ax)
-                return Status.RUNNING
-            self.motion.move_to(robot.y, self._slow_y, self.params["approach_speed"])
-            self.set_phase("approaching", 10.0)
+        if not self.robot_idle():
             return Status.RUNNING
-        if phase in ("approaching", "touching"):
-            self._track.sample(self.now())
-            force = self._mean_force()
-            if force >= self.params["contact_force"]:
-                robot.y.stop()
-                self.set_phase("stopping on contact", 2.0)
-                return Status.RUNNING
-            frame = self.fresh_frame()
-            if frame is not None:
-                point = _led_point(frame, "centroid")
-                if point is not None:
-                    self._descent.append((self._track.at(frame.timestamp), point[1]))
-            if phase == "approaching":
-                if robot.y.state() is MotionState.IDLE:
-                    self.motion.move_to(robot.y, self._lowest_y, self.params["touch_speed"])
-                    self.set_phase("touching", 30.0)
-                return Status.RUNNING
-            if robot.y.state() is MotionState.IDLE:
-                return self.fail("the LED pin never touched the face within its travel (connector missing?)")
+        if self._plan:
+            nxt = self._plan.pop(0)
+            robot.move_to(nxt)
+            for ax in (robot.x, robot.y, robot.z):
+                self.motion.started(ax)
             return Status.RUNNING
-        if phase == "stopping on contact":
-            if self._mean_force(0.002) > self.params["max_force"]:
-                return self.fail(f"contact force {self._mean_force(0.002):.2f} N above {self.params['max_force']} N")
-            if robot.y.state() is not MotionState.IDLE:
-                return Status.RUNNING
-            # the contact force deflects the fingertips and the face: back off until it is just touching
-            self.motion.move_to(robot.y, robot.y.position() + self.params["backoff_mm"], self.params["backoff_speed"])
-            self.set_phase("backing off", 10.0)
-            return Status.RUNNING
-        if phase == "backing off":
-            released = self._mean_force(0.003) <= self.params["release_force"]
-            if robot.y.state() is MotionState.IDLE:
-                if not released:
-                    return self.fail("the force never dropped while backing off the face")
-            elif not released:
-                return Status.RUNNING
-            else:
-                robot.y.stop()
-            self.set_phase("just touching", 2.0)
-            return Status.RUNNING
-        if phase == "just touching":
-            if robot.y.state() is not MotionState.IDLE:
-                return Status.RUNNING
-            self._contact_y = robot.y.position()
-            self.want_frame_after()
-            self.set_phase("looking at the LED", 2.0)
-            return Status.RUNNING
-        if phase == "looking at the LED":
-            frame = self.fresh_frame()
-            if frame is None:
-                return Status.RUNNING
-            use = self.params["reference_point"]
-            point = _led_point(frame, "bottom" if use == "bottom" else "centroid")
-            if point is None:
-                return self.fail("the LED is not visible in the image")
-            self._ref_image = point
-            if self.journal is not None:
-                self.journal.debug_frame("led_touch", frame.image, reference=point)
-            self._probe_plan = [
-                ("up", robot.y, self._contact_y + 1.0),
-                ("x", self.c.wrist.x, self.c.wrist.x.position() + self.params["probe_mm"]),
-                ("z", self.c.wrist.z, self.c.wrist.z.position() - self.params["probe_mm"]),
-            ]
-            self.set_phase("probing gains", 20.0)
-            self._probe_state = "move"
-            return Status.RUNNING
-        if phase == "probing gains":
-            return self._step_probe()
-        if phase == "returning":
-            if not (self.robot_idle() and self.c.wrist.state() is MotionState.IDLE):
-                return Status.RUNNING
-            self._set_output("reference", self._reference)
-            return Status.SUCCESS
-        return self.fail(f"unknown phase {phase}")
+        self.motion.move_to(robot.y, self._slow_y, self.params["approach_speed"])
+        self.set_phase(self.Phase.APPROACHING, 10.0)
+        return Status.RUNNING
 
-    def _step_probe(self) -> Status:
-        if self._probe_state == "move":
+    def _watch_descent(self) -> bool:
+        """During the descent: stop on contact (True), else track the LED's image row (False)."""
+        self._track.sample(self.now())
+        force = self._mean_force()
+        if force >= self.params["contact_force"]:
+            self.c.robot.y.stop()
+            self.set_phase(self.Phase.STOPPING, 2.0)
+            return True
+        frame = self.fresh_frame()
+        if frame is not None:
+            point = _led_point(frame, "centroid")
+            if point is not None:
+                self._descent.append((self._track.at(frame.timestamp), point[1]))
+        return False
+
+    def on_approaching(self) -> Status:
+        """Fast down to just above the highest possible face, then slowly on."""
+        if self._watch_descent():
+            return Status.RUNNING
+        robot_y = self.c.robot.y
+        if robot_y.state() is MotionState.IDLE:
+            self.motion.move_to(robot_y, self._lowest_y, self.params["touch_speed"])
+            self.set_phase(self.Phase.TOUCHING, 30.0)
+        return Status.RUNNING
+
+    def on_touching(self) -> Status:
+        """Slowly down until contact; fail at the end of the travel."""
+        if self._watch_descent():
+            return Status.RUNNING
+        if self.c.robot.y.state() is MotionState.IDLE:
+            return self.fail("the LED pin never touched the face within its travel (connector missing?)")
+        return Status.RUNNING
+
+    def on_stopping(self) -> Status:
+        """Once stopped on contact, back off (not above ``max_force``)."""
+        robot_y = self.c.robot.y
+        if self._mean_force(0.002) > self.params["max_force"]:
+            return self.fail(f"contact force {self._mean_force(0.002):.2f} N above {self.params['max_force']} N")
+        if robot_y.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        # the contact force deflects the fingertips and the face: back off until it is just touching
+        self.motion.move_to(robot_y, robot_y.position() + self.params["backoff_mm"], self.params["backoff_speed"])
+        self.set_phase(self.Phase.BACKING_OFF, 10.0)
+        return Status.RUNNING
+
+    def on_backing_off(self) -> Status:
+        """Back off until the force is released."""
+        robot_y = self.c.robot.y
+        released = self._mean_force(0.003) <= self.params["release_force"]
+        if robot_y.state() is MotionState.IDLE:
+            if not released:
+                return self.fail("the force never dropped while backing off the face")
+        elif not released:
+            return Status.RUNNING
+        else:
+            robot_y.stop()
+        self.set_phase(self.Phase.JUST_TOUCHING, 2.0)
+        return Status.RUNNING
+
+    def on_just_touching(self) -> Status:
+        """At rest just touching: the contact height; look at the LED."""
+        robot_y = self.c.robot.y
+        if robot_y.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        self._contact_y = robot_y.position()
+        self.want_frame_after()
+        self.set_phase(self.Phase.LOOKING, 2.0)
+        return Status.RUNNING
+
+    def on_looking(self) -> Status:
+        """The LED's image is reference point 1; plan the gain-measuring moves."""
+        frame = self.fresh_frame()
+        if frame is None:
+            return Status.RUNNING
+        use = self.params["reference_point"]
+        point = _led_point(frame, "bottom" if use == "bottom" else "centroid")
+        if point is None:
+            return self.fail("the LED is not visible in the image")
+        self._ref_image = point
+        if self.journal is not None:
+            self.journal.debug_frame("led_touch", frame.image, reference=point)
+        self._probe_plan = [
+            ("up", self.c.robot.y, self._contact_y + 1.0),
+            ("x", self.c.wrist.x, self.c.wrist.x.position() + self.params["probe_mm"]),
+            ("z", self.c.wrist.z, self.c.wrist.z.position() - self.params["probe_mm"]),
+        ]
+        self.set_phase(self.Phase.PROBING, 20.0)
+        self._probe_state = _Probe.MOVE
+        return Status.RUNNING
+
+    def on_returning(self) -> Status:
+        """Publish the reference once back at rest."""
+        if not (self.robot_idle() and self.c.wrist.state() is MotionState.IDLE):
+            return Status.RUNNING
+        self._set_output("reference", self._reference)
+        return Status.SUCCESS
+
+    def on_probing(self) -> Status:
+        """Move each probe distance, wait for rest, look at the LED; then the gains."""
+        if self._probe_state is _Probe.MOVE:
             if not self._probe_plan:
                 return self._finish_probe()
             label, axis, target = self._probe_plan[0]
             self.motion.move_to(axis, target, 5.0)
-            self._probe_state = "wait"
+            self._probe_state = _Probe.WAIT
             return Status.RUNNING
         label, axis, target = self._probe_plan[0]
         if axis.state() is not MotionState.IDLE:
             return Status.RUNNING
-        if self._probe_state == "wait":
+        if self._probe_state is _Probe.WAIT:
             self.want_frame_after()
-            self._probe_state = "look"
+            self._probe_state = _Probe.LOOK
             return Status.RUNNING
         frame = self.fresh_frame()
         if frame is None:
@@ -223,7 +268,7 @@ class LedTouch(CellSkill):
             return self.fail(f"the LED left the image while probing {label}")
         self._probe.append((label, point[0], point[1]))
         self._probe_plan.pop(0)
-        self._probe_state = "move"
+        self._probe_state = _Probe.MOVE
         return Status.RUNNING
 
     def _down_gain(self) -> float | None:
@@ -273,7 +318,7 @@ class LedTouch(CellSkill):
         self.motion.move_to(self.c.wrist.x, 0.0)
         self.motion.move_to(self.c.wrist.z, 0.0)
         self.motion.move_to(robot.y, max(poses.safe_height, robot.y.position()))
-        self.set_phase("returning", 10.0)
+        self.set_phase(self.Phase.RETURNING, 10.0)
         return Status.RUNNING
 
 
@@ -334,6 +379,11 @@ class MoveAboveReference(CellSkill):
     }
     OUTPUT_PORTS = {"descent_dx": port(float, "sideways offset of the descent from the reference, mm")}
 
+    class Phase(enum.Enum):
+        """One phase: the plan's moves."""
+
+        MOVING = "moving above the reference"
+
     def start(self) -> None:
         """Plan: wrist to zero, up, across, down to the start height."""
         ref: Reference = self.get_input("reference")
@@ -352,9 +402,9 @@ class MoveAboveReference(CellSkill):
         self._plan = [Vec3(here.x, safe, here.z), Vec3(target.x, safe, target.z), target]
         self.motion.move_to(self.c.wrist.x, 0.0)
         self.motion.move_to(self.c.wrist.z, 0.0)
-        self.set_phase("moving above the reference", 10.0)
+        self.set_phase(self.Phase.MOVING, 10.0)
 
-    def step(self) -> Status:
+    def on_moving(self) -> Status:
         """Walk the plan."""
         if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
             return Status.RUNNING

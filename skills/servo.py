@@ -7,6 +7,7 @@ image (corrected for perspective from the face's homography alone).
 
 from __future__ import annotations
 
+import enum
 import math
 from collections import deque
 
@@ -125,6 +126,11 @@ class _ServoSkill(CellSkill):
     OUTPUT_PORTS: dict[str, PortInformation] = {}
     servo: ImageServo
 
+    class Phase(enum.Enum):
+        """One phase, the servo; each skill names it in the tick log (``set_phase(..., text=)``)."""
+
+        SERVOING = "servoing"
+
     def servo_settings(self, fast: float, creep: float, seek: float = 0.0, max_travel: float = 50.0) -> ServoSettings:
         p = self.params
         return ServoSettings(
@@ -136,7 +142,7 @@ class _ServoSkill(CellSkill):
             max_travel=max_travel,
         )
 
-    def step(self) -> Status:
+    def on_servoing(self) -> Status:
         """Step the servo; SUCCESS/FAILURE when it ends. Any touch stops it at once.
 
         The pin is servoed in the air, above the face: a fingertip force means it met
@@ -250,7 +256,7 @@ class DescendToStrip(_ServoSkill):
             seek_direction=-1.0,
         )
         self.want_frame_after()
-        self.set_phase("descending to strip 1", 20.0)
+        self.set_phase(self.Phase.SERVOING, 20.0, text="descending to strip 1")
 
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
@@ -364,7 +370,7 @@ class AdvanceToStrip(_ServoSkill):
             owner=self.motion,
         )
         self.want_frame_after()
-        self.set_phase(f"advancing to strip 2 of hole {hole}", 20.0)
+        self.set_phase(self.Phase.SERVOING, 20.0, text=f"advancing to strip 2 of hole {hole}")
 
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
@@ -436,7 +442,7 @@ class SidestepToHole(_ServoSkill):
             owner=self.motion,
         )
         self.want_frame_after()
-        self.set_phase(f"sidestepping to hole {hole}", 20.0)
+        self.set_phase(self.Phase.SERVOING, 20.0, text=f"sidestepping to hole {hole}")
 
     def _x_bias(self, ref: Reference, holes: vision.HoleAnalysis, band: float) -> float:
         """How far the pin's x centroid lies from its axis's image, px, learned at strip 1 (0 if unknown).

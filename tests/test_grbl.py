@@ -293,7 +293,7 @@ def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: Gr
     from pinsert.hal.drivers.grbl import GrblPlatform
 
     axis = GrblAxis(ctl, "platform.axis", AxisSpec("Y", units="deg"))
-    platform = GrblPlatform("platform", axis, ("P", "D"), radius=8.0)
+    platform = GrblPlatform("platform", axis, ("P", "Z"), radius=8.0)  # probe; Z limit ($21=0, $22=0)
     platform.arm_beams()
     axis.move_to(90.0, speed=60.0)
     wait_for(lambda: emu.mpos[1] > 30.0)
@@ -304,7 +304,7 @@ def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: Gr
     emu.set_pins("")
     wait_for(lambda: emu.mpos[1] > 60.0)
     on2 = emu.mpos[1]
-    emu.set_pins("D")
+    emu.set_pins("Z")
     wait_for(idle(axis))
     events = platform.beam_events()
     # the event is the middle of the blocked interval, to the angle between two status reports

@@ -40,6 +40,8 @@ from typing import Protocol
 log = logging.getLogger(__name__)
 
 VERSION = "1.1h"
+DEFAULT_OPTIONS = "V"
+"""``[OPT:]`` letters of a default 1.1h build (config.h: VARIABLE_SPINDLE only)."""
 BANNER = f"Grbl {VERSION} ['$' for help]"
 RX_BUFFER_SIZE = 128
 PLANNER_BLOCKS = 15
@@ -128,6 +130,9 @@ class GrblEmulator:
         start: Start the emulator thread at once (False: the caller calls :meth:`pump`).
         boot: Print the banner at once (False: stay silent until the host's soft reset, as a
             controller whose banner was sent before the host opened the port).
+        options: The build's ``[OPT:]`` letters (config.h): ``V`` is a default 1.1h build;
+            ``M`` adds mist (``ENABLE_M7``), ``+`` the safety door input
+            (``ENABLE_SAFETY_DOOR_INPUT_PIN``), ``Z`` ``HOMING_FORCE_SET_ORIGIN``.
     """
 
     def __init__(
@@ -139,7 +144,9 @@ class GrblEmulator:
         drive: AxisDrive | None = None,
         start: bool = True,
         boot: bool = True,
+        options: str = DEFAULT_OPTIONS,
     ) -> None:
+        self.options = options
         self.settings = dict(DEFAULT_SETTINGS)
         self.settings.update(settings or {})
         self.link = link
@@ -155,7 +162,14 @@ class GrblEmulator:
         self.mist = False
         self.lines_received: list[str] = []
         self.overflows = 0
-        self.homing_time = 0.3
+        self.homing_time: float | None = None
+        """Seconds a ``$H`` takes; None: from ``$24``-``$27`` and the travel, as the firmware moves."""
+        self.switch_distance = 0.5
+        """Where the machine sits before homing: this fraction of ``$13x`` from its switches."""
+        self.line_time = 0.0
+        """Extra seconds to parse and plan one line (a busy 8-bit controller: lines wait in RX)."""
+        self.drop_input: dict[int, int] = {}
+        """Byte value -> how many of the next such bytes from the host are lost on the wire."""
         self._batch: bytearray | None = None  # lock-step: replies of one pump go out in one write
         self.write_chunk = 0
         """When > 0, replies are written in pieces of this many bytes (lines split across reads)."""
@@ -169,6 +183,13 @@ class GrblEmulator:
         self._critical = False  # waiting for a reset ([MSG:Reset to continue])
         self._dwell_until = 0.0
         self._home_until = 0.0
+        self._next_parse = 0.0
+        self._report_pending = False  # '?' during homing: answered when homing ends
+        self._hold_pending = False  # '!' during homing: executed when homing ends
+        self._door = False  # in the Door state (door_enabled only)
+        self._door_restore: tuple[float, bool, bool] | None = None
+        self._ovr_counter = 0  # report.c: sys.report_ovr_counter
+        self._wco_counter = 0  # report.c: sys.report_wco_counter
         self._pending_sync: _Sync | None = None
         self._held_line: str | None = None
         self._driven_target: list[float] | None = None
@@ -330,7 +351,8 @@ class GrblEmulator:
         return any(isinstance(b, _Block) for b in self._planner) and self._state in ("Run", "Jog", "Hold", "Home")
 
     def _reset(self) -> None:
-        was_moving = self._moving() or self._state == "Home"
+        homing = self._state == "Home"
+        was_moving = self._moving() or homing
         if self.drive is not None:
             was_moving = was_moving or not self.drive.idle()
             self.drive.stop()
@@ -339,11 +361,13 @@ class GrblEmulator:
         self._held_line = None
         self._pending_sync = None
         self._hold = self._cancel = False
+        self._report_pending = self._hold_pending = False
+        self._door, self._door_restore = False, None
         self._modal_g91 = self._modal_inch = False
         self.spindle, self.flood, self.mist = 0.0, False, False
         self._notify_outputs()
         if was_moving:
-            self._send("ALARM:3")
+            self._send("ALARM:6" if homing else "ALARM:3")  # motion_control.c: mc_reset()
         self._critical = False
         self._send("")
         self._send(BANNER)
@@ -432,8 +456,14 @@ class GrblEmulator:
 
     def _receive(self, data: bytes) -> None:
         for byte in data:
+            if self.drop_input.get(byte, 0) > 0:
+                self.drop_input[byte] -= 1  # lost on the wire (a test hook)
+                continue
             if byte == ord("?"):
-                self._report()
+                if self._state == "Home":
+                    self._report_pending = True  # limits.c: no protocol_execute_realtime() while homing
+                else:
+                    self._report()
             elif byte == ord("!"):
                 self._feed_hold()
             elif byte == ord("~"):
@@ -444,12 +474,14 @@ class GrblEmulator:
                 if self._state == "Jog":
                     self._cancel = True
             elif byte in (0xA0, 0xA1):  # coolant toggles, honoured in Idle, Run and Hold
+                if byte == 0xA1 and not self.mist_enabled:
+                    continue  # serial.c: no CMD_COOLANT_MIST_OVR_TOGGLE without ENABLE_M7
                 if self._state in ("Idle", "Run", "Hold"):
                     if byte == 0xA0:
                         self.flood = not self.flood
                     else:
                         self.mist = not self.mist
-                    self._notify_outputs()
+                    self._outputs_changed()
             elif byte >= 0x80:
                 continue  # other real-time overrides: accepted, not emulated
             elif len(self._rx) >= RX_BUFFER_SIZE - 1:
@@ -458,18 +490,87 @@ class GrblEmulator:
                 self._rx.append(byte)
 
     def _feed_hold(self) -> None:
-        if self._state == "Jog":
-            self._cancel = True  # a feed hold cancels a jog
+        """protocol.c, EXEC_FEED_HOLD: a hold in Jog is a jog cancel; in Idle, Hold:0 at once."""
+        if self._state == "Home":
+            self._hold_pending = True  # acted on when the homing cycle returns
+        elif self._state == "Jog":
+            self._cancel = True  # a feed hold cancels a jog (state stays Jog, then Idle)
         elif self._state == "Run" or (self._state == "Idle" and self._planner):
             self._hold = True
+        elif self._state == "Idle":
+            self._hold = True  # sys.suspend = SUSPEND_HOLD_COMPLETE: Hold:0 until '~'
+            self._state = "Hold"
 
     def _cycle_start(self) -> None:
-        if self._hold and self._state == "Hold":
+        if self._state == "Door" and self._door and not self._door_ajar():
+            self._door_close()
+        elif self._hold and self._state == "Hold" and self._current_speed() == 0:
             self._hold = False
+            if not any(isinstance(b, _Block) for b in self._planner):
+                self._state = "Idle"  # nothing to resume
+
+    @property
+    def mist_enabled(self) -> bool:
+        """Whether the build has mist coolant (``[OPT:M]``, ``ENABLE_M7``)."""
+        return "M" in self.options
+
+    @property
+    def door_enabled(self) -> bool:
+        """Whether the build reads a safety door input (``[OPT:+]``)."""
+        return "+" in self.options
+
+    def _inputs(self) -> str:
+        pins = self.io.inputs() if self.io is not None else self.pins
+        if not self.door_enabled:
+            pins = pins.replace("D", "")  # report.c: 'D' only with ENABLE_SAFETY_DOOR_INPUT_PIN
+        return pins
+
+    def _door_ajar(self) -> bool:
+        return "D" in self._inputs()
+
+    def _door_open(self) -> None:
+        """protocol.c EXEC_SAFETY_DOOR: stop (a jog is cancelled first), spindle and coolant off."""
+        self._send("[MSG:Check Door]")
+        if self._state == "Jog":
+            self._cancel = True
+        elif self._state == "Run":
+            self._hold = True
+        if self.drive is not None:
+            self.drive.stop()
+        self._door = True
+        self._door_restore = (self.spindle, self.flood, self.mist)
+        self._state = "Door"
+        if self.spindle or self.flood or self.mist:
+            self.spindle, self.flood, self.mist = 0.0, False, False
+            self._outputs_changed()
+
+    def _door_close(self) -> None:
+        """'~' with the door closed: re-energise spindle and coolant, resume or go Idle."""
+        self._door = False
+        if self._door_restore is not None:
+            self.spindle, self.flood, self.mist = self._door_restore
+            self._door_restore = None
+            self._outputs_changed()
+        self._cancel = False
+        if any(isinstance(b, _Block) for b in self._planner):
+            self._hold = False
+            head = self._planner[0]
+            self._state = "Jog" if isinstance(head, _Block) and head.jog else "Run"
+            if isinstance(head, _Block):
+                head.start = []
+        else:
+            self._hold = False
+            self._state = "Idle"
+
+    def _outputs_changed(self) -> None:
+        self._ovr_counter = 0  # coolant_control.c / spindle_control.c: "report change immediately"
+        self._notify_outputs()
 
     def _state_word(self) -> str:
         if self._state == "Hold":
             return "Hold:0" if self._current_speed() == 0 else "Hold:1"
+        if self._state == "Door":
+            return "Door:1" if self._door_ajar() else "Door:0"
         return self._state
 
     def _current_speed(self) -> float:
@@ -489,18 +590,32 @@ class GrblEmulator:
             blocks = sum(1 for b in self._planner if isinstance(b, _Block))
             parts.append(f"Bf:{PLANNER_BLOCKS - blocks},{RX_BUFFER_SIZE - 1 - len(self._rx)}")
         parts.append(f"FS:{self._current_speed() * 60 * scale:.0f},{self.spindle:.0f}")
-        pins = self.io.inputs() if self.io is not None else self.pins
+        pins = self._inputs()
         if pins:
             parts.append(f"Pn:{pins}")
-        acc = ("S" if self.spindle else "") + ("F" if self.flood else "") + ("M" if self.mist else "")
-        if acc:
-            parts.append(f"A:{acc}")
-        if self._reports % 10 == 1:
-            if not mask & 1:
-                parts.append("WCO:" + ",".join(f"{w * scale:.3f}" for w in self.wco))
-            else:
-                parts.append("Ov:100,100,100")
+        parts.extend(self._report_counters(scale))
         self._send("<" + "|".join(parts) + ">")
+
+    def _report_counters(self, scale: float) -> list[str]:
+        """report.c: WCO every 10 (idle) / 30 (busy) reports; Ov every 10 / 20, with A: in it."""
+        busy = self._state in ("Home", "Run", "Hold", "Jog", "Door")
+        out: list[str] = []
+        if self._wco_counter > 0:
+            self._wco_counter -= 1
+        else:
+            self._wco_counter = (30 if busy else 10) - 1
+            if self._ovr_counter == 0:
+                self._ovr_counter = 1  # overrides on the next report
+            out.append("WCO:" + ",".join(f"{w * scale:.3f}" for w in self.wco))
+        if self._ovr_counter > 0:
+            self._ovr_counter -= 1
+        else:
+            self._ovr_counter = (20 if busy else 10) - 1
+            out.append("Ov:100,100,100")
+            acc = ("S" if self.spindle else "") + ("F" if self.flood else "") + ("M" if self.mist else "")
+            if acc:
+                out.append(f"A:{acc}")
+        return out
 
     # -- motion ------------------------------------------------------------------------------
 
@@ -533,11 +648,18 @@ class GrblEmulator:
     def _step(self, dt: float, now: float) -> None:
         if self._state == "Home":
             if now >= self._home_until:
-                self.mpos = [0.0, 0.0, 0.0]
-                self._state = "Idle"
-                self._send("ok")
+                self._homed()
             return
-        if self._state in ("Alarm", "Door", "Sleep", "Check"):
+        if self.door_enabled and not self._door and self._state not in ("Alarm", "Sleep", "Check") \
+                and self._door_ajar():
+            self._door_open()
+        if self._state in ("Alarm", "Sleep", "Check"):
+            return
+        if self._state == "Door":
+            if self.drive is not None:
+                self.mpos = self.drive.positions()
+            elif self._planner and isinstance(self._planner[0], _Block):
+                self._decelerate(self._planner[0], dt)
             return
         if self._pending_sync is not None:
             if any(isinstance(b, _Block) for b in self._planner):
@@ -603,6 +725,19 @@ class GrblEmulator:
                 nxt = self._planner[0]
                 if isinstance(nxt, _Block):
                     self._state = "Jog" if nxt.jog else "Run"
+
+    def _decelerate(self, head: _Block, dt: float) -> None:
+        """Brake the head block to rest (Door state of the emulator's own axes); a jog is flushed."""
+        if not head.start:
+            return
+        accel = min(self.settings[120 + i] for i in range(3))
+        head.speed = max(0.0, head.speed - accel * dt)
+        head.done = min(head.length, head.done + head.speed * dt)
+        frac = head.done / head.length if head.length > 0 else 1.0
+        self.mpos = [a + (b - a) * frac for a, b in zip(head.start, head.target, strict=True)]
+        if head.speed == 0.0 and self._cancel:
+            self._planner.clear()
+            self._cancel = False
 
     def _step_driven(self, drive: AxisDrive) -> None:
         self.mpos = drive.positions()
@@ -673,10 +808,65 @@ class GrblEmulator:
         along = sum((m - s) * v for m, s, v in zip(self.mpos, block.start, vec, strict=True)) / length
         return along >= length - 1e-6
 
+    # -- homing and travel --------------------------------------------------------------------
+
+    def homing_duration(self) -> float:
+        """Seconds of ``limits_go_home()`` for the default cycles (Z, then X and Y).
+
+        Each cycle: search to the switches at ``$25`` (from :attr:`switch_distance` of the
+        travel), pull off ``$27`` at ``$25``, locate at ``$24``, pull off again; ``$26`` ms of
+        debounce after each of the four moves.
+        """
+        st = self.settings
+        seek, feed, pulloff, debounce = st[25] / 60, st[24] / 60, st[27], st[26] / 1000
+        total = 0.0
+        for cycle in ((2,), (0, 1)):
+            search = max(self.switch_distance * st[130 + i] for i in cycle)
+            total += search / seek + 2 * pulloff / seek + pulloff / feed + 4 * debounce
+        return total
+
+    def _homed(self) -> None:
+        """limits.c, end of limits_go_home(): machine position at the switches, then pending flags."""
+        pulloff = self.settings[27]
+        mask = int(self.settings[23])
+        for i in range(3):
+            if "Z" in self.options:
+                self.mpos[i] = 0.0  # HOMING_FORCE_SET_ORIGIN
+            elif mask & (1 << i):
+                self.mpos[i] = -self.settings[130 + i] + pulloff
+            else:
+                self.mpos[i] = -pulloff
+        self._state = "Idle"
+        self._send("ok")
+        if self._report_pending:
+            self._report_pending = False
+            self._report()
+        if self._hold_pending:
+            self._hold_pending = False
+            self._feed_hold()  # executed now, in Idle: Hold:0
+
+    def within_travel(self, target: list[float]) -> bool:
+        """system.c: system_check_travel_limits(): machine space is ``[-$13x, 0]``.
+
+        With ``HOMING_FORCE_SET_ORIGIN`` (``[OPT:Z]``), an axis whose ``$23`` homing direction
+        bit is set lives in ``[0, $13x]`` instead.
+        """
+        mask = int(self.settings[23])
+        for i in range(3):
+            travel = self.settings[130 + i]
+            lo, hi = (0.0, travel) if "Z" in self.options and mask & (1 << i) else (-travel, 0.0)
+            if not lo - 1e-9 <= target[i] <= hi + 1e-9:
+                return False
+        return True
+
     # -- line parsing ------------------------------------------------------------------------
 
     def _parse_one(self, now: float) -> None:
-        if self._critical or self._state == "Home" or self._pending_sync is not None:
+        if self._critical or self._state in ("Home", "Door") or self._pending_sync is not None:
+            return
+        if self._state == "Hold" and self._current_speed() == 0:
+            return  # protocol.c: protocol_exec_rt_suspend() parses nothing until '~'
+        if now < self._next_parse:
             return
         if self._held_line is None:
             idx = self._rx.find(b"\n")
@@ -690,6 +880,7 @@ class GrblEmulator:
                 line = line.split(";", 1)[0]
             self.lines_received.append(line)
             self._held_line = line
+            self._next_parse = now + self.line_time
         line = self._held_line
         blocks = sum(1 for b in self._planner if isinstance(b, _Block))
         if (line.startswith("$J=") or line.startswith("G0") or line.startswith("G1")) and blocks >= PLANNER_BLOCKS:
@@ -720,7 +911,7 @@ class GrblEmulator:
             return "ok"
         if line == "$I":
             self._send(f"[VER:{VERSION}.20190830:]")
-            self._send(f"[OPT:V,{PLANNER_BLOCKS},{RX_BUFFER_SIZE}]")
+            self._send(f"[OPT:{self.options},{PLANNER_BLOCKS},{RX_BUFFER_SIZE}]")
             return "ok"
         if line == "$G":
             motion = "G91" if self._modal_g91 else "G90"
@@ -746,7 +937,9 @@ class GrblEmulator:
             if self._state not in ("Idle", "Alarm"):
                 return "error:8"
             self._state = "Home"
-            self._home_until = now + self.homing_time
+            self._home_until = now + (self.homing_time if self.homing_time is not None else self.homing_duration())
+            if self.drive is not None:
+                self.drive.stop()
             return None  # 'ok' when homing completes
         if line.startswith("$J="):
             if self._state not in ("Idle", "Jog"):
@@ -810,8 +1003,8 @@ class GrblEmulator:
             elif jog:
                 return "error:16"
             elif letter == "M":
-                if int(value) not in (2, 3, 4, 5, 7, 8, 9, 30):
-                    return "error:20"
+                if int(value) not in (2, 3, 4, 5, 7, 8, 9, 30) or (int(value) == 7 and not self.mist_enabled):
+                    return "error:20"  # gcode.c: M7 only with ENABLE_M7
                 mcodes.append(int(value))
             elif letter == "S":
                 spindle_s = value
@@ -844,13 +1037,11 @@ class GrblEmulator:
             dest = list(here)
             for i, v in target.items():
                 dest[i] = (here[i] if g91 else (0.0 if g53 else self.wco[i])) + v * scale
-            if self.settings[20]:
-                for i in range(3):
-                    if not -self.settings[130 + i] <= dest[i] <= 0.0 + 1e-9:
-                        if jog:
-                            return "error:15"
-                        self._alarm(2, critical=True)
-                        return None
+            if self.settings[20] and not self.within_travel(dest):
+                if jog:
+                    return "error:15"  # jog.c: STATUS_TRAVEL_EXCEEDED
+                self._alarm(2, critical=True)  # limits.c: limits_soft_check()
+                return None
             if jog:
                 rate = feed * scale / 60 if feed else 0.0
             elif motion == 0:
@@ -883,7 +1074,7 @@ class GrblEmulator:
                         self.flood = True
                     elif m == 9:
                         self.flood = self.mist = False
-                self._notify_outputs()
+                self._outputs_changed()
 
             self._pending_sync = _Sync(act, dwell or 0.0)
             return None  # 'ok' once the planner has emptied and the action ran

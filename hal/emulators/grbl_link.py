@@ -12,6 +12,7 @@ driver never imports an emulator. The emulator's section of the cell config is r
             pins: {P: beam1, Z: beam2}                      # status-report pins: beams
             outputs: {flood: gripper, spindle: front_light}
             settings: {10: 3}                               # GRBL $-settings of the emulator
+            options: V                                      # [OPT:] letters of its build (V: default)
 
 An emulator with ``axes``, ``pins`` or ``outputs`` is bound to the simulated world
 (``clock: sim`` only) and runs in lock-step with the cell clock
@@ -26,7 +27,7 @@ from typing import Any
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
 from pinsert.hal.cellconfig import DeviceUrl, OpenContext
-from pinsert.hal.emulators.grbl_emulator import GrblEmulator
+from pinsert.hal.emulators.grbl_emulator import DEFAULT_OPTIONS, GrblEmulator
 from pinsert.hal.emulators.world_link import Lockstep, WorldDrive, sim_world
 
 log = logging.getLogger(__name__)
@@ -35,7 +36,7 @@ WORLD_AXES = ("robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z", "platform")
 OUTPUT_KINDS = ("spindle", "flood", "mist")
 OUTPUT_ROLES = ("gripper", "front_light", "back_light")
 PIN_LETTERS = "XYZPDHRS"
-KEYS = ["axes", "pins", "outputs", "settings"]
+KEYS = ["axes", "pins", "outputs", "settings", "options"]
 
 
 class GrblEmulatorLink:
@@ -157,12 +158,16 @@ def open_link(ctx: OpenContext, name: str, url: DeviceUrl) -> GrblEmulatorLink:
             ap = world.axis_params[axis_name]
             settings[110 + i] = ap.max_speed * 60.0
             settings[120 + i] = ap.accel
-            settings[130 + i] = max(abs(ap.limits[0]), abs(ap.limits[1]))
+            lo, hi = sorted((sign * ap.limits[0], sign * ap.limits[1]))
+            settings[130 + i] = hi - lo  # GRBL's machine space [-$13x, 0] is the world's travel
+            origins["XYZ"[i]] = hi
             letters["XYZ"[i]] = (axis_name, sign)
         settings.update(extra)
-        drive = WorldDrive(world, axes, pins, outputs, settings.get(30, 1000.0))
+        drive = WorldDrive(world, axes, pins, outputs, settings.get(30, 1000.0),
+                           origins={"XYZ".index(k): v for k, v in origins.items()})
     else:
         settings.update(extra)
+    options = yamlio.get(cfg, "options", str, DEFAULT_OPTIONS)
     emu = GrblEmulator(settings, io=drive, drive=drive if axes else None, start=not clock.simulated,
-                       boot=not clock.simulated)
+                       boot=not clock.simulated, options=options)
     return GrblEmulatorLink(emu, clock, world, letters, origins)

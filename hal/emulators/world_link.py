@@ -62,6 +62,9 @@ class WorldDrive:
         pins: Input pin letter -> ``beam1`` or ``beam2``.
         outputs: ``spindle``/``flood``/``mist`` -> ``gripper``, ``front_light`` or ``back_light``.
         spindle_max: ``$30``: the spindle speed that is a light level of 1.
+        origins: GRBL axis index -> the world axis's machine origin: machine position =
+            ``sign * world - origin`` (GRBL's machine space is ``[-$13x, 0]``: the origin is the
+            world's end of travel in the axis's positive direction).
     """
 
     def __init__(
@@ -71,9 +74,11 @@ class WorldDrive:
         pins: dict[str, str] | None = None,
         outputs: dict[str, str] | None = None,
         spindle_max: float = 1000.0,
+        origins: dict[int, float] | None = None,
     ) -> None:
         self.world = world
         self.axes = axes
+        self.origins = origins or {}
         self.pins = pins or {}
         self.outputs_map = outputs or {}
         self.spindle_max = spindle_max
@@ -84,8 +89,11 @@ class WorldDrive:
         """Machine positions (X, Y, Z) of the mapped world axes."""
         out = [0.0, 0.0, 0.0]
         for i, (name, sign) in self.axes.items():
-            out[i] = sign * self.world.axis_reading(name)[0]
+            out[i] = sign * self.world.axis_reading(name)[0] - self.origins.get(i, 0.0)
         return out
+
+    def _world(self, i: int, machine: float) -> float:
+        return (machine + self.origins.get(i, 0.0)) * self.axes[i][1]
 
     def start(self, start: list[float], target: list[float], rate: float) -> None:
         """Command the world: one coordinated robot move, or a move per changed axis."""
@@ -97,13 +105,13 @@ class WorldDrive:
             names = [name for name, _ in changed.values()]
             if len(changed) > 1 and all(n.startswith("robot.") for n in names):
                 goal = {n: self.world.axis_reading(n)[0] for n in ("robot.x", "robot.y", "robot.z")}
-                for i, (name, sign) in changed.items():
-                    goal[name] = target[i] / sign
+                for i, (name, _sign) in changed.items():
+                    goal[name] = self._world(i, target[i])
                 self.world.command_robot_move((goal["robot.x"], goal["robot.y"], goal["robot.z"]), rate)
             else:
-                for i, (name, sign) in changed.items():
+                for i, (name, _sign) in changed.items():
                     speed = rate * abs(target[i] - start[i]) / length if length > 0 else rate
-                    self.world.command_move(name, target[i] / sign, max(speed, 1e-6))
+                    self.world.command_move(name, self._world(i, target[i]), max(speed, 1e-6))
         except HalError as exc:
             log.error("GRBL emulator: the world refused a move: %s", exc)
             self._error = str(exc)

@@ -41,16 +41,20 @@ def test_the_typo_read_before_any_write_says_which_node_writes_it_first() -> Non
     (e,) = validate(USER / "harness_typo.yaml")
     assert e.message.startswith(
         "port 'reference' of subtree 'wire' is wired to '/referenc', which port 'reference' of skill "
-        "'move_above_reference' at "
+        "'move_above_reference' (autoremap) at "
     )
-    assert "reads before anything writes it (first written by port 'reference' of skill 'led_touch' at" in e.message
+    assert (
+        "reads before anything writes it (first written by port 'reference' of skill 'led_touch' (autoremap) at"
+        in e.message
+    )
 
 
 def test_the_typo_nothing_writes_names_the_key_and_the_library_reader() -> None:
     (e,) = validate(USER / "insert_pin_typo.yaml")
     assert e.message.startswith(
         "port 'reference' of subtree 'insert_pin' is wired to '/referenc', which nothing in the tree writes and "
-        "no tree input supplies (did you mean 'reference'?); port 'reference' of skill 'move_above_reference' at "
+        "no tree input supplies (did you mean 'reference'?); port 'reference' of skill 'move_above_reference' "
+        "(autoremap) at "
     )
 
 
@@ -60,7 +64,7 @@ def test_a_type_mismatch_across_a_subtree_boundary_is_an_error_at_the_users_line
     assert [str(e) for e in errors] == [
         f"{path}:{line_of(path, 'remap: {reference')}:26: blackboard key '/holes' is read as Reference by port "
         "'reference' of subtree 'insert_pin', but written as HoleAnalysis by port 'holes' of subtree "
-        f"'teach_reference' at {path}:{line_of(path, 'subtree: teach_reference')}:45"
+        f"'teach_reference' (autoremap) at {path}:{line_of(path, 'subtree: teach_reference')}:45"
     ]
 
 

@@ -209,11 +209,12 @@ class LeafBuilder(Context):
                 continue
             remaps[port] = key
             origin = scope.origins.get(ref)
+            what = f"port '{port}' of {who}" + ("" if port in raw else " (autoremap)")
             if port in ins:
                 required = bool(info.required) and not info.has_default
-                self.read(key, info.data_type, ploc, f"port '{port}' of {who}", order, required, origin)
+                self.read(key, info.data_type, ploc, what, order, required, origin)
             else:
-                self.write(key, info.data_type, ploc, f"port '{port}' of {who}", order, origin)
+                self.write(key, info.data_type, ploc, what, order, origin)
         for port, info in ins.items():
             if port not in raw and info.required and not info.has_default and port not in remaps:
                 self.error(

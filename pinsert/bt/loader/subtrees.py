@@ -83,7 +83,7 @@ class SubtreeBuilder(LeafBuilder):
             if key_name(value) is None:
                 self.remap_constant(d, port, value, ploc, inner, who, order)
             else:
-                self.remap_key(d, port, value, ploc, scope, inner, who, order)
+                self.remap_key(d, port, value, ploc, scope, inner, who + ("" if port in raw else " (autoremap)"), order)
         for port, decl in d.ports.items():
             if port in inner.table or port in raw:
                 continue

@@ -112,7 +112,7 @@ class SetValue(Skill):
     def update(self) -> Status:
         """Copy, then SUCCESS."""
         value = self.get_input("value")
-        self._set_output("out", value)
+        self.set_output("out", value)
         self.feedback_message = f"set {value!r}"
         return Status.SUCCESS
 
@@ -169,6 +169,6 @@ class Count(Skill):
             current = self.get_last_output("count")
         except NoDataAvailable:
             current = self.get_input("start")
-        self._set_output("count", current + self.params["step"])
+        self.set_output("count", current + self.params["step"])
         self.feedback_message = f"count {current + self.params['step']}"
         return Status.SUCCESS

@@ -125,7 +125,7 @@ class LocateHoles(CellSkill):
         enough = analysis.ok and len(analysis.found) >= self.params["min_found"]
         if enough:
             self.c.back_light.set(False)
-            self._set_output("holes", analysis)
+            self.set_output("holes", analysis)
             self.feedback_message = (
                 f"{len(analysis.found)} holes found, missing {list(analysis.missing)}, "
                 f"rms {analysis.residual_px:.3f} px"

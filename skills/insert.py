@@ -92,7 +92,7 @@ class InsertToDetent(CellSkill):
             self._peak_y = robot_y.position()
         if force >= self.params["stop_force_n"]:
             robot_y.stop()
-            self._set_output("peak_force", self._peak)
+            self.set_output("peak_force", self._peak)
             return self.fail(f"force {force:.2f} N reached without a detent: the pin met the face, not the hole")
         return super().step()
 
@@ -113,7 +113,7 @@ class InsertToDetent(CellSkill):
             self.set_phase(self.Phase.STOPPING, 2.0)
             return Status.RUNNING
         if robot_y.state() is MotionState.IDLE:
-            self._set_output("peak_force", self._peak)
+            self.set_output("peak_force", self._peak)
             return self.fail(f"no detent within {self.params['max_depth_mm']} mm (peak {self._peak:.2f} N)")
         return Status.RUNNING
 
@@ -121,8 +121,8 @@ class InsertToDetent(CellSkill):
         """Publish the peak and the detent's depth once stopped."""
         if self.c.robot.y.state() is not MotionState.IDLE:
             return Status.RUNNING
-        self._set_output("peak_force", self._peak)
-        self._set_output("detent_depth", self._face_y - self._peak_y)
+        self.set_output("peak_force", self._peak)
+        self.set_output("detent_depth", self._face_y - self._peak_y)
         self.feedback_message = f"detent at {self._face_y - self._peak_y:.2f} mm, peak {self._peak:.2f} N"
         if self.journal is not None:
             self.journal.note_peak(self._peak)

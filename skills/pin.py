@@ -236,7 +236,7 @@ class MeasureOrientation(CellSkill):
         """Publish the grasp once the pin is vertical."""
         if self.c.platform.axis.state() is not MotionState.IDLE:
             return Status.RUNNING
-        self._set_output("grasp", self._grasp)
+        self.set_output("grasp", self._grasp)
         self.feedback_message = f"theta {self._grasp.theta_deg:+.2f} deg, offset {self._grasp.offset_mm:+.3f} mm"
         return Status.SUCCESS
 

@@ -222,7 +222,7 @@ class RecordInserted(CellSkill):
         occupied = list(self.get_input("occupied"))
         if hole >= 0 and hole not in occupied:
             occupied.append(hole)
-        self._set_output("now_occupied", occupied)
+        self.set_output("now_occupied", occupied)
         if self.journal is not None:
             self.journal.finish_wire(True, None, self.get_input("peak_force"))
         return Status.SUCCESS

@@ -241,7 +241,7 @@ class LedTouch(CellSkill):
         """Publish the reference once back at rest."""
         if not (self.robot_idle() and self.c.wrist.state() is MotionState.IDLE):
             return Status.RUNNING
-        self._set_output("reference", self._reference)
+        self.set_output("reference", self._reference)
         return Status.SUCCESS
 
     def on_probing(self) -> Status:
@@ -390,7 +390,7 @@ class MoveAboveReference(CellSkill):
         holes = self.optional_input("holes")
         dx = clear_column_offset(ref, holes, list(self.get_input("occupied")), self.params["clearance_px"],
                                  self.c.camera.resolution[0])
-        self._set_output("descent_dx", dx)
+        self.set_output("descent_dx", dx)
         grasp: GraspInfo = self.get_input("grasp")
         led_len = float(self.options("led_protrusion_mm", 20.0))
         strip_h = ref.strip_offset_px / ref.gains.down_px_per_mm

@@ -268,7 +268,7 @@ class DescendToStrip(_ServoSkill):
         tip = (self._col, float(self.servo.last_value or math.nan))
         offset = float(np.median(self._offsets)) if self._offsets else math.nan
         band_x = float(np.median(self._band_x)) if self._band_x else math.nan
-        self._set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual, offset,
+        self.set_output("strip1", self.end_point(tip, (self._col, ref.strip1_row), self.servo.residual, offset,
                                                   band_x))
         self.feedback_message = f"tip on strip 1 (residual {self.servo.residual:+.3f} px)"
         if self.journal is not None:
@@ -379,7 +379,7 @@ class AdvanceToStrip(_ServoSkill):
     def finished(self) -> Status:
         """Publish where the servo ended."""
         tip = (self._col, float(self.servo.last_value or math.nan))
-        self._set_output("strip2", self.end_point(tip, (math.nan, self._target), self.servo.residual))
+        self.set_output("strip2", self.end_point(tip, (math.nan, self._target), self.servo.residual))
         self.feedback_message = f"tip on strip 2 (residual {self.servo.residual:+.3f} px)"
         if self.journal is not None:
             w = float(self.c.camera.resolution[0])
@@ -474,7 +474,7 @@ class SidestepToHole(_ServoSkill):
     def finished(self) -> Status:
         """Publish where the servo ended."""
         tip = (float(self.servo.last_value or math.nan), self._tip_row)
-        self._set_output("aligned", self.end_point(tip, (self._target, math.nan), self.servo.residual))
+        self.set_output("aligned", self.end_point(tip, (self._target, math.nan), self.servo.residual))
         self.feedback_message = f"over the hole (residual {self.servo.residual:+.3f} px)"
         if self.journal is not None:
             frame = self.c.camera.latest()

@@ -44,7 +44,7 @@ class JogUntilForce(Skill):
             self.log.warning("no force reading: %s", exc)
             return Status.FAILURE
         if force >= self._threshold:
-            self._set_output("contact_y", self.cell.robot.y.position())
+            self.set_output("contact_y", self.cell.robot.y.position())
             return Status.SUCCESS
         if self.now() - self._t0 > self.params["timeout"]:
             return Status.FAILURE

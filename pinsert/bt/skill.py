@@ -16,13 +16,16 @@ Example::
 
         PARAMETERS = {"seconds": Param(float, 1.0, "how long to wait")}
         INPUT_PORTS = {}
-        OUTPUT_PORTS = {}
+        OUTPUT_PORTS = {"waited": PortInformation(float, description="how long it waited, s")}
 
         def initialise(self) -> None:
             self._until = self.clock.now() + self.params["seconds"]
 
         def update(self) -> Status:
-            return Status.SUCCESS if self.clock.now() >= self._until else Status.RUNNING
+            if self.clock.now() < self._until:
+                return Status.RUNNING
+            self.set_output("waited", self.params["seconds"])
+            return Status.SUCCESS
 """
 
 from __future__ import annotations
@@ -155,6 +158,19 @@ class Skill(BehaviourWithPorts):
         if clock is None and self.cell is not None:
             clock = getattr(self.cell, "clock", None)
         self.clock = clock
+
+    def set_output(self, port_name: str, value: Any) -> None:
+        """Write ``value`` to the output port ``port_name`` (where its remapping points).
+
+        The value is checked against the port's declared type. py_trees 2.6 writes outputs
+        with ``PortsMixin._set_output``, which it keeps private; this is the skill's public
+        name for it (read them back with py_trees' ``get_last_output``).
+
+        Raises:
+            KeyError: ``port_name`` is not one of :attr:`OUTPUT_PORTS`.
+            TypeError: ``value`` is not of the port's type.
+        """
+        self._set_output(port_name, value)
 
     def now(self) -> float:
         """The cell clock's time."""

@@ -67,7 +67,7 @@ def test_open_reads_banner_settings_and_build_info(ctl: GrblController) -> None:
     assert ctl.settings[110] == 6000.0
     ax = GrblAxis(ctl, "robot.x", AxisSpec("X"))
     assert ax.max_speed == pytest.approx(100.0)  # $110 mm/min -> mm/s
-    assert ax.limits == (-400.0, 400.0)  # +-$130
+    assert ax.limits == (-400.0, 0.0)  # GRBL's machine space [-$130, 0]
     assert ax.describe()["firmware"].startswith("Grbl 1.1h")
 
 
@@ -95,8 +95,8 @@ def test_homing_enabled_controller_starts_locked_and_unlocks(emu: GrblEmulator) 
                 ax.move_to(1.0)
             ax.reset()
             wait_for(idle(ax))
-            ax.move_to(1.0)
-            wait_for(lambda: ax.position() == pytest.approx(1.0))
+            ax.move_to(-1.0)
+            wait_for(lambda: ax.position() == pytest.approx(-1.0))
         finally:
             c.close()
         c = GrblController(locked.port, timeout=1.0)
@@ -113,36 +113,36 @@ def test_homing_enabled_controller_starts_locked_and_unlocks(emu: GrblEmulator) 
 def test_move_reaches_target_and_calls_never_wait(ctl: GrblController, emu: GrblEmulator) -> None:
     ax = GrblAxis(ctl, "wrist.z", AxisSpec("Z", sign=-1.0, offset=5.0))
     t0 = time.perf_counter()
-    ax.move_to(2.0, speed=50.0)
+    ax.move_to(8.0, speed=50.0)
     call = time.perf_counter() - t0
     assert ax.state() == MotionState.MOVING
     wait_for(idle(ax))
-    assert ax.position() == pytest.approx(2.0, abs=1e-3)
-    assert emu.mpos[2] == pytest.approx(3.0, abs=1e-3)  # hal = -mpos + 5
+    assert ax.position() == pytest.approx(8.0, abs=1e-3)
+    assert emu.mpos[2] == pytest.approx(-3.0, abs=1e-3)  # hal = -mpos + 5
     logging.getLogger(__name__).info("move_to call took %.3f ms", call * 1e3)
 
 
 def test_jog_then_stop_with_jog_cancel(ctl: GrblController, emu: GrblEmulator) -> None:
     ax = GrblAxis(ctl, "robot.y", AxisSpec("Y"))
-    ax.jog(40.0)
-    wait_for(lambda: ax.position() > 2.0)
-    assert ax.velocity() > 0
+    ax.jog(-40.0)
+    wait_for(lambda: ax.position() < -2.0)
+    assert ax.velocity() < 0
     ax.stop()
     assert ax.state() in (MotionState.STOPPING, MotionState.IDLE)
     wait_for(idle(ax))
     stopped = ax.position()
     time.sleep(0.05)
     assert ax.position() == pytest.approx(stopped, abs=1e-3)
-    assert stopped < 100  # far from the 400 mm limit it was jogging to
+    assert stopped > -100  # far from the -400 mm limit it was jogging to
     assert emu.state == "Idle"
 
 
 def test_jog_reversal_cancels_then_jogs_the_other_way(ctl: GrblController) -> None:
     ax = GrblAxis(ctl, "x", AxisSpec("X"))
-    ax.jog(50.0)
-    wait_for(lambda: ax.position() > 3.0)
     ax.jog(-50.0)
-    wait_for(lambda: ax.position() < 0.0)
+    wait_for(lambda: ax.position() < -6.0)
+    ax.jog(50.0)
+    wait_for(lambda: ax.position() > -3.0)
     ax.stop()
     wait_for(idle(ax))
 
@@ -172,8 +172,8 @@ def test_controller_error_is_a_fault_with_its_meaning(emu: GrblEmulator) -> None
 
 def test_alarm_in_the_middle_of_a_jog(ctl: GrblController, emu: GrblEmulator) -> None:
     ax = GrblAxis(ctl, "x", AxisSpec("X"))
-    ax.jog(50.0)
-    wait_for(lambda: ax.position() > 1.0)
+    ax.jog(-50.0)
+    wait_for(lambda: ax.position() < -1.0)
     emu.trigger_alarm(1)
     wait_for(lambda: ax.state() == MotionState.FAULT)
     with pytest.raises(DeviceFault, match="ALARM:1: hard limit triggered"):
@@ -188,15 +188,15 @@ def test_alarm_in_the_middle_of_a_jog(ctl: GrblController, emu: GrblEmulator) ->
 
 def test_feed_hold_and_resume(ctl: GrblController, emu: GrblEmulator) -> None:
     ax = GrblAxis(ctl, "x", AxisSpec("X"))
-    ctl.send("G1X20F3000", None)  # a g-code move (a hold pauses it; a jog would be cancelled)
-    wait_for(lambda: emu.mpos[0] > 2.0)
+    ctl.send("G1X-20F3000", None)  # a g-code move (a hold pauses it; a jog would be cancelled)
+    wait_for(lambda: emu.mpos[0] < -2.0)
     ctl.feed_hold()
     wait_for(lambda: ctl.status is not None and ctl.status.state == "Hold" and ctl.status.substate == 0)
     held = ax.position()
     time.sleep(0.05)
     assert ax.position() == pytest.approx(held, abs=1e-3)
     ctl.resume()
-    wait_for(lambda: ax.position() == pytest.approx(20.0, abs=1e-3))
+    wait_for(lambda: ax.position() == pytest.approx(-20.0, abs=1e-3))
 
 
 # -- protocol edge cases ---------------------------------------------------------------------
@@ -209,8 +209,8 @@ def test_lines_split_across_reads_unsolicited_messages_and_garbage(
     emu.push("[MSG:Pgm End]")
     emu.push("%%garbage\x01")
     ax = GrblAxis(ctl, "x", AxisSpec("X"))
-    ax.move_to(5.0)
-    wait_for(lambda: ax.state() == MotionState.IDLE and ax.position() == pytest.approx(5.0, abs=1e-3))
+    ax.move_to(-5.0)
+    wait_for(lambda: ax.state() == MotionState.IDLE and ax.position() == pytest.approx(-5.0, abs=1e-3))
     assert "Pgm End" in ctl.messages
     assert any("unexpected line" in r.message for r in caplog.records)
 
@@ -239,8 +239,8 @@ def test_a_lost_ok_does_not_hang_the_stream(emu: GrblEmulator, caplog: pytest.Lo
         emu.set_manipulator(drop_first_ok)
         c.send("M8", None)
         ax = GrblAxis(c, "x", AxisSpec("X"))
-        ax.move_to(3.0)
-        wait_for(lambda: ax.position() == pytest.approx(3.0, abs=1e-3) and ax.state() == MotionState.IDLE)
+        ax.move_to(-3.0)
+        wait_for(lambda: ax.position() == pytest.approx(-3.0, abs=1e-3) and ax.state() == MotionState.IDLE)
         assert dropped
         assert any("lost" in r.message for r in caplog.records)
     finally:
@@ -254,8 +254,8 @@ def test_port_disappears_and_comes_back(tmp_path: Path) -> None:
         c.open()
         try:
             ax = GrblAxis(c, "x", AxisSpec("X"))
-            ax.jog(20.0)
-            wait_for(lambda: ax.position() > 0.5)
+            ax.jog(-20.0)
+            wait_for(lambda: ax.position() < -0.5)
             e.disconnect()
             wait_for(lambda: ax.state() == MotionState.FAULT)
             with pytest.raises(DeviceFault, match=r"serial port .* lost"):
@@ -278,8 +278,8 @@ def test_controller_that_stops_answering_is_a_fault_and_motion_is_held(emu: Grbl
     c.open()
     try:
         ax = GrblAxis(c, "x", AxisSpec("X"))
-        ax.jog(20.0)
-        wait_for(lambda: ax.position() > 0.2)
+        ax.jog(-20.0)
+        wait_for(lambda: ax.position() < -0.2)
         emu.set_manipulator(lambda data: b"")  # the controller goes silent
         wait_for(lambda: ax.state() == MotionState.FAULT)
         with pytest.raises(DeviceFault, match="no status report"):
@@ -292,18 +292,18 @@ def test_controller_that_stops_answering_is_a_fault_and_motion_is_held(emu: Grbl
 def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: GrblEmulator) -> None:
     from pinsert.hal.drivers.grbl import GrblPlatform
 
-    axis = GrblAxis(ctl, "platform.axis", AxisSpec("Y", units="deg"))
+    axis = GrblAxis(ctl, "platform.axis", AxisSpec("Y", sign=-1.0, units="deg"))  # hal = -mpos: [0, 400]
     platform = GrblPlatform("platform", axis, ("P", "Z"), radius=8.0)  # probe; Z limit ($21=0, $22=0)
     platform.arm_beams()
     axis.move_to(90.0, speed=60.0)
-    wait_for(lambda: emu.mpos[1] > 30.0)
-    on1 = emu.mpos[1]
+    wait_for(lambda: -emu.mpos[1] > 30.0)
+    on1 = -emu.mpos[1]
     emu.set_pins("P")  # beam 1 interrupted at about 30 deg
     wait_for(lambda: platform.beams_blocked() == (True, False))
-    off1 = emu.mpos[1]
+    off1 = -emu.mpos[1]
     emu.set_pins("")
-    wait_for(lambda: emu.mpos[1] > 60.0)
-    on2 = emu.mpos[1]
+    wait_for(lambda: -emu.mpos[1] > 60.0)
+    on2 = -emu.mpos[1]
     emu.set_pins("Z")
     wait_for(idle(axis))
     events = platform.beam_events()
@@ -320,21 +320,21 @@ def test_platform_beams_from_the_status_report_pins(ctl: GrblController, emu: Gr
 def test_moves_of_two_axes_queue_and_both_arrive(ctl: GrblController, emu: GrblEmulator) -> None:
     x = GrblAxis(ctl, "wrist.x", AxisSpec("X"))
     z = GrblAxis(ctl, "wrist.z", AxisSpec("Z"))
-    x.move_to(5.0)
-    z.move_to(3.0)  # queued behind x's move on the same controller
+    x.move_to(-5.0)
+    z.move_to(-3.0)  # queued behind x's move on the same controller
     x.move_to(-2.0)
     wait_for(lambda: x.state() == MotionState.IDLE and z.state() == MotionState.IDLE)
-    assert (x.position(), z.position()) == (pytest.approx(-2.0, abs=1e-3), pytest.approx(3.0, abs=1e-3))
+    assert (x.position(), z.position()) == (pytest.approx(-2.0, abs=1e-3), pytest.approx(-3.0, abs=1e-3))
 
 
 def test_stopping_one_axis_leaves_the_other_axis_move_to_arrive(ctl: GrblController) -> None:
     x = GrblAxis(ctl, "wrist.x", AxisSpec("X"))
     z = GrblAxis(ctl, "wrist.z", AxisSpec("Z"))
-    z.move_to(8.0, speed=20.0)
-    x.jog(30.0)  # queued behind z's move
+    z.move_to(-8.0, speed=20.0)
+    x.jog(-30.0)  # queued behind z's move
     x.stop()  # GRBL's jog cancel stops everything; the driver sends z's move again
     wait_for(lambda: x.state() == MotionState.IDLE and z.state() == MotionState.IDLE)
-    assert z.position() == pytest.approx(8.0, abs=1e-3)
+    assert z.position() == pytest.approx(-8.0, abs=1e-3)
     assert x.position() == pytest.approx(0.0, abs=1e-3)
 
 
@@ -342,9 +342,9 @@ def test_a_move_to_where_the_axis_is_finishes(ctl: GrblController) -> None:
     x = GrblAxis(ctl, "x", AxisSpec("X"))
     x.move_to(0.0)
     wait_for(idle(x))
-    x.move_to(4.0, speed=40.0)
-    x.move_to(6.0, speed=40.0)  # further along: extends the running move, no stop
-    wait_for(lambda: x.position() > 4.5)
+    x.move_to(-4.0, speed=40.0)
+    x.move_to(-6.0, speed=40.0)  # further along: extends the running move, no stop
+    wait_for(lambda: x.position() < -4.5)
     assert x.state() == MotionState.MOVING
     wait_for(idle(x))
-    assert x.position() == pytest.approx(6.0, abs=1e-3)
+    assert x.position() == pytest.approx(-6.0, abs=1e-3)

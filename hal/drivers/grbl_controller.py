@@ -292,6 +292,22 @@ class GrblController(GrblStream):
         """Whether a jog cancel was sent and the controller has not reported Idle since."""
         return self._cancel_at is not None
 
+    @property
+    def build_options(self) -> str:
+        """The build's option letters (``[OPT:V,15,128]`` -> ``V``)."""
+        return self.options.split(",", 1)[0]
+
+    def machine_range(self, index: int) -> tuple[float, float]:
+        """GRBL's machine space of an axis: ``[-$13x, 0]`` (system.c system_check_travel_limits).
+
+        With ``HOMING_FORCE_SET_ORIGIN`` (``[OPT:Z]``) an axis that homes towards its negative
+        end (its ``$23`` bit set) lives in ``[0, $13x]``.
+        """
+        travel = self.settings.get(130 + index, 200.0)
+        if "Z" in self.build_options and int(self.settings.get(23, 0)) & (1 << index):
+            return (0.0, travel)
+        return (-travel, 0.0)
+
     def describe(self) -> dict[str, Any]:
         """Firmware and port."""
         return {"firmware": f"Grbl {self.version}" if self.version else "Grbl", "port": self.port,

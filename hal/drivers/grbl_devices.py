@@ -64,8 +64,9 @@ class GrblAxis(Axis):
         if spec.max_speed is not None and spec.max_speed > rate + 1e-9:
             log.warning("%s: max_speed %.3g exceeds the controller's $%d (%.3g/s)", name, spec.max_speed,
                         110 + self.index, rate)
-        travel = controller.settings.get(130 + self.index, 200.0)
-        self._limits = spec.limits if spec.limits is not None else (spec.offset - travel, spec.offset + travel)
+        m_lo, m_hi = controller.machine_range(self.index)
+        lo, hi = sorted((spec.sign * m_lo + spec.offset, spec.sign * m_hi + spec.offset))
+        self._limits = spec.limits if spec.limits is not None else (lo, hi)
 
     @property
     def owner(self) -> _Owner:

@@ -75,10 +75,8 @@ class DataFlow(Context):
         if not r.required:
             return
         writes = [w for w in writes if not w.declared]
-        namespace, _, name = key.rpartition("/")
-        written = [k.rpartition("/")[2] for k in self.writers if k.rpartition("/")[0] == namespace and k != key]
-        hint = did_you_mean(name, written)
         if not writes:
+            hint = self.key_hint(key)
             if via:
                 message = (
                     f"{who} is wired to '{key}', which nothing in the tree writes and no tree input supplies{hint}; "
@@ -89,6 +87,7 @@ class DataFlow(Context):
             report("unwritten", key, where, message)
         elif all(w.order >= r.order for w in writes):
             first = min(writes, key=lambda w: w.order)
+            hint = self.key_hint(key)
             if via:
                 message = (
                     f"{who} is wired to '{key}', which {via} reads before anything writes it (first written by "
@@ -99,3 +98,9 @@ class DataFlow(Context):
                     f"{who} reads '{key}' before anything writes it (first written by {first.who} at {first.location})"
                 )
             report("early", key, where, message)
+
+    def key_hint(self, key: str) -> str:
+        """A did-you-mean among the other keys written in the namespace of ``key``."""
+        namespace, _, name = key.rpartition("/")
+        written = [k.rpartition("/")[2] for k in self.writers if k.rpartition("/")[0] == namespace and k != key]
+        return did_you_mean(name, written)

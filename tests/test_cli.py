@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
+import os
+import pkgutil
 import subprocess
 import sys
 from pathlib import Path
@@ -132,12 +133,6 @@ def test_help_and_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
     capsys.readouterr()
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pinsert.app.halcheck") is not None, reason="pinsert.app.halcheck exists")
-def test_hal_check_without_halcheck_says_so(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["hal", "check", "configs/cells/sim.yaml"]) == 2
-    assert "not available" in capsys.readouterr().err
-
-
 def test_console_script_module_shows_no_traceback() -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "pinsert.app.cli", "validate", str(FIX / "bad" / "python_tag.yaml")],
@@ -150,7 +145,88 @@ def test_console_script_module_shows_no_traceback() -> None:
     assert "Traceback" not in proc.stderr
 
 
-@pytest.mark.skipif(importlib.util.find_spec("pinsert.app.halcheck") is None, reason="no pinsert.app.halcheck yet")
 def test_hal_check_is_delegated(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["hal", "check", str(REPO / "configs" / "cells" / "mock.yaml")]) == 0
     assert "every device answered" in capsys.readouterr().out
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    import pinsert
+
+    assert main(["--version"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"pinsert {pinsert.__version__}")
+    if (REPO / ".git").exists():
+        assert " (git " in out
+
+
+def test_every_command_module_is_registered() -> None:
+    from pinsert.app import commands
+
+    modules = {m.name for m in pkgutil.iter_modules(commands.__path__)} - {"base"}
+    assert modules == {c.name for c in commands.COMMANDS}, "a module of pinsert/app/commands is not in COMMANDS"
+
+
+def test_a_run_never_writes_into_a_directory_that_holds_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                                              ) -> None:
+    (tmp_path / "results.json").write_text("{}")
+    assert main(["run", str(DEMO), "--no-cell", "--out", str(tmp_path), "--ticks", "5"]) == 2
+    assert f"--out {tmp_path} already holds files" in capsys.readouterr().err
+    assert (tmp_path / "results.json").read_text() == "{}"
+
+
+def test_names_resolve_through_the_project_folder_and_pinsert_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    (elsewhere / "trees").mkdir(parents=True)
+    (elsewhere / "trees" / "tiny.yaml").write_text("pinsert_tree: 1\nroot: {skill: wait, params: {seconds: 0.005}}\n")
+    project = tmp_path / "project"
+    project.mkdir()
+    monkeypatch.chdir(project)
+    monkeypatch.setenv("PINSERT_PATH", str(elsewhere))
+    assert main(["run", "tiny", "--no-cell"]) == 0
+    out = capsys.readouterr().out
+    assert f"{elsewhere / 'trees' / 'tiny.yaml'} (no cell, simulated clock): SUCCESS" in out
+    assert "tick log: runs/tiny-" in out
+    (project / "trees").mkdir()
+    (project / "trees" / "tiny.yaml").write_text("pinsert_tree: 1\nroot: {skill: fail}\n")
+    assert main(["run", "tiny", "--no-cell", "--no-log"]) == 1  # the project folder comes first
+    assert "wrote nothing (--no-log)" in capsys.readouterr().out
+    assert main(["run", "no_such_thing"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown job 'no_such_thing'" in err and "unknown tree 'no_such_thing'" in err
+
+
+def test_a_job_refuses_the_flags_it_cannot_honour(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "demo", "--no-cell"]) == 2
+    assert "--no-cell: a job runs on a cell" in capsys.readouterr().err
+    assert main(["run", "demo", "--set", "wires=[1]"]) == 2
+    assert "--set gives tree inputs" in capsys.readouterr().err
+
+
+def test_a_job_honours_ticks_and_a_rerun_gets_a_fresh_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--ticks", "20", "-q"]) == 1  # no name: the job demo
+    out = capsys.readouterr().out
+    assert "stopped by the tick limit" in out
+    assert "wrote runs/demo-seed0: results: runs/demo-seed0/results.json; tick log: runs/demo-seed0/ticks.jsonl" in out
+    results = json.loads((tmp_path / "runs" / "demo-seed0" / "results.json").read_text())
+    assert results["summary"]["reason"] == "tick limit" and results["summary"]["inserted"] == 0
+    assert main(["run", "demo", "--time", "0.05", "-q", "--no-log"]) == 1
+    out = capsys.readouterr().out
+    assert "runs/demo-seed0 exists: this run writes to runs/demo-seed0-2" in out
+    assert "stopped by the time limit" in out
+    assert json.loads((tmp_path / "runs" / "demo-seed0-2" / "results.json").read_text())["summary"]["cell_time_s"] \
+        == pytest.approx(0.05, abs=0.002)
+    assert not (tmp_path / "runs" / "demo-seed0-2" / "ticks.jsonl").exists()
+
+
+def test_the_console_script_runs_from_any_folder(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "PINSERT_PATH"}
+    proc = subprocess.run([sys.executable, "-m", "pinsert.app.cli", "run", "--ticks", "5", "-q"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 1, proc.stderr
+    assert "wrote runs/demo-seed0" in proc.stdout

@@ -1,4 +1,4 @@
-"""Packaging: every package folder is listed in pyproject.toml, and the wheel installs only `pinsert`."""
+"""Packaging: every package folder is listed in pyproject.toml; the wheel installs only `pinsert`, with its data."""
 
 from __future__ import annotations
 
@@ -14,16 +14,24 @@ REPO = Path(__file__).resolve().parent.parent
 CONFIG = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
 
 
+DATA = {"pinsert.data.trees": "trees", "pinsert.data.configs": "configs"}
+"""Folders installed as data inside the package (pinsert/data/...): every sub-folder is listed too."""
+
+
 def mapped_packages() -> dict[str, Path]:
-    """Every folder with an __init__.py under the mapped roots, by its installed name."""
+    """Every folder with an __init__.py under the mapped code roots, and every data folder, by installed name."""
     out: dict[str, Path] = {}
     for name, folder in CONFIG["package-dir"].items():
         root = REPO / folder
-        for init in root.rglob("__init__.py"):
-            rel = init.parent.relative_to(root)
+        if name in DATA:
+            dirs = [root, *(p for p in root.rglob("*") if p.is_dir())]
+        else:
+            dirs = [init.parent for init in root.rglob("__init__.py")]
+        for d in dirs:
+            rel = d.relative_to(root)
             if any(part.startswith((".", "__")) for part in rel.parts):
                 continue
-            out[".".join((name, *rel.parts)) if rel.parts else name] = init.parent
+            out[".".join((name, *rel.parts)) if rel.parts else name] = d
     return out
 
 
@@ -41,7 +49,7 @@ def test_every_listed_package_exists() -> None:
 
 
 def test_skills_and_hal_live_inside_the_pinsert_namespace() -> None:
-    assert CONFIG["package-dir"] == {"pinsert": "pinsert", "pinsert.skills": "skills", "pinsert.hal": "hal"}
+    assert CONFIG["package-dir"] == {"pinsert": "pinsert", "pinsert.skills": "skills", "pinsert.hal": "hal", **DATA}
     assert all(p == "pinsert" or p.startswith("pinsert.") for p in CONFIG["packages"])
     assert importlib.util.find_spec("pinsert.skills.common") is not None
     assert importlib.util.find_spec("pinsert.hal.interfaces") is not None
@@ -61,3 +69,9 @@ def test_the_build_installs_nothing_outside_pinsert(tmp_path: Path) -> None:
     assert (tmp_path / "pinsert" / "skills" / "common.py").exists()
     assert (tmp_path / "pinsert" / "hal" / "interfaces.py").exists()
     assert (tmp_path / "pinsert" / "py.typed").exists()
+    data = tmp_path / "pinsert" / "data"
+    shipped = sorted(p.relative_to(data).as_posix() for p in data.rglob("*.yaml"))
+    in_repo = sorted(p.relative_to(REPO).as_posix() for f in DATA.values() for p in (REPO / f).rglob("*.yaml"))
+    assert shipped == in_repo, "every tree and config is shipped as pinsert/data/..."
+    starter = tmp_path / "pinsert" / "app" / "starter"
+    assert (starter / "tests" / "test_skills.py").exists() and (starter / "gitignore").exists()

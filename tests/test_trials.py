@@ -171,9 +171,14 @@ def test_cli_reruns_one_trial_alone_with_the_same_result(small_run: tuple[Path, 
         assert again[key] == first[key], key
 
 
-def test_cli_rejects_bad_arguments_without_a_traceback(capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.main(["trials", "--n", "0", "--out", "/tmp/never"]) == cli.EXIT_BAD_INPUT
+def test_cli_rejects_bad_arguments_without_a_traceback(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["trials", "--n", "0", "--out", str(tmp_path / "never")]) == cli.EXIT_BAD_INPUT
     assert "--n must be at least 1" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()  # bad arguments leave nothing behind
+    (tmp_path / "earlier").mkdir()
+    (tmp_path / "earlier" / "trials.csv").write_text("index\n")
+    assert cli.main(["trials", "--n", "1", "--out", str(tmp_path / "earlier")]) == cli.EXIT_BAD_INPUT
+    assert "already holds files" in capsys.readouterr().err
     assert cli.main(["trials", "--vary", "colour"]) == cli.EXIT_BAD_INPUT
     assert "unknown variation 'colour'" in capsys.readouterr().err
     assert cli.main(["trials", "--only", "x1"]) == cli.EXIT_BAD_INPUT

@@ -13,12 +13,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pinsert.base.resources import SOURCE_ROOT
+from pinsert.base.resources import installed
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.interfaces import Cell, GripperState, MotionState, Vec3
 from pinsert.hal.sim.oracle import oracle_for
 
-SIM_YAML = SOURCE_ROOT / "configs" / "cells" / "sim.yaml"
+SIM_YAML = installed("cell", "sim")
 
 
 def _until(cell: Cell, cond: Any, timeout: float = 20.0) -> None:

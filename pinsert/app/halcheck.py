@@ -17,6 +17,7 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+from pinsert.base import resources
 from pinsert.base.errors import ConfigError, HalError, PinsertError
 from pinsert.hal.cellconfig import open_cell, read_cell_config
 from pinsert.hal.interfaces import Axis, Cell, MotionState
@@ -133,9 +134,10 @@ def _roles_named(cfg_devices: dict[str, Any], exc: HalError) -> str:
 
 
 def check(path: str, *, move: bool = False, seed: int = 0, console: Console | None = None) -> int:
-    """Open and check the cell at ``path``; return the exit status."""
+    """Open and check the cell ``path`` (a file, or a name on the search path); return the exit status."""
     out = console or Console()
     try:
+        path = str(resources.find("cell", path))
         cfg = read_cell_config(path)
     except ConfigError as exc:
         out.print(f"[red]{exc}[/red]", highlight=False)
@@ -185,7 +187,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 when every device answered, 1 naming the first device that did not, 2 for a bad config.
     """
     parser = argparse.ArgumentParser(prog="pinsert hal check", description=__doc__.splitlines()[0])
-    parser.add_argument("cell", help="cell config (configs/cells/*.yaml)")
+    parser.add_argument("cell", help="cell config: a file, or a name on the search path (e.g. sim)")
     parser.add_argument("--move", action="store_true", help="jog each axis a small safe distance and back")
     parser.add_argument("--seed", type=int, default=0, help="seed of simulated devices")
     args = parser.parse_args(list(argv) if argv is not None else None)

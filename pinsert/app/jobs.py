@@ -187,11 +187,16 @@ def run_job(
     max_time_per_wire: float = 120.0,
     ticklog: bool = True,
     post_tick: list[Any] | None = None,
+    max_ticks: int | None = None,
+    max_time: float | None = None,
+    tick_hz: float | None = None,
 ) -> dict[str, Any]:
     """Run a harness job on a cell; return the results (also written to ``out_dir/results.json``).
 
     ``post_tick`` handlers are called with the runner after every tick (observers: a test's
-    fault injection, a benchmark's probe).
+    fault injection, a benchmark's probe). ``max_ticks`` and ``max_time`` (cell seconds) stop
+    the run early (default: ``max_time_per_wire`` a wire plus 120 s); ``tick_hz`` replaces the
+    cell's tick rate. The cell is a file or a name on the search path (default ``sim``).
 
     Raises:
         ConfigError: a bad job, tree or cell file.
@@ -208,7 +213,7 @@ def run_job(
     job = load_job(job_path)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
     py_trees.blackboard.Blackboard.clear()
-    cell_file = Path(cell_path) if cell_path else resources.find("cell", "sim")
+    cell_file = resources.find("cell", cell_path or "sim")
     out = Path(out_dir) if out_dir else Path("runs") / f"{job.name}-seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
     tree = load_tree(job.tree, inputs=job.tree_inputs())
@@ -236,11 +241,12 @@ def run_job(
             runner = Runner(
                 tree.root,
                 cell.clock,
-                float(cell.options.get("tick_hz", 1000.0)),
+                tick_hz or float(cell.options.get("tick_hz", 1000.0)),
                 cell=cell,
                 pre_tick=[watchdog],
                 post_tick=[count, *(post_tick or [])],
-                max_time=max_time_per_wire * len(job.wires) + 120.0,
+                max_ticks=max_ticks,
+                max_time=max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0,
                 ticklog=log_ctx,
                 own_cell=False,
                 setup=False,

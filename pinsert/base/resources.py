@@ -7,12 +7,14 @@ A name is looked up in this order, and the first hit wins:
    ``configs/connectors/``, ``configs/jobs/``;
 3. in each folder of the ``PINSERT_PATH`` environment variable (``os.pathsep``-separated),
    laid out the same way;
-4. in the defaults installed with pinsert (the checkout's own ``trees/`` and ``configs/``
-   when run from a clone).
+4. in the defaults installed with pinsert: ``pinsert/data/`` in an installed package (the
+   wheel ships ``trees/`` and ``configs/`` there), the checkout's own ``trees/`` and
+   ``configs/`` when pinsert runs from a clone.
 
 Within a folder, ``NAME`` and ``NAME.yaml`` both match, so ``pinsert run demo`` finds
 ``configs/jobs/demo.yaml`` and a connector type ``circular13`` finds
-``configs/connectors/circular13.yaml``.
+``configs/connectors/circular13.yaml``. A name may hold a sub-folder: the tree
+``lib/procedure`` is ``trees/lib/procedure.yaml``.
 """
 
 from __future__ import annotations
@@ -23,8 +25,11 @@ from pathlib import Path
 
 from pinsert.base.errors import ConfigError, Location
 
-SOURCE_ROOT = Path(__file__).resolve().parents[2]
-"""The folder that holds the checkout's ``trees/`` and ``configs/``."""
+_PACKAGE = Path(__file__).resolve().parents[1]
+"""The installed ``pinsert`` package folder."""
+
+_CHECKOUT = _PACKAGE.parent
+"""The folder above the package: the checkout's root when pinsert runs from a clone."""
 
 KINDS: dict[str, str] = {
     "tree": "trees",
@@ -34,13 +39,23 @@ KINDS: dict[str, str] = {
 }
 """Kind of file -> its folder inside a project (or inside the installed defaults)."""
 
+DEFAULT_JOB = "demo"
+"""The job ``pinsert run`` runs when given no name."""
+
 
 def defaults_root() -> Path:
     """The installed defaults: ``pinsert/data/`` in a wheel, the checkout in a clone."""
-    packaged = Path(__file__).resolve().parents[1] / "data"
+    packaged = _PACKAGE / "data"
     if (packaged / "trees").is_dir():
         return packaged
-    return SOURCE_ROOT
+    return _CHECKOUT
+
+
+def checkout() -> Path | None:
+    """The git checkout pinsert runs from, or None when it is installed from a package."""
+    if (_CHECKOUT / ".git").exists() and (_CHECKOUT / "pyproject.toml").is_file():
+        return _CHECKOUT
+    return None
 
 
 def search_path() -> list[Path]:
@@ -63,13 +78,29 @@ def default(kind: str, name: str) -> Path:
     return find(kind, name)
 
 
+def installed(kind: str, name: str) -> Path:
+    """A file of the installed defaults only (never a project's), e.g. ``installed("tree", "lib/procedure")``.
+
+    Raises:
+        ConfigError: pinsert ships no such file.
+    """
+    folder = defaults_root() / KINDS[kind]
+    for n in _names(name):
+        if (folder / n).is_file():
+            return (folder / n).resolve()
+    raise ConfigError(f"pinsert ships no {kind} '{name}' (looked in {folder})")
+
+
+def _names(name: str) -> list[str]:
+    return [name] if name.endswith((".yaml", ".yml")) else [f"{name}.yaml", name]
+
+
 def candidates(kind: str, name: str) -> Iterable[Path]:
     """Every place ``name`` of ``kind`` is looked for, in order."""
     folder = KINDS[kind]
-    names = [name] if name.endswith((".yaml", ".yml")) else [f"{name}.yaml", name]
     yield Path(name)
     for root in search_path():
-        for n in names:
+        for n in _names(name):
             yield root / folder / n
 
 

@@ -1,0 +1,178 @@
+"""``pinsert run [TREE_OR_JOB]``: run a tree on a cell, or a harness job.
+
+Names are found on the search path of :mod:`pinsert.base.resources` (the project folder,
+``PINSERT_PATH``, the installed defaults): ``pinsert run`` alone runs the job ``demo``,
+``pinsert run full13`` the job ``configs/jobs/full13.yaml``, ``pinsert run insert_pin`` the
+tree ``trees/insert_pin.yaml``. Every run says where it wrote its results, and never writes
+into a directory that already holds files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from pinsert.app.commands.base import EXIT_FAILED, EXIT_OK, Command, UsageError, fresh_dir
+from pinsert.app.commands.validate import is_job
+from pinsert.base import resources, yamlio
+from pinsert.base.errors import ConfigError
+
+
+def parse_set(items: Sequence[str]) -> dict[str, Any]:
+    """The tree inputs of ``--set NAME=VALUE`` options (each value read as YAML).
+
+    Raises:
+        UsageError: an item is not ``NAME=VALUE``, or its value is not YAML.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise UsageError(f"--set takes NAME=VALUE, got '{item}'")
+        try:
+            out[name.strip()] = yamlio.loads(text, f"--set {name}")
+        except ConfigError as exc:
+            raise UsageError(f"--set {name}: {exc.message}") from None
+    return out
+
+
+def find_target(name: str | None) -> Path:
+    """The file to run: an existing path, else a job, else a tree of that name on the search path.
+
+    Raises:
+        ConfigError: nothing of that name (the message lists where it looked).
+    """
+    if name is None:
+        return resources.find("job", resources.DEFAULT_JOB)
+    path = Path(name)
+    if path.is_file():
+        return path
+    if path.suffix in (".yaml", ".yml") and (path.is_absolute() or path.parent != Path()):
+        raise ConfigError(f"no such file: {path}")
+    try:
+        return resources.find("job", name)
+    except ConfigError as job_error:
+        try:
+            return resources.find("tree", name)
+        except ConfigError as tree_error:
+            raise ConfigError(f"no such file: {name}; and {job_error.message}; and {tree_error.message}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run a tree on a cell, or a harness job."""
+    target = find_target(args.target)
+    if is_job(target):
+        return _run_job(target, args)
+    return _run_tree(target, args)
+
+
+def _run_job(target: Path, args: argparse.Namespace) -> int:
+    from pinsert.app.jobs import format_table, load_job, run_job
+
+    if args.no_cell:
+        raise UsageError("--no-cell: a job runs on a cell (give --cell CELL; the default is sim)")
+    if args.set:
+        raise UsageError("--set gives tree inputs; a job supplies its tree's inputs itself")
+    job = load_job(target)
+    cell = resources.find("cell", args.cell) if args.cell else None
+    out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{job.name}-seed{args.seed}")
+    results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
+                      max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz)
+    from rich.console import Console
+
+    Console().print(format_table(results))
+    summary = results["summary"]
+    if summary["reason"] in ("tick limit", "time limit"):
+        print(f"stopped by the {summary['reason']} (--ticks / --time)")
+    files = [f"results: {out / 'results.json'}"]
+    if not args.no_log:
+        files.append(f"tick log: {out / 'ticks.jsonl'} (pinsert show {out / 'ticks.jsonl'} [--tick N])")
+    print(f"wrote {out}: " + "; ".join(files))
+    return EXIT_OK if summary["inserted"] == summary["total"] else EXIT_FAILED
+
+
+def _run_tree(target: Path, args: argparse.Namespace) -> int:
+    from pinsert.bt.loader import load_tree
+    from pinsert.bt.show import summary
+    from pinsert.bt.ticklog import TickLog, read
+
+    tree = load_tree(target, inputs=parse_set(args.set))
+    cell_path = None if args.no_cell else resources.find("cell", args.cell or "sim")
+    ticklog = None
+    if not args.no_log:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{target.stem}-{stamp}")
+        meta = {"tree": str(target), "cell": str(cell_path) if cell_path else "", "seed": args.seed,
+                "inputs": tree.inputs}
+        ticklog = TickLog(out / "ticks.jsonl", nodes=tree.nodes, meta=meta)
+    try:
+        result = _tick(tree, cell_path, args, ticklog)
+    finally:
+        if ticklog is not None:
+            ticklog.close()
+    where = f" on {cell_path}" if cell_path else " (no cell, simulated clock)"
+    print(
+        f"{target}{where}: {result.status.value} ({result.reason}) after {result.ticks} ticks, "
+        f"{result.time:.3f} s of clock time"
+    )
+    if ticklog is None:
+        print("wrote nothing (--no-log)")
+    else:
+        if not result.ok:
+            print(summary(read(ticklog.path)))
+        print(f"tick log: {ticklog.path} (pinsert show {ticklog.path} [--tick N])")
+    return EXIT_OK if result.ok else EXIT_FAILED
+
+
+def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: Any) -> Any:
+    """Run the loaded tree on the cell (or on a bare simulated clock); the runner's result."""
+    from pinsert.base.clock import SimClock
+    from pinsert.bt.runner import Runner
+
+    cell: Any = None
+    if cell_path is not None:
+        from pinsert.hal.cellconfig import open_cell
+
+        cell = open_cell(cell_path, seed=args.seed)
+        clock = cell.clock
+        tick_hz = float(cell.options.get("tick_hz", 1000.0))
+    else:
+        clock = SimClock()
+        tick_hz = 1000.0
+    try:
+        runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
+                        max_time=args.time, ticklog=ticklog)
+        return runner.run()
+    finally:
+        if cell is not None:
+            cell.close()
+
+
+def _arguments(r: argparse.ArgumentParser) -> None:
+    r.add_argument("target", nargs="?", metavar="TREE_OR_JOB",
+                   help="a job or tree: a file, or a name on the search path (default: the job demo)")
+    r.add_argument("--cell", metavar="CELL", help="cell config: a file or a name (default sim)")
+    r.add_argument("--no-cell", action="store_true", help="run a tree with no cell, on a simulated clock")
+    r.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated cell (default 0)")
+    r.add_argument("--out", metavar="DIR", help="a new or empty directory for the results and the tick log "
+                   "(default runs/JOB-seedN or runs/TREE-TIME, or a fresh name beside it)")
+    r.add_argument("--ticks", type=int, metavar="N", help="stop after N ticks")
+    r.add_argument("--time", type=float, metavar="S", help="stop after S seconds of clock time")
+    r.add_argument("--tick-hz", type=float, metavar="HZ", help="tick rate (default: the cell's, else 1000)")
+    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="give a tree input")
+    r.add_argument("--no-log", action="store_true", help="write no tick log")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+
+
+COMMAND = Command(
+    name="run",
+    help="run a tree or a harness job",
+    description="Run a job, or a tree on a cell (default: the simulated cell sim). A name is looked up in "
+    "the project folder (configs/jobs/, trees/), then PINSERT_PATH, then pinsert's own files; with no "
+    "argument: the job demo.",
+    arguments=_arguments,
+    run=run,
+)

@@ -1,0 +1,59 @@
+"""``pinsert validate FILE...``: check tree and job files without running them."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pinsert.app.commands.base import EXIT_BAD_INPUT, EXIT_OK, Command, err
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
+
+
+def is_job(path: Path) -> bool:
+    """Whether a YAML file is a harness job (it has a ``job:`` key)."""
+    data = yamlio.load(path)
+    return isinstance(data, dict) and "job" in data
+
+
+def _validate_job(path: Path) -> list[ConfigError]:
+    """A job file: the job itself, then its tree with the inputs the job gives it."""
+    from pinsert.app.jobs import load_job
+    from pinsert.bt.loader import validate
+
+    try:
+        job = load_job(path)
+    except ConfigError as exc:
+        return list(exc.errors)
+    return validate(job.tree, inputs=job.tree_inputs())
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check every file; print every problem; exit status 2 if any."""
+    from pinsert.bt.loader import validate
+
+    bad = 0
+    for f in args.files:
+        path = Path(f)
+        errors = _validate_job(path) if path.exists() and is_job(path) else validate(f)
+        if errors:
+            bad += 1
+            for e in errors:
+                err(str(e))
+        else:
+            print(f"{f}: ok")
+    return EXIT_BAD_INPUT if bad else EXIT_OK
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="tree files, or job files (their tree is checked with the job's inputs)")
+
+
+COMMAND = Command(
+    name="validate",
+    help="check tree or job files without running them",
+    description="Check tree or job files.",
+    arguments=_arguments,
+    run=run,
+)

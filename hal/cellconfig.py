@@ -7,7 +7,8 @@ manner of pyserial URLs and python-can interfaces::
     name: sim
     clock: sim                  # sim | wall
     tick_hz: 1000               # how often the runner ticks the tree
-    options: {force_limit_n: 10.0}
+    safety: {force_limit_n: 10.0, sensor_range_n: 20.0, hardware_rating_n: 25.0}
+    options: {led_protrusion_mm: 20.0}   # free-form settings the skills read
     stations: {fixture: [0, 0, 0], feeder: [60, 40, -40], led_rest: [-60, 40, -40], safe_height: 60}
     devices:
       robot: sim://robot
@@ -22,12 +23,19 @@ point group). A backend class is instantiated once per cell (so it can share one
 world, or one serial port, among several devices) and asked to open each device that names
 its scheme. Opening fails cleanly: devices already opened are closed, and the error names
 the file, line and what was expected.
+
+Every key of a cell file is declared once in :data:`CELL` (:mod:`pinsert.base.schema`): its
+type, default, unit, bounds and meaning; ``docs/formats.md`` is generated from it. The
+``safety:`` section (:data:`SAFETY`) holds the limits no configuration may go past: a force
+limit above the sensors' range or the hardware's rating, a non-finite number, or a tick rate
+too slow for the watchdog, is refused before any device opens.
 """
 
 from __future__ import annotations
 
 import abc
 import logging
+import math
 import urllib.parse
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -38,6 +46,7 @@ from pinsert.base import yamlio
 from pinsert.base.clock import SimClock, WallClock
 from pinsert.base.errors import ConfigError, HalError, Location
 from pinsert.base.registry import Registry, RegistryError
+from pinsert.base.schema import OPTIONAL, REQUIRED, Integer, Number, Raw, Schema, Section, String, Values, Vector
 from pinsert.hal.interfaces import (
     Camera,
     Cell,
@@ -107,9 +116,22 @@ class DeviceUrl:
                 if text.lower() in ("0", "false", "no", "off"):
                     return False
                 raise ValueError(text)
-            return convert(text)
+            value = convert(text)
         except ValueError:
             raise self.error(f"option '{name}' must be {convert.__name__}, got '{text}'") from None
+        if convert is float and not math.isfinite(value):
+            raise self.error(f"option '{name}' must be a finite number, got '{text}'")
+        return value
+
+    def number(self, name: str, field: Number) -> Any:
+        """Read a numeric query option through its declaration (finite, within its bounds).
+
+        ``url.number("timeout", Number(1.0, gt=0, max=60, unit="s"))``; an absent option
+        gives the declared default.
+        """
+        if name not in self.query:
+            return field.absent(self.location, f"option '{name}' (in '{self.raw}')")
+        return field.parse_text(self.query[name], self.location, f"option '{name}' (in '{self.raw}')")
 
 
 def parse_device_url(raw: str, location: Location) -> DeviceUrl:
@@ -197,48 +219,125 @@ def _empty(path: Path) -> yamlio.LocDict:
     return d
 
 
-def _stations(d: yamlio.LocDict) -> StationPoses:
-    yamlio.check_keys(d, ["fixture", "feeder", "led_rest", "safe_height"], "stations")
+FORCE_LIMIT_CEILING_N = 100.0
+"""No cell's force limit may exceed this, whatever its sensors and hardware (N)."""
+
+
+def _check_safety(v: Values) -> None:
+    for key, what in (("sensor_range_n", "the force sensors' range"), ("hardware_rating_n", "the hardware's rating")):
+        if v.force_limit_n > v[key]:
+            raise ConfigError(
+                f"'safety.force_limit_n' {v.force_limit_n:g} N is above {what} "
+                f"('safety.{key}': {v[key]:g} N)",
+                v.where("force_limit_n"),
+            )
+
+
+SAFETY = Section(
+    {
+        "force_limit_n": Number(10.0, gt=0.0, max=FORCE_LIMIT_CEILING_N, unit="N",
+                                doc="the force the cell must never exceed; the force watchdog stops all motion at "
+                                    "trip_fraction of it, and the skills stop well below it"),
+        "sensor_range_n": Number(20.0, gt=0.0, max=1000.0, unit="N",
+                                 doc="the fingertip force sensors' range (both gauges together): "
+                                     "force_limit_n may not exceed it"),
+        "hardware_rating_n": Number(25.0, gt=0.0, max=1000.0, unit="N",
+                                    doc="the most force the cell's hardware (fingers, platform, fixture) is rated "
+                                        "for: force_limit_n may not exceed it"),
+        "trip_fraction": Number(0.85, gt=0.0, max=1.0,
+                                doc="the watchdog trips at this fraction of force_limit_n (room for the stop latency)"),
+        "min_watchdog_hz": Number(100.0, gt=0.0, max=100000.0, unit="Hz",
+                                  doc="the force watchdog runs once per tick: tick_hz may not be lower"),
+        "max_device_timeout_s": Number(1.0, gt=0.0, max=60.0, unit="s",
+                                       doc="no device's communication timeout may be longer (the simulated force "
+                                           "sensors' and camera's timeouts are checked against it)"),
+        "surface_speed_mm_s": Number(5.0, gt=0.0, max=100.0, unit="mm/s",
+                                     doc="the fastest approach toward a surface within surface_zone_mm of it "
+                                         "(declared for the skills; the built-in skills do not read it yet)"),
+        "surface_zone_mm": Number(5.0, min=0.0, max=100.0, unit="mm",
+                                  doc="how near a surface surface_speed_mm_s applies"),
+    },
+    doc="limits no configuration may go past",
+    check=_check_safety,
+)
+"""The cell's safety parameters, with bounds that a configuration cannot go past."""
+
+STATIONS = Section(
+    {
+        "fixture": Vector(3, unit="mm", doc="nominal connector face centre"),
+        "feeder": Vector(3, unit="mm", doc="where the fingers close to pick a production pin"),
+        "led_rest": Vector(3, unit="mm", doc="where the LED pin rests"),
+        "safe_height": Number(gt=-1e4, max=1e4, unit="mm", doc="travel height for gross moves"),
+    },
+    doc="the cell's taught robot positions (robot = world coordinates)",
+    default=REQUIRED,
+)
+"""The ``stations:`` section."""
+
+
+def station_poses(v: Values) -> StationPoses:
+    """The :class:`StationPoses` of a ``stations:`` section read through :data:`STATIONS`."""
     return StationPoses(
-        fixture=Vec3(*yamlio.get_vector(d, "fixture", 3)),
-        feeder=Vec3(*yamlio.get_vector(d, "feeder", 3)),
-        led_rest=Vec3(*yamlio.get_vector(d, "led_rest", 3)),
-        safe_height=yamlio.get(d, "safe_height", float),
+        fixture=Vec3(*v.fixture), feeder=Vec3(*v.feeder), led_rest=Vec3(*v.led_rest), safe_height=v.safe_height
     )
+
+
+def _check_cell(v: Values) -> None:
+    if v.spec != SPEC:
+        raise ConfigError(f"unsupported cell spec {v.spec}; this pinsert reads spec {SPEC}", v.where("spec"))
+    if "force_limit_n" in v.options:
+        raise ConfigError(
+            "'options.force_limit_n' is now 'safety.force_limit_n' (the safety section, with its bounds)",
+            v.options.where("force_limit_n"),
+        )
+    if v.tick_hz < v.safety.min_watchdog_hz:
+        raise ConfigError(
+            f"'tick_hz' must be at least 'safety.min_watchdog_hz' ({v.safety.min_watchdog_hz:g} Hz): the force "
+            f"watchdog runs once per tick, got {v.tick_hz:g}",
+            v.where("tick_hz"),
+        )
+
+
+CELL = Schema(
+    "cell",
+    Section(
+        {
+            "spec": Integer(doc=f"the cell file format version ({SPEC})"),
+            "name": String(OPTIONAL, doc="the cell's name (default: the file's stem)"),
+            "description": String("", doc="one line about the cell"),
+            "clock": String("wall", choices=("sim", "wall"), doc="simulated time (the runner advances it) or real"),
+            "tick_hz": Number(1000.0, gt=0.0, max=100000.0, unit="Hz", doc="behaviour-tree ticks per second"),
+            "safety": SAFETY,
+            "options": Section({}, extra=Raw(doc="a value the skills read (numbers finite)"),
+                               doc="free-form settings the skills read (cell.options)"),
+            "stations": STATIONS,
+            "devices": Section(
+                {role: String(doc=f"the {role} device: SCHEME://TARGET[?OPTION=VALUE&...]") for role in ROLES},
+                doc="one device string per role", default=REQUIRED,
+            ),
+            "backends": Section({}, extra=Raw(kinds=(yamlio.LocDict,), type_name="a mapping",
+                                              doc="a backend's options, read by that backend"),
+                                doc="options per device scheme (e.g. sim: the simulated world)"),
+        },
+        title="a cell config",
+        check=_check_cell,
+    ),
+    doc="A cell (``configs/cells/*.yaml``): its clock, tick rate, safety limits, stations and one device string "
+        "per role.",
+)
+"""The cell file format."""
 
 
 def read_cell_config(path: str | Path) -> yamlio.LocDict:
-    """Read and check the top level of a cell config (devices are checked when opened)."""
-    p = Path(path)
-    d = yamlio.load_mapping(p)
-    yamlio.check_keys(
-        d, ["spec", "name", "description", "clock", "tick_hz", "options", "stations", "devices", "backends"],
-        "a cell config",
-    )
-    spec = yamlio.get(d, "spec", int)
-    if spec != SPEC:
-        raise ConfigError(f"unsupported cell spec {spec}; this pinsert reads spec {SPEC}", d.where("spec"))
-    clock = yamlio.get(d, "clock", str, "wall")
-    if clock not in ("sim", "wall"):
-        raise ConfigError(f"'clock' must be 'sim' or 'wall', got '{clock}'", d.where("clock"))
-    tick = yamlio.get(d, "tick_hz", float, 1000.0)
-    if tick <= 0:
-        raise ConfigError(f"'tick_hz' must be > 0, got {tick}", d.where("tick_hz"))
-    devices = yamlio.get(d, "devices", yamlio.LocDict)
-    for role in devices:
-        if role not in ROLES:
-            raise ConfigError(
-                f"unknown device role '{role}'{yamlio.did_you_mean(role, ROLES)}; "
-                f"a cell has: {', '.join(ROLES)}",
-                devices.where(role, value=False),
-            )
-    missing = [r for r in ROLES if r not in devices]
-    if missing:
-        raise ConfigError(f"missing device(s): {', '.join(missing)}", devices.where())
-    for role in ROLES:
-        yamlio.get(devices, role, str, what=f"devices.{role}")
-    _stations(yamlio.get(d, "stations", yamlio.LocDict))
+    """Read and check a cell config (every key through :data:`CELL`; devices are opened later)."""
+    d = yamlio.load_mapping(Path(path))
+    CELL.read(d)
     return d
+
+
+def cell_values(config: yamlio.LocDict) -> Values:
+    """A cell config's values (checked, defaults filled in) through :data:`CELL`."""
+    return CELL.read(config)
 
 
 def open_cell(
@@ -262,8 +361,9 @@ def open_cell(
         HalError: a device is missing or does not answer; devices opened so far are closed.
     """
     p = Path(path)
-    d = read_cell_config(p)
-    clock: Any = SimClock() if yamlio.get(d, "clock", str, "wall") == "sim" else WallClock()
+    d = yamlio.load_mapping(p)
+    values = CELL.read(d)
+    clock: Any = SimClock() if values.clock == "sim" else WallClock()
     devices_cfg: yamlio.LocDict = d["devices"]
     backends_cfg = yamlio.get(d, "backends", yamlio.LocDict, _empty(p))
     overrides = dict(overrides or {})
@@ -298,8 +398,6 @@ def open_cell(
                 section = backends_cfg.get(url.scheme)
                 if section is None:
                     section = _empty(p)
-                elif not isinstance(section, yamlio.LocDict):
-                    raise ConfigError(f"'backends.{url.scheme}' must be a mapping", backends_cfg.where(url.scheme))
                 ctx = OpenContext(p, d, clock, seed, section, dict(overrides.get(url.scheme, {})), backends, overrides)
                 backends[url.scheme] = cls(ctx)
             device = backends[url.scheme].open(role, url)
@@ -322,12 +420,13 @@ def open_cell(
         fail_cleanly()
         raise
 
-    stations_poses = _stations(d["stations"])
-    options = dict(yamlio.get(d, "options", yamlio.LocDict, _empty(p)))
-    options.setdefault("tick_hz", yamlio.get(d, "tick_hz", float, 1000.0))
-    options.setdefault("stations", stations_poses)
+    options = dict(values.options)
+    options["tick_hz"] = values.tick_hz
+    options["stations"] = station_poses(values.stations)
+    options["safety"] = values.safety
+    options["force_limit_n"] = values.safety.force_limit_n  # what the skills read
     cell = Cell(
-        name=yamlio.get(d, "name", str, p.stem),
+        name=values.name or p.stem,
         clock=clock,
         robot=result["robot"],  # type: ignore[arg-type]
         wrist=result["wrist"],  # type: ignore[arg-type]

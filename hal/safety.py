@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 from typing import Any
 
-from pinsert.base.errors import HalError
+from pinsert.base.errors import ConfigError, HalError
 
 log = logging.getLogger(__name__)
 
@@ -20,14 +21,32 @@ class ForceWatchdog:
     """Pre-tick handler: stop all motion when the total fingertip force reaches ``trip`` newtons.
 
     Args:
-        cell: The cell (its ``options['force_limit_n']`` is the limit, 10 N by default).
-        trip_fraction: Trip at this fraction of the limit, leaving room for the stop latency.
+        cell: The cell. The limit and the trip fraction come from its ``safety:`` section
+            (``cell.options['safety']``, checked against its bounds when the cell was opened);
+            a cell made in code without one gives ``options['force_limit_n']`` (10 N by default).
+        trip_fraction: Trip at this fraction of the limit, leaving room for the stop latency
+            (default: the safety section's ``trip_fraction``, else 0.85).
+
+    Raises:
+        ConfigError: the limit or the fraction is not a finite positive number (a limit that
+            cannot trip is refused here too, whatever made the cell).
     """
 
-    def __init__(self, cell: Any, trip_fraction: float = 0.85) -> None:
+    def __init__(self, cell: Any, trip_fraction: float | None = None) -> None:
         self.cell = cell
-        self.limit = float(cell.options.get("force_limit_n", 10.0))
-        self.trip = trip_fraction * self.limit
+        safety = cell.options.get("safety")
+        if safety is not None:
+            self.limit = float(safety["force_limit_n"])
+            fraction = float(safety["trip_fraction"]) if trip_fraction is None else trip_fraction
+        else:
+            self.limit = float(cell.options.get("force_limit_n", 10.0))
+            fraction = 0.85 if trip_fraction is None else trip_fraction
+        if not (math.isfinite(self.limit) and self.limit > 0 and math.isfinite(fraction) and 0 < fraction <= 1):
+            raise ConfigError(
+                f"the force watchdog needs a finite force limit > 0 N and a trip fraction in (0, 1], "
+                f"got {self.limit} N and {fraction}"
+            )
+        self.trip = fraction * self.limit
         self.tripped_at: float | None = None
         self.errors = 0
         self.seen_sample = False

@@ -6,7 +6,7 @@ name: mock
 description: fakes of every device, for unit-testing skills and trees
 clock: sim
 tick_hz: 1000
-options: {force_limit_n: 10.0}
+safety: {force_limit_n: 10.0, sensor_range_n: 20.0, hardware_rating_n: 25.0}
 stations: {fixture: [0, 0, 0], feeder: [60, 40, -40], led_rest: [-60, 40, -40], safe_height: 60}
 devices:
   robot: mock://robot

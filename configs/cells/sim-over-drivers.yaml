@@ -9,8 +9,7 @@ name: sim-over-drivers
 description: the simulated cell (sim.yaml's world) behind the GRBL, CAN and camera drivers
 clock: sim
 tick_hz: 1000
-options:
-  force_limit_n: 10.0
+safety: {force_limit_n: 10.0, sensor_range_n: 20.0, hardware_rating_n: 25.0}   # the rest as defaulted (docs/formats.md)
 stations:
   fixture: [0, 12, 0]
   feeder: [60, 40, -30]

@@ -6,8 +6,16 @@ name: sim
 description: simulated cell with the report's camera and the brief's default numbers
 clock: sim                # simulated time: the runner advances it, nothing sleeps
 tick_hz: 1000             # behaviour-tree ticks per second of cell time
-options:
-  force_limit_n: 10.0     # the force the cell must never exceed, N
+safety:                   # bounds no configuration may go past (docs/formats.md, "cell")
+  force_limit_n: 10.0     # the force the cell must never exceed, N (the watchdog trips at 85 % of it)
+  sensor_range_n: 20.0    # the fingertip force sensors' range, both gauges together, N
+  hardware_rating_n: 25.0 # the most force the fingers, platform and fixture are rated for, N
+  trip_fraction: 0.85     # the force watchdog stops all motion at this fraction of force_limit_n
+  min_watchdog_hz: 100    # the watchdog runs once per tick: tick_hz may not be lower, Hz
+  max_device_timeout_s: 1.0  # no device's communication timeout may be longer, s
+  surface_speed_mm_s: 5.0 # fastest approach within surface_zone_mm of a surface (for skills; not yet read), mm/s
+  surface_zone_mm: 5.0    # mm
+options:                  # free-form settings the skills read
   led_protrusion_mm: 20.0 # the LED pin tool's protrusion from the fingertips (a tool dimension), mm
   led_radius_mm: 0.8      # radius of the LED sphere on the LED pin's end (a tool dimension), mm
   surface_height_tolerance_mm: 2.0   # how far the face may lie from the fixture's nominal height, mm

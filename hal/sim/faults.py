@@ -34,24 +34,70 @@ from typing import Any
 
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError, Location
+from pinsert.base.schema import OPTIONAL, REQUIRED, Integer, Number, Section, String, Tagged, Values
 
-__all__ = ["AXES", "KINDS", "Fault", "parse_fault", "parse_faults"]
+__all__ = ["AXES", "FAULT", "KINDS", "Fault", "parse_fault", "parse_faults"]
+
+AXES = ("robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z", "platform")
+
+_START = Number(0.0, min=0.0, unit="s", doc="cell time at which it starts")
+_DURATION = Number(math.inf, gt=0.0, finite=False, unit="s", doc="how long it lasts (default: for good)")
+_SENSOR = Integer(REQUIRED, choices=(1, 2), doc="which fingertip gauge")
+_ON_FORCE = Number(OPTIONAL, gt=0.0, unit="N", doc="instead of ``start``: when the true axial force first reaches this")
+
+
+def _fault(doc: str, **params: Any) -> Section:
+    return Section({"start": _START, **params}, doc=doc)
+
+
+FAULT = Tagged(
+    {
+        "dropped_frames": _fault("frames exposed in the window never arrive", duration=_DURATION),
+        "black_frames": _fault("frames exposed in the window are black", duration=_DURATION),
+        "light_failure": _fault(
+            "a light's level drops to 0 (it still reads on)",
+            light=String(REQUIRED, choices=("front", "back"), doc="which light"),
+            duration=_DURATION,
+        ),
+        "force_stuck": _fault(
+            "a gauge repeats one reading",
+            sensor=_SENSOR,
+            value=Number(OPTIONAL, unit="N", doc="the reading it repeats (default: its reading at the start)"),
+            duration=_DURATION,
+        ),
+        "force_noisy": _fault(
+            "a gauge's noise grows",
+            sensor=_SENSOR,
+            noise=Number(1.0, min=0.0, max=1000.0, unit="N", doc="standard deviation of the added noise"),
+            duration=_DURATION,
+        ),
+        "force_silent": _fault("a gauge stops sending (its latest() times out)", sensor=_SENSOR, duration=_DURATION),
+        "axis_stall": _fault(
+            "an axis stalls: FAULT, DeviceFault until reset",
+            axis=String(REQUIRED, choices=AXES, doc="which axis"),
+        ),
+        "pin_slip": _fault(
+            "the gripped pin slips in the grasp",
+            offset=Number(0.0, min=-10.0, max=10.0, unit="mm", doc="added to the grasp offset c"),
+            angle=Number(0.0, min=-90.0, max=90.0, unit="deg", doc="added to the grasp angle theta"),
+            protrusion=Number(0.0, min=-50.0, max=50.0, unit="mm", doc="added to the protrusion L"),
+            on_force=_ON_FORCE,
+        ),
+        "pin_drop": _fault("the gripped pin falls", on_force=_ON_FORCE),
+        "connector_missing": _fault("load_connector does nothing: the fixture stays EMPTY"),
+    },
+    what="fault kind",
+    doc="one fault",
+)
+"""The declaration of a fault entry (``backends.sim.faults[]``, or a mapping given to ``inject``)."""
 
 KINDS: dict[str, tuple[str, ...]] = {
-    "dropped_frames": ("duration",),
-    "black_frames": ("duration",),
-    "light_failure": ("light", "duration"),
-    "force_stuck": ("sensor", "value", "duration"),
-    "force_noisy": ("sensor", "noise", "duration"),
-    "force_silent": ("sensor", "duration"),
-    "axis_stall": ("axis",),
-    "pin_slip": ("offset", "angle", "protrusion", "on_force"),
-    "pin_drop": ("on_force",),
-    "connector_missing": (),
+    kind: tuple(k for k in sec.fields if k not in ("kind", "start")) for kind, sec in FAULT.variants.items()
 }
 """Every fault kind and the parameters it takes (besides ``kind`` and ``start``)."""
 
-AXES = ("robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z", "platform")
+for _kind, _sec in FAULT.variants.items():
+    _sec.title = f"a {_kind} fault"
 
 
 @dataclass
@@ -90,53 +136,14 @@ def parse_fault(d: Any, where: Location | None = None) -> Fault:
     if isinstance(d, Fault):
         return d
     if not isinstance(d, yamlio.LocDict):
-        from pinsert.hal.sim.params import to_locdict
-
         if not isinstance(d, dict):
             raise ConfigError(f"a fault must be a mapping with a 'kind', got {yamlio.kind(d)}", loc)
-        d = to_locdict(d, loc)
-    kind = yamlio.get(d, "kind", str, what="fault kind")
-    if kind not in KINDS:
-        raise ConfigError(
-            f"unknown fault kind '{kind}'{yamlio.did_you_mean(kind, KINDS)}; expected one of: "
-            + ", ".join(KINDS),
-            d.where("kind"),
-        )
-    yamlio.check_keys(d, ["kind", "start", *KINDS[kind]], f"a {kind} fault")
-    start = yamlio.get(d, "start", float, 0.0, what=f"{kind}.start")
-    duration = yamlio.get(d, "duration", float, math.inf, what=f"{kind}.duration")
-    if start < 0 or duration <= 0:
-        raise ConfigError(
-            f"a fault needs start >= 0 and duration > 0, got start {start}, duration {duration}", d.where()
-        )
-    on_force = yamlio.get(d, "on_force", float, None, what=f"{kind}.on_force") if "on_force" in d else None
-    params: dict[str, Any] = {}
-    if kind in ("force_stuck", "force_noisy", "force_silent"):
-        sensor = yamlio.get(d, "sensor", int, what=f"{kind}.sensor")
-        if sensor not in (1, 2):
-            raise ConfigError(f"'{kind}.sensor' must be 1 or 2, got {sensor}", d.where("sensor"))
-        params["sensor"] = sensor
-        if kind == "force_stuck" and "value" in d:
-            params["value"] = yamlio.get(d, "value", float, what="force_stuck.value")
-        if kind == "force_noisy":
-            params["noise"] = yamlio.get(d, "noise", float, 1.0, what="force_noisy.noise")
-    elif kind == "light_failure":
-        light = yamlio.get(d, "light", str, what="light_failure.light")
-        if light not in ("front", "back"):
-            raise ConfigError(f"'light_failure.light' must be 'front' or 'back', got '{light}'", d.where("light"))
-        params["light"] = light
-    elif kind == "axis_stall":
-        axis = yamlio.get(d, "axis", str, what="axis_stall.axis")
-        if axis not in AXES:
-            raise ConfigError(
-                f"'axis_stall.axis' must be one of {', '.join(AXES)}, got '{axis}'{yamlio.did_you_mean(axis, AXES)}",
-                d.where("axis"),
-            )
-        params["axis"] = axis
-    elif kind == "pin_slip":
-        for key in ("offset", "angle", "protrusion"):
-            params[key] = yamlio.get(d, key, float, 0.0, what=f"pin_slip.{key}")
-    return Fault(kind=kind, start=start, duration=duration, params=params, on_force=on_force)
+        d = yamlio.to_locdict(d, loc)
+    kind = d.get("kind")
+    v: Values = FAULT.read(d, d.where(), kind if isinstance(kind, str) else "fault")
+    params = {k: v[k] for k in KINDS[v.kind] if k not in ("duration", "on_force") and v[k] is not None}
+    return Fault(kind=v.kind, start=v.start, duration=v.get("duration", math.inf), params=params,
+                 on_force=v.get("on_force"))
 
 
 def parse_faults(items: list[Any], where: Location | None = None) -> list[Fault]:

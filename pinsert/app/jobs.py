@@ -30,6 +30,7 @@ from typing import Any
 from pinsert.app.journal import Journal, WireEntry
 from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, PinsertError
+from pinsert.base.schema import OPTIONAL, REQUIRED, Integer, ListOf, Number, Schema, Section, String, Values, Vector
 from pinsert.perception.connector import find_connector
 
 log = logging.getLogger(__name__)
@@ -69,65 +70,86 @@ class Job:
         }
 
 
+def _check_job(v: Values) -> None:
+    if v.pinsert_job != SPEC:
+        raise ConfigError(f"unsupported job format {v.pinsert_job}; this pinsert reads pinsert_job: {SPEC}",
+                          v.where("pinsert_job"))
+    lo, hi = v.pin.protrusion_mm
+    if not 0 < lo <= hi:
+        raise ConfigError(f"'protrusion_mm' must be [min, max] with 0 < min <= max, got {[lo, hi]}",
+                          v.pin.where("protrusion_mm"))
+
+
+JOB = Schema(
+    "job",
+    Section(
+        {
+            "pinsert_job": Integer(doc=f"marks a job file; the format version ({SPEC})"),
+            "job": String(doc="the job's name"),
+            "description": String("", doc="one line about the job"),
+            "connector": String(doc="a connector type on the search path, or a layout file (beside the job)"),
+            "tree": String("", doc="the tree file, relative to the job (default: the library's harness tree)"),
+            "order": String("back_to_front", choices=("back_to_front", "as_given"),
+                            doc="back_to_front inserts the holes farthest from the camera first (no wire hides "
+                                "a hole still to do)"),
+            "pin": Section(
+                {
+                    "type": String("default", doc="the pin type the feeder presents"),
+                    "protrusion_mm": Vector(2, (10.0, 40.0), item=Number(gt=0.0, max=1000.0), unit="mm",
+                                            doc="[min, max] of how far the pin may protrude from the fingertips"),
+                },
+                doc="the production pin", title="pin", default=REQUIRED,
+            ),
+            "wires": ListOf(
+                Section({"wire": String(OPTIONAL, doc="the wire's name (default W1, W2, ... by position)"),
+                         "hole": Integer(doc="the hole it goes into")}, title="a wire"),
+                default=REQUIRED, min_items=1, doc="the wires to insert (at least one; each hole once)",
+            ),
+        },
+        title="a job",
+        check=_check_job,
+    ),
+    doc="A harness job (``configs/jobs/*.yaml``): a connector and the wires to insert, run by a tree. The tree "
+        "receives the job as its inputs: connector, wires (hole numbers), pin_type, pin_length_min, "
+        "pin_length_max.",
+)
+"""The job file format."""
+
+
 def load_job(path: str | Path) -> Job:
-    """Read and check a job file.
+    """Read and check a job file through :data:`JOB`.
 
     Raises:
         ConfigError: with file:line:col and what was expected.
     """
     p = Path(path)
     d = yamlio.load_mapping(p)
-    yamlio.check_keys(d, ["pinsert_job", "job", "description", "connector", "tree", "pin", "wires", "order"],
-                      "a job")
-    spec = yamlio.get(d, "pinsert_job", int)
-    if spec != SPEC:
-        raise ConfigError(f"unsupported job format {spec}; this pinsert reads pinsert_job: {SPEC}",
-                          d.where("pinsert_job"))
-    name = yamlio.get(d, "job", str)
-    connector = yamlio.get(d, "connector", str)
+    v = JOB.read(d)
+    connector = v.connector
     local = p.parent / connector
     if connector.endswith((".yaml", ".yml")) and local.is_file():
         connector = str(local.resolve())  # a layout file beside the job
     layout = find_connector(connector, d.where("connector"))
-    tree_rel = yamlio.get(d, "tree", str, "")
-    tree = (p.parent / tree_rel).resolve() if tree_rel else resources.find("tree", "harness")
+    tree = (p.parent / v.tree).resolve() if v.tree else resources.find("tree", "harness")
     if not tree.exists():
-        raise ConfigError(f"tree file '{tree_rel or tree}' not found", d.where("tree"))
-    pin = yamlio.get(d, "pin", yamlio.LocDict)
-    yamlio.check_keys(pin, ["type", "protrusion_mm"], "pin")
-    protrusion = yamlio.get_vector(pin, "protrusion_mm", 2, (10.0, 40.0))
-    if not 0 < protrusion[0] <= protrusion[1]:
-        raise ConfigError(f"'protrusion_mm' must be [min, max] with 0 < min <= max, got {list(protrusion)}",
-                          pin.where("protrusion_mm"))
-    raw = yamlio.get(d, "wires", yamlio.LocList)
-    if not raw:
-        raise ConfigError("a job needs at least one wire", d.where("wires"))
+        raise ConfigError(f"tree file '{v.tree or tree}' not found", d.where("tree"))
     wires: list[Wire] = []
     seen: set[int] = set()
-    for i, item in enumerate(raw):
-        if not isinstance(item, yamlio.LocDict):
-            raise ConfigError(f"each wire must be a mapping {{wire: NAME, hole: N}}, got {yamlio.kind(item)}",
-                              raw.where(i))
-        yamlio.check_keys(item, ["wire", "hole"], "a wire")
-        hole = yamlio.get(item, "hole", int)
-        if hole not in layout.numbers:
+    for i, item in enumerate(v.wires):
+        if item.hole not in layout.numbers:
             raise ConfigError(
-                f"connector {layout.name} has no hole {hole} (holes: {', '.join(map(str, layout.numbers))})",
+                f"connector {layout.name} has no hole {item.hole} (holes: {', '.join(map(str, layout.numbers))})",
                 item.where("hole"),
             )
-        if hole in seen:
-            raise ConfigError(f"hole {hole} is used by two wires", item.where("hole"))
-        seen.add(hole)
-        wires.append(Wire(yamlio.get(item, "wire", str, f"W{i + 1}"), hole))
-    order = yamlio.get(d, "order", str, "back_to_front")
-    if order not in ("back_to_front", "as_given"):
-        raise ConfigError(f"'order' must be back_to_front or as_given, got '{order}'", d.where("order"))
-    if order == "back_to_front":
+        if item.hole in seen:
+            raise ConfigError(f"hole {item.hole} is used by two wires", item.where("hole"))
+        seen.add(item.hole)
+        wires.append(Wire(item.wire if item.wire is not None else f"W{i + 1}", item.hole))
+    if v.order == "back_to_front":
         # A wire hides what stands behind it in the camera's view: insert the holes farthest
         # from the camera first, so that no wire stands in front of a hole still to be done.
         wires.sort(key=lambda w: -layout.hole(w.hole).v)
-    return Job(name, p, connector, tree, yamlio.get(pin, "type", str, "default"),
-               (protrusion[0], protrusion[1]), tuple(wires))
+    return Job(v.job, p, connector, tree, v.pin.type, v.pin.protrusion_mm, tuple(wires))
 
 
 class _Progress:

@@ -48,6 +48,29 @@ class LocList(list[Any]):
         return self.item_locs[index]
 
 
+def to_locdict(value: Any, where: Location) -> Any:
+    """Turn plain dicts and lists (overrides from code or the command line) into LocDict/LocList at ``where``.
+
+    A LocDict or LocList is returned unchanged (it keeps its own locations).
+    """
+    if isinstance(value, LocDict | LocList):
+        return value
+    if isinstance(value, dict):
+        d = LocDict()
+        d.loc = where
+        d.key_locs = {}
+        d.value_locs = {}
+        for k, v in value.items():
+            d[str(k)] = to_locdict(v, where)
+        return d
+    if isinstance(value, list | tuple):
+        lst = LocList(to_locdict(v, where) for v in value)
+        lst.loc = where
+        lst.item_locs = [where] * len(lst)
+        return lst
+    return value
+
+
 def _loc(path: str, node: yaml.Node) -> Location:
     mark = node.start_mark
     return Location(path, mark.line + 1, mark.column + 1)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, Location
+from pinsert.base.schema import OPTIONAL, Integer, ListOf, Number, Raw, Schema, Section, String, Values, Vector
 
 SPEC = 1
 """The connector file format version this code reads."""
@@ -76,68 +77,87 @@ class ConnectorLayout:
         return tuple(h.number for h in self.holes)
 
 
+def _check_connector(v: Values) -> None:
+    if v.spec != SPEC:
+        raise ConfigError(f"unsupported connector spec {v.spec}; this pinsert reads spec {SPEC}", v.where("spec"))
+    seen: set[float] = set()
+    for i, (number, _, _) in enumerate(v.holes):
+        if number != int(number) or number in seen:
+            again = " again" if number in seen else ""
+            raise ConfigError(f"hole numbers must be unique integers, got {number:g}{again}",
+                              v.source["holes"].where(i))
+        seen.add(number)
+    back = max(h[2] for h in v.holes)
+    if v.reference_touch[1] <= back:
+        raise ConfigError(
+            f"'reference_touch' must lie behind every hole (v > {back:g}), got v = {v.reference_touch[1]:g}",
+            v.where("reference_touch"),
+        )
+
+
+CONNECTOR = Schema(
+    "connector",
+    Section(
+        {
+            "spec": Integer(doc=f"the connector file format version ({SPEC})"),
+            "name": String(OPTIONAL, doc="the type's name (default: the file's stem)"),
+            "description": String("", doc="one line about the connector"),
+            "shape": String(choices=("circle", "rect"), doc="the face's shape"),
+            "size": Raw(type_name="number or [w, d]", unit="mm",
+                        doc="circle: the face diameter; rect: [width_u, depth_v]"),
+            "height": Number(10.0, gt=0.0, max=1000.0, unit="mm", doc="body height below the face"),
+            "holes": ListOf(Vector(3, item=Number(min=-1000.0, max=1000.0), unit="mm",
+                                   doc="[number, u, v]: the wiring-list number and the centre"),
+                            min_items=2, doc="the holes (at least 2)"),
+            "hole_diameter": Number(gt=0.0, max=100.0, unit="mm", doc="hole diameter"),
+            "chamfer": Number(0.2, min=0.0, max=100.0, unit="mm", doc="lead-in chamfer (45 degrees) width"),
+            "mark": Vector(2, unit="mm", doc="the registration mark's centre (u, v)"),
+            "mark_size": Vector(2, (1.5, 1.0), item=Number(gt=0.0, max=1000.0), unit="mm",
+                                doc="the registration mark's width and depth (du, dv)"),
+            "reference_touch": Vector(2, unit="mm", doc="where the LED pin touches the face (u, v), behind every hole"),
+            "detent_depth": Number(8.0, gt=0.0, max=1000.0, unit="mm", doc="depth below the face of a pin's detent"),
+        },
+        title="a connector",
+        check=_check_connector,
+    ),
+    doc="A connector layout (``configs/connectors/*.yaml``): the face, the holes in the connector's own frame "
+        "(``u``, ``v`` in the face, origin at its centre), the registration mark and the reference-touch point. "
+        "A job or tree names it by type (the file's stem, found on the search path) or by file.",
+)
+"""The connector layout file format."""
+
+_DIAMETER = Number(gt=0.0, max=10000.0)
+_RECT = Vector(2, item=Number(gt=0.0, max=10000.0))
+
+
 def load_connector(path: str | Path) -> ConnectorLayout:
-    """Read a connector layout file (``configs/connectors/*.yaml``).
+    """Read a connector layout file (``configs/connectors/*.yaml``) through :data:`CONNECTOR`.
 
     Raises:
         ConfigError: with file, line and what was expected.
     """
     p = Path(path)
     d = yamlio.load_mapping(p)
-    yamlio.check_keys(
-        d,
-        ["spec", "name", "shape", "size", "height", "holes", "hole_diameter", "chamfer", "mark",
-         "mark_size", "reference_touch", "detent_depth", "description"],
-        "a connector",
-    )
-    spec = yamlio.get(d, "spec", int)
-    if spec != SPEC:
-        raise ConfigError(f"unsupported connector spec {spec}; this pinsert reads spec {SPEC}", d.where("spec"))
-    shape = yamlio.get(d, "shape", str)
-    if shape not in ("circle", "rect"):
-        raise ConfigError(f"'shape' must be 'circle' or 'rect', got '{shape}'", d.where("shape"))
-    if shape == "circle":
-        diameter = yamlio.get(d, "size", float, what="size (the face diameter)")
+    v = CONNECTOR.read(d)
+    if v.shape == "circle":
+        diameter = _DIAMETER.read(v.size, v.where("size"), "size (the face diameter)")
         size = (diameter, diameter)
     else:
-        size = yamlio.get_vector(d, "size", 2)  # type: ignore[assignment]
-    raw_holes = yamlio.get(d, "holes", yamlio.LocList)
-    holes: list[Hole] = []
-    seen: set[int] = set()
-    for i, item in enumerate(raw_holes):
-        where = raw_holes.where(i)
-        if not isinstance(item, list) or len(item) != 3 or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in item
-        ):
-            raise ConfigError(f"each hole must be [number, u, v] (mm), got {item!r}", where)
-        number = item[0]
-        if not isinstance(number, int) or number in seen:
-            raise ConfigError(f"hole numbers must be unique integers, got {number!r} again", where)
-        seen.add(number)
-        holes.append(Hole(number, float(item[1]), float(item[2])))
-    if len(holes) < 2:
-        raise ConfigError("a connector needs at least 2 holes", d.where("holes"))
-    holes.sort(key=lambda h: h.number)
-    layout = ConnectorLayout(
-        name=yamlio.get(d, "name", str, p.stem),
-        shape=shape,
+        size = _RECT.read(v.size, v.where("size"), "size")
+    holes = sorted((Hole(int(n), u, w) for n, u, w in v.holes), key=lambda h: h.number)
+    return ConnectorLayout(
+        name=v.name or p.stem,
+        shape=v.shape,
         size=size,
-        height=yamlio.get(d, "height", float, 10.0),
+        height=v.height,
         holes=tuple(holes),
-        hole_diameter=yamlio.get(d, "hole_diameter", float),
-        chamfer=yamlio.get(d, "chamfer", float, 0.2),
-        mark=yamlio.get_vector(d, "mark", 2),  # type: ignore[arg-type]
-        mark_size=yamlio.get_vector(d, "mark_size", 2, (1.5, 1.0)),  # type: ignore[arg-type]
-        reference_touch=yamlio.get_vector(d, "reference_touch", 2),  # type: ignore[arg-type]
-        detent_depth=yamlio.get(d, "detent_depth", float, 8.0),
+        hole_diameter=v.hole_diameter,
+        chamfer=v.chamfer,
+        mark=v.mark,
+        mark_size=v.mark_size,
+        reference_touch=v.reference_touch,
+        detent_depth=v.detent_depth,
     )
-    back = max(h.v for h in layout.holes)
-    if layout.reference_touch[1] <= back:
-        raise ConfigError(
-            f"'reference_touch' must lie behind every hole (v > {back}), got v = {layout.reference_touch[1]}",
-            d.where("reference_touch"),
-        )
-    return layout
 
 
 def find_connector(name_or_path: str | Path, location: Location | None = None) -> ConnectorLayout:

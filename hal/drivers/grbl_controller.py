@@ -244,7 +244,14 @@ class GrblController(GrblStream):
                     m.acked_at_request = None
                 else:
                     m.cancelled = True
-            if active or (self.status is not None and self.status.state == "Jog"):
+            # Jogs sent and not answered are still in GRBL's serial RX buffer: they will be
+            # parsed, and run, after the cancel. The cancel is complete once each is answered
+            # (each 'ok' is met with another 0x85) and a later report says Idle.
+            for line in self._inflight:
+                if line.motion is not None and not line.stale:
+                    line.stale = True
+                    self._stale += 1
+            if active or self._stale or (self.status is not None and self.status.state == "Jog"):
                 self._cancel_at = self._requests
             self._queue.extendleft(reversed(again))
         self._write(JOG_CANCEL)

@@ -100,6 +100,9 @@ class _Line:
     reply: list[str] = field(default_factory=list)
     epoch: int = 0
     on_ok: Callable[[], None] | None = None
+    stale: bool = False
+    """A jog sent before a jog cancel and not answered then: it waited in GRBL's RX buffer, and
+    runs after the cancel (protocol.c: the cancel flushes the planner, not the serial buffer)."""
 
 
 @dataclass

@@ -95,6 +95,7 @@ class GrblStream:
         self._requests = 0  # '?' written
         self._reports = 0  # status reports parsed
         self._cancel_at: int | None = None  # requests count when a jog cancel was written
+        self._stale = 0  # jogs sent before a cancel and not answered yet (see _Line.stale)
         self._banner = threading.Event()
         self._expect_reset = False
         self.alarm: int | None = None
@@ -275,6 +276,9 @@ class GrblStream:
                 return
             item = self._inflight.popleft()
             item.reply.append(line)
+            if item.stale:
+                self._stale_answered(item, line)
+                return
             if line.startswith("error:"):
                 code = int(line[6:]) if line[6:].isdigit() else -1
                 err = DeviceFault(
@@ -328,6 +332,14 @@ class GrblStream:
         else:
             log.warning("%s: unexpected line %r ignored", self.name, line)
 
+    def _stale_answered(self, item: _Line, line: str) -> None:
+        """A jog from before a cancel was parsed: if GRBL took it, it is moving again: cancel again."""
+        self._stale -= 1
+        if line == "ok":
+            log.info("%s: '%s' ran after the jog cancel; cancelling again", self.name, item.text)
+            self._write(JOG_CANCEL)
+        self._cancel_at = self._requests  # rest needs a report asked for after this
+
     def _on_banner(self, line: str) -> None:
         self.version = line.split()[1]
         expected = self._expect_reset or not self._banner.is_set()
@@ -338,6 +350,7 @@ class GrblStream:
                 item.reply.append("error:-1")
                 item.sync.set()
         self._inflight.clear()
+        self._stale = 0
         # Lines queued since the reset was asked for survive it; older ones are void.
         keep = [x for x in self._queue if expected and x.epoch == self._epoch]
         for x in self._queue:
@@ -378,7 +391,8 @@ class GrblStream:
         if status.state in ("Idle", "Alarm", "Door", "Sleep", "Check"):
             if status.state != "Check":
                 self.velocity = tuple(0.0 for _ in self.velocity)
-            if self._cancel_at is not None and self._reports > self._cancel_at and status.state != "Jog":
+            if (self._cancel_at is not None and self._reports > self._cancel_at and status.state != "Jog"
+                    and not self._stale):
                 self._cancel_at = None
             if status.state == "Idle":
                 for m in self._motions:
@@ -397,6 +411,7 @@ class GrblStream:
                             x.reply.append("ok")
                             x.sync.set()
                     self._inflight.clear()
+                    self._stale = 0
         self._motions = [m for m in self._motions if not m.done]
         for listener in self._listeners:
             try:
@@ -424,6 +439,7 @@ class GrblStream:
         with self._lock:
             self._finish_all(cancelled=True)
             self._inflight.clear()
+            self._stale = 0
             self._queue.clear()
         with contextlib.suppress(Exception):
             if self._ser is not None:

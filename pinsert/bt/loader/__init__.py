@@ -28,6 +28,7 @@ parser: a ``"{key}"`` value is resolved through a remapping table
 (:func:`py_trees.parsers.behaviour_tree_xml.resolve_key_remapping`); every subtree instance
 gets its own namespace, and only the keys remapped at the instance reach outside it. The
 built nodes are plain py_trees composites and decorators and the skills themselves, so a
+loaded tree ticks exactly as fast as the same tree written by hand.
 
 ``autoremap: true`` on a ``skill`` or ``subtree`` node wires each of its ports not written
 under ``ports``/``remap`` to the key of the port's own name (BehaviorTree.CPP's

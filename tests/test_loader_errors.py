@@ -100,3 +100,16 @@ def test_an_error_in_a_subtree_used_several_times_is_reported_once(tmp_path: Pat
     assert [str(e) for e in validate(f)] == [
         f"{f}:10:34: unknown parameter 'secs' of skill 'wait' (did you mean 'seconds'?); it takes: seconds"
     ]
+
+
+def test_a_required_input_not_given_names_what_is_given(tmp_path: Path) -> None:
+    f = tmp_path / "t.yaml"
+    f.write_text("pinsert_tree: 1\ninputs:\n  secs: {type: float}\nroot: {skill: wait, params: {seconds: '{secs}'}}\n")
+    with pytest.raises(ConfigError) as info:
+        load_tree(f, inputs={"sec": 1.0})
+    assert [str(e) for e in info.value.errors] == [
+        f"{f}:2:1: unknown tree input 'sec' given (did you mean 'secs'?); the caller gives: sec; this tree declares: "
+        "secs (float) (declare 'sec' under 'inputs', or do not give it)",
+        f"{f}:3:3: tree input 'secs' (float) is required and was not given; the caller gives: sec (give it, or "
+        "declare a default)",
+    ]

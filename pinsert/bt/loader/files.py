@@ -217,7 +217,7 @@ class FileReader(Context):
             self.tree_inputs[name] = TreeInput(name, t, default, "default" not in spec, str(spec.get("doc", "")), loc)
 
     def bind_inputs(self, d: LocDict) -> dict[str, Any]:
-        """The value of each tree input: given, defaulted, or (validating) unknown."""
+        """The value of each tree input: given, defaulted, or unknown (validating, or after an error)."""
         where = d.where("inputs", value=False) if "inputs" in d else Location(d.loc.file, 1, 1)
         given = ", ".join(self.given_inputs)
         declared = ", ".join(f"{n} ({type_name(t.type)})" for n, t in self.tree_inputs.items()) or "none"
@@ -239,13 +239,17 @@ class FileReader(Context):
                         f"{self.given_inputs[name]!r}",
                         decl.location,
                     )
-                    continue
+                    value = Unknown(decl.type)  # what the tree does with it is still checked
             elif not decl.required:
                 value = decl.default
             elif self.validate_only:
                 value = Unknown(decl.type)
             else:
-                self.error(f"tree input '{name}' ({type_name(decl.type)}) is required and was not given", decl.location)
-                continue
+                self.error(
+                    f"tree input '{name}' ({type_name(decl.type)}) is required and was not given; "
+                    f"the caller gives: {given or 'nothing'} (give it, or declare a default)",
+                    decl.location,
+                )
+                value = Unknown(decl.type)
             values[name] = value
         return values

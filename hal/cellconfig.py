@@ -44,7 +44,7 @@ from typing import Any
 
 from pinsert.base import yamlio
 from pinsert.base.clock import SimClock, WallClock
-from pinsert.base.errors import ConfigError, HalError, Location
+from pinsert.base.errors import ConfigError, Location
 from pinsert.base.registry import Registry, RegistryError
 from pinsert.base.schema import OPTIONAL, REQUIRED, Integer, Number, Raw, Schema, Section, String, Values, Vector
 from pinsert.hal.interfaces import (
@@ -267,7 +267,7 @@ STATIONS = Section(
         "fixture": Vector(3, unit="mm", doc="nominal connector face centre"),
         "feeder": Vector(3, unit="mm", doc="where the fingers close to pick a production pin"),
         "led_rest": Vector(3, unit="mm", doc="where the LED pin rests"),
-        "safe_height": Number(gt=-1e4, max=1e4, unit="mm", doc="travel height for gross moves"),
+        "safe_height": Number(min=-1e4, max=1e4, unit="mm", doc="travel height for gross moves"),
     },
     doc="the cell's taught robot positions (robot = world coordinates)",
     default=REQUIRED,
@@ -308,14 +308,14 @@ CELL = Schema(
             "clock": String("wall", choices=("sim", "wall"), doc="simulated time (the runner advances it) or real"),
             "tick_hz": Number(1000.0, gt=0.0, max=100000.0, unit="Hz", doc="behaviour-tree ticks per second"),
             "safety": SAFETY,
-            "options": Section({}, extra=Raw(doc="a value the skills read (numbers finite)"),
+            "options": Section({}, extra=Raw(OPTIONAL, doc="a value the skills read (numbers finite)"),
                                doc="free-form settings the skills read (cell.options)"),
             "stations": STATIONS,
             "devices": Section(
                 {role: String(doc=f"the {role} device: SCHEME://TARGET[?OPTION=VALUE&...]") for role in ROLES},
                 doc="one device string per role", default=REQUIRED,
             ),
-            "backends": Section({}, extra=Raw(kinds=(yamlio.LocDict,), type_name="a mapping",
+            "backends": Section({}, extra=Raw(OPTIONAL, kinds=(yamlio.LocDict,), type_name="a mapping",
                                               doc="a backend's options, read by that backend"),
                                 doc="options per device scheme (e.g. sim: the simulated world)"),
         },
@@ -372,52 +372,28 @@ def open_cell(
     opened: list[Device] = []
     result: dict[str, Device] = {}
 
-    def fail_cleanly() -> None:
-        for dev in reversed(opened):
+    def backend_for(url: DeviceUrl) -> Backend:
+        if url.scheme not in backends:
             try:
-                dev.close()
-            except Exception:
-                log.exception("closing %s after a failed open", getattr(dev, "name", dev))
-        for backend in backends.values():
-            try:
-                backend.close()
-            except Exception:
-                log.exception("closing backend after a failed open")
+                cls = BACKENDS.get(url.scheme)
+            except RegistryError as exc:
+                raise ConfigError(f"{exc}; known schemes: {', '.join(BACKENDS.names())}", url.location) from None
+            section = backends_cfg.get(url.scheme)
+            if section is None:
+                section = _empty(p)
+            ctx = OpenContext(p, d, clock, seed, section, dict(overrides.get(url.scheme, {})), backends, overrides)
+            backends[url.scheme] = cls(ctx)
+        return backends[url.scheme]
 
     try:
         for role, expected in ROLES.items():
-            raw = devices_cfg[role]
-            url = parse_device_url(raw, devices_cfg.where(role))
-            if url.scheme not in backends:
-                try:
-                    cls = BACKENDS.get(url.scheme)
-                except RegistryError as exc:
-                    raise ConfigError(
-                        f"{exc}; known schemes: {', '.join(BACKENDS.names())}", url.location
-                    ) from None
-                section = backends_cfg.get(url.scheme)
-                if section is None:
-                    section = _empty(p)
-                ctx = OpenContext(p, d, clock, seed, section, dict(overrides.get(url.scheme, {})), backends, overrides)
-                backends[url.scheme] = cls(ctx)
-            device = backends[url.scheme].open(role, url)
+            url = parse_device_url(devices_cfg[role], devices_cfg.where(role))
+            device = backend_for(url).open(role, url)
             opened.append(device)
-            if role == "wrist":
-                ok = hasattr(device, "x") and hasattr(device, "z")
-            else:
-                ok = isinstance(device, expected)
-            if not ok:
-                raise ConfigError(
-                    f"'{url.raw}' opened a {type(device).__name__}, which is not a {expected.__name__} "
-                    f"(the '{role}' role needs one)",
-                    url.location,
-                )
+            _check_role(role, expected, device, url)
             result[role] = device
-    except (ConfigError, HalError):
-        fail_cleanly()
-        raise
     except BaseException:
-        fail_cleanly()
+        _close_quietly(opened, backends)
         raise
 
     options = dict(values.options)
@@ -442,6 +418,31 @@ def open_cell(
     # Closed in reverse: every device first, then the backends they share.
     cell._closers = [*(_BackendCloser(b) for b in backends.values()), *opened]
     return cell
+
+
+def _check_role(role: str, expected: type[Device], device: Device, url: DeviceUrl) -> None:
+    """Refuse a device that does not implement its role's interface."""
+    ok = hasattr(device, "x") and hasattr(device, "z") if role == "wrist" else isinstance(device, expected)
+    if not ok:
+        raise ConfigError(
+            f"'{url.raw}' opened a {type(device).__name__}, which is not a {expected.__name__} "
+            f"(the '{role}' role needs one)",
+            url.location,
+        )
+
+
+def _close_quietly(opened: list[Device], backends: dict[str, Backend]) -> None:
+    """Close what a failed open had opened (devices in reverse, then the backends), logging failures."""
+    for dev in reversed(opened):
+        try:
+            dev.close()
+        except Exception:
+            log.exception("closing %s after a failed open", getattr(dev, "name", dev))
+    for backend in backends.values():
+        try:
+            backend.close()
+        except Exception:
+            log.exception("closing backend after a failed open")
 
 
 class _BackendCloser(Device):

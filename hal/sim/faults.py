@@ -1,23 +1,12 @@
 """Faults of the simulated cell, from config (``backends.sim.faults``) or injected at run time.
 
 Each fault has a ``kind``, a trigger (``start`` time in seconds of the cell clock, or for
-grasp faults ``on_force``: the true axial force in N that sets it off) and parameters:
+grasp faults ``on_force``: the true axial force in N that sets it off) and parameters.
 
-==================  ==========================================================================
-kind                parameters
-==================  ==========================================================================
-dropped_frames      ``duration`` (s, default forever): frames exposed in the window never arrive
-black_frames        ``duration``: frames exposed in the window are black
-light_failure       ``light``: ``front`` or ``back``; its level drops to 0 (it still reads "on")
-force_stuck         ``sensor``: 1 or 2; ``value`` (N, default: the reading at the start)
-force_noisy         ``sensor``; ``noise`` (N standard deviation, default 1.0); ``duration``
-force_silent        ``sensor``: the sensor stops sending (its ``latest()`` times out)
-axis_stall          ``axis``: ``robot.x|y|z``, ``wrist.x|z``, ``platform``: FAULT, DeviceFault
-pin_slip            ``offset`` (mm added to c), ``angle`` (deg added to theta),
-                    ``protrusion`` (mm added to L); at ``start`` or ``on_force``
-pin_drop            the gripped pin falls; at ``start`` or ``on_force``
-connector_missing   ``load_connector`` does nothing: the fixture stays EMPTY
-==================  ==========================================================================
+Kinds: ``dropped_frames``, ``black_frames``, ``light_failure``, ``force_stuck``,
+``force_noisy``, ``force_silent``, ``axis_stall``, ``pin_slip``, ``pin_drop``,
+``connector_missing``; each one's parameters, defaults and bounds are declared once in
+:data:`FAULT` and listed in ``docs/formats.md`` (generated from it).
 
 Example::
 

@@ -38,22 +38,8 @@ from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError, Location
 
 __all__ = [
-    "OPTIONAL",
-    "REQUIRED",
-    "Boolean",
-    "Field",
-    "Integer",
-    "ListOf",
-    "MapOf",
-    "Number",
-    "Raw",
-    "Schema",
-    "Section",
-    "String",
-    "Tagged",
-    "Values",
-    "Vector",
-    "markdown",
+    "OPTIONAL", "REQUIRED", "Boolean", "Field", "Integer", "ListOf", "MapOf", "Number", "Raw",
+    "Schema", "Section", "String", "Tagged", "Values", "Vector", "markdown",
 ]
 
 
@@ -85,7 +71,7 @@ def fmt(x: Any) -> str:
 
 
 class Values(dict[str, Any]):
-    """A section's values by key (also as attributes), and where each was written."""
+    """A section's values by key (also as attributes, unless named like a dict method), and where each was written."""
 
     source: yamlio.LocDict
 
@@ -219,10 +205,8 @@ class Number(Field):
 
     def limits(self) -> str:
         """``> 0``, ``in [0, 1]``, ``in (0, 0.01]``, ... (and whether it must be finite)."""
-        lo = (f"[{fmt(self.min)}" if self.min is not None else f"({fmt(self.gt)}") if (
-            self.min is not None or self.gt is not None) else None
-        hi = (f"{fmt(self.max)}]" if self.max is not None else f"{fmt(self.lt)})") if (
-            self.max is not None or self.lt is not None) else None
+        lo = f"[{fmt(self.min)}" if self.min is not None else f"({fmt(self.gt)}" if self.gt is not None else ""
+        hi = f"{fmt(self.max)}]" if self.max is not None else f"{fmt(self.lt)})" if self.lt is not None else ""
         if lo and hi:
             return f"in {lo}, {hi}"
         if lo:

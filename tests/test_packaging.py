@@ -73,5 +73,5 @@ def test_the_build_installs_nothing_outside_pinsert(tmp_path: Path) -> None:
     shipped = sorted(p.relative_to(data).as_posix() for p in data.rglob("*.yaml"))
     in_repo = sorted(p.relative_to(REPO).as_posix() for f in DATA.values() for p in (REPO / f).rglob("*.yaml"))
     assert shipped == in_repo, "every tree and config is shipped as pinsert/data/..."
-    starter = tmp_path / "pinsert" / "app" / "starter"
+    starter = tmp_path / "pinsert" / "app" / "starter-project"
     assert (starter / "tests" / "test_skills.py").exists() and (starter / "gitignore").exists()

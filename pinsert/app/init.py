@@ -2,7 +2,7 @@
 
 The project holds a job, a tree that includes pinsert's library of subtrees, a connector
 layout, a simulated cell and a test of a skill against the mocked HAL (the files of
-``pinsert/app/starter/``, plus copies of the installed ``circular7`` connector and ``sim``
+``pinsert/app/starter-project/``, plus copies of the installed ``circular7`` connector and ``sim``
 cell). Run from the project folder, pinsert finds the project's files first
 (:mod:`pinsert.base.resources`), so ``pinsert init DIR && cd DIR && pinsert run && pytest``
 works straight away.
@@ -19,7 +19,7 @@ from pinsert.base.errors import PinsertError
 
 log = logging.getLogger(__name__)
 
-STARTER = Path(__file__).resolve().parent / "starter"
+STARTER = Path(__file__).resolve().parent / "starter-project"
 """The starter project's own files (``gitignore`` is written as ``.gitignore``)."""
 
 RENAMED = {"gitignore": ".gitignore"}

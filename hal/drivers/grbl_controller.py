@@ -223,49 +223,64 @@ class GrblController(GrblStream):
         again once the controller has stopped, so they still arrive.
         """
         with self._lock:
-            again: list[_Line] = []
-            for line in list(self._queue):
-                if line.motion is not None:
-                    self._queue.remove(line)
-                    if owner is not None and owner not in line.motion.owners:
-                        again.append(line)
-                    else:
-                        line.motion.cancelled = True
-                        line.motion.done = True
-            active = [m for m in self._motions if not m.done]
-            for m in active:
-                if owner is not None and owner not in m.owners and m.segmented:
-                    again = [x for x in again if x.motion is not m]
-                    m.sent_to = None  # resumes from wherever the cancel left it
-                    m.final_line = None
-                    m.acked_at_request = None
-                elif owner is not None and owner not in m.owners and m.text and all(x.motion is not m for x in again):
-                    again.insert(0, _Line(m.text, m.owners[0], m, epoch=self._epoch))
-                    m.acked_at_request = None
-                else:
-                    m.cancelled = True
-            # Jogs sent and not answered are still in GRBL's serial RX buffer: they will be
-            # parsed, and run, after the cancel. The cancel is complete once each is answered
-            # (each 'ok' is met with another 0x85) and a later report says Idle.
-            for line in self._inflight:
-                if line.motion is not None and not line.stale:
-                    line.stale = True
-                    self._stale += 1
-            if active or self._stale or (self.status is not None and self.status.state == "Jog"):
-                self._cancel_at = self._requests
-            self._queue.extendleft(reversed(again))
+            self._cancel_jogs(lambda m: owner is not None and owner not in m.owners)
         self._write(JOG_CANCEL)
+
+    def _cancel_jogs(self, keep: Callable[[_Motion], bool]) -> None:
+        """Drop queued jogs; motions ``keep`` says are kept resume from where the cancel leaves them."""
+        again: list[_Line] = []
+        for line in list(self._queue):
+            if line.motion is not None:
+                self._queue.remove(line)
+                if keep(line.motion):
+                    again.append(line)
+                else:
+                    line.motion.cancelled = True
+                    line.motion.done = True
+        active = [m for m in self._motions if not m.done]
+        for m in active:
+            if keep(m) and m.segmented:
+                again = [x for x in again if x.motion is not m]
+                m.sent_to = None  # resumes from wherever the cancel left it
+                m.final_line = None
+                m.acked_at_request = None
+            elif keep(m) and m.text and all(x.motion is not m for x in again):
+                again.insert(0, _Line(m.text, m.owners[0], m, epoch=self._epoch))
+                m.acked_at_request = None
+            elif not keep(m):
+                m.cancelled = True
+        # Jogs sent and not answered are still in GRBL's serial RX buffer: they will be
+        # parsed, and run, after the cancel. The cancel is complete once each is answered
+        # (each 'ok' is met with another 0x85) and a later report says Idle.
+        for line in self._inflight:
+            if line.motion is not None and not line.stale:
+                line.stale = True
+                self._stale += 1
+        if active or self._stale or (self.status is not None and self.status.state == "Jog"):
+            self._cancel_at = self._requests
+        self._queue.extendleft(reversed(again))
 
     def write_realtime(self, data: bytes) -> None:
         """Write real-time command bytes now (they bypass the line stream)."""
         self._write(data)
 
     def feed_hold(self) -> None:
-        """Real-time feed hold ``!``."""
-        self._write(FEED_HOLD)
+        """Hold every motion of the controller until :meth:`resume`.
+
+        The driver's motions are jogs, and GRBL cancels a jog on ``!`` (protocol.c: in Jog
+        any hold is SUSPEND_JOG_CANCEL): they are cancelled and kept, to go on from where they
+        stop. ``!`` also holds a G-code motion (Hold), and in Idle makes GRBL Hold:0. Nothing
+        is streamed until :meth:`resume` (a ``$J=`` in Hold is ``error:8``).
+        """
+        with self._lock:
+            self.held = True
+            self._cancel_jogs(lambda m: True)
+        self._write(JOG_CANCEL + FEED_HOLD)
 
     def resume(self) -> None:
-        """Real-time cycle start / resume ``~``."""
+        """Cycle start ``~``; held motions go on once GRBL reports Idle."""
+        with self._lock:
+            self.held = False
         self._write(CYCLE_START)
 
     def reset(self) -> None:

@@ -96,6 +96,7 @@ class GrblStream:
         self._reports = 0  # status reports parsed
         self._cancel_at: int | None = None  # requests count when a jog cancel was written
         self._stale = 0  # jogs sent before a cancel and not answered yet (see _Line.stale)
+        self.held = False  # feed_hold() until resume(): nothing is streamed
         self._banner = threading.Event()
         self._expect_reset = False
         self.alarm: int | None = None
@@ -193,10 +194,17 @@ class GrblStream:
             if poll:
                 self._write(b"?")
             return  # a reset is under way: whatever we send now would be flushed
+        if self.held:
+            if poll:
+                self._write(b"?")
+            return  # GRBL is held: a $J= now would be error:8
         if self._cancel_at is None:
             self._segments()
+        busy = self.status is not None and self.status.state in ("Run", "Hold", "Door", "Home")
         while self._queue and self._cancel_at is None:
             line = self._queue[0]
+            if line.motion is not None and busy:
+                break  # a $J= outside Idle and Jog is error:8 (system.c, case 'J')
             size = len(line.text) + 1
             if used + size > RX_BUFFER_SIZE - 1:
                 break

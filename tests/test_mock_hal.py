@@ -110,10 +110,11 @@ def test_position_at_replays_the_trajectory() -> None:
 
 def test_stop_when_idle_is_harmless() -> None:
     clock = SimClock()
-    a = axis(clock)
+    a = axis(clock, stop_latency=0.005)
     a.stop()
+    assert a.state() is MotionState.STOPPING  # until the stop takes effect, as the simulated axis
+    clock.advance(0.006)
     assert a.state() is MotionState.IDLE
-    clock.advance(0.1)
     assert a.position() == 0.0
 
 
@@ -322,7 +323,8 @@ def test_assert_stopped_fails_without_a_stop_or_with_motion_after_it() -> None:
 def test_force_fixed_sequence_and_callable_scripts() -> None:
     clock = SimClock()
     f = MockForceSensor("force1", clock)
-    assert f.latest().force == 0.0
+    with pytest.raises(DeviceTimeout, match="no force sample yet"):
+        f.latest()  # the first sample is one period after the sensor opened
     f.script(1.5)
     clock.advance(0.01)
     assert f.latest() == f.latest()
@@ -345,24 +347,30 @@ def test_force_history_holds_samples_at_the_sample_rate() -> None:
     f.script(lambda t: t)
     clock.advance(0.5)
     h = f.history(0.01)
-    assert h.shape == (11, 2)
+    assert h.shape == (10, 2)  # taken after t = 0.49
     assert np.allclose(np.diff(h[:, 0]), 0.001)
     assert np.allclose(h[:, 1], h[:, 0])
     assert h[-1, 0] == pytest.approx(0.5)
-    assert f.history(10.0).shape[0] == 501  # no samples before t = 0
+    assert f.history(10.0).shape[0] == 500  # no samples before t = 0.001
     clock.advance(5.0)
-    assert f.history(10.0).shape[0] == 2001  # the buffer keeps 2 s
+    assert f.history(10.0).shape[0] == 2000  # the buffer keeps 2 s
 
 
-def test_force_tare_zeroes_the_current_reading() -> None:
+def test_force_tare_zeroes_the_mean_of_the_last_10_ms() -> None:
     clock = SimClock()
     f = MockForceSensor("force1", clock)
+    f.tare()  # no samples yet: nothing to take as zero, as on the simulated cell
     f.script(lambda t: 0.7 + t)
     clock.advance(0.1)
     f.tare()
-    assert f.latest().force == pytest.approx(0.0)
+    assert f.latest().force == pytest.approx(0.0045)  # samples 0.091 .. 0.100: mean 0.7955
     clock.advance(0.1)
-    assert f.latest().force == pytest.approx(0.1)
+    assert f.latest().force == pytest.approx(0.1045)
+    f.script_silence()
+    clock.advance(0.2)
+    f.tare()  # no samples in the last 10 ms: nothing happens
+    with pytest.raises(DeviceTimeout):
+        f.latest()
 
 
 def test_silent_force_sensor_times_out() -> None:

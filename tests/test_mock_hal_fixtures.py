@@ -34,6 +34,7 @@ class JogUntilForce(Skill):
     def initialise(self) -> None:
         self._threshold = float(self.get_input("threshold"))
         self._t0 = self.now()
+        self._seen = False
         self.cell.robot.y.jog(self.params["velocity"])
         self._jogging = True
 
@@ -41,8 +42,11 @@ class JogUntilForce(Skill):
         try:
             force = max(sensor.latest().force for sensor in self.cell.forces)
         except DeviceTimeout as exc:
+            if not self._seen and self.now() - self._t0 <= self.params["timeout"]:
+                return Status.RUNNING  # a sensor opened now has its first sample one period later
             self.log.warning("no force reading: %s", exc)
             return Status.FAILURE
+        self._seen = True
         if force >= self._threshold:
             self.set_output("contact_y", self.cell.robot.y.position())
             return Status.SUCCESS

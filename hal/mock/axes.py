@@ -133,7 +133,7 @@ class MockAxis(MockDevice, Axis):
 
     @recorded
     def stop(self) -> None:
-        """Stop after the stop latency (a no-op once at rest)."""
+        """Stop after the stop latency (STOPPING until then, even from rest)."""
         self._sync()
         self._enqueue(_Command(0.0, "stop"), self.stop_latency)
 
@@ -157,8 +157,8 @@ class MockAxis(MockDevice, Axis):
             return MotionState.FAULT
         pending_motion = any(c.kind != "stop" for c in self._queue)
         in_motion = self._target is not None or self._vel != 0.0
-        if any(c.kind == "stop" for c in self._queue) and (in_motion or pending_motion):
-            return MotionState.STOPPING
+        if any(c.kind == "stop" for c in self._queue):
+            return MotionState.STOPPING  # until the stop takes effect, even from rest (as the simulated axis)
         if in_motion or pending_motion:
             return MotionState.MOVING
         return MotionState.IDLE

@@ -66,6 +66,8 @@ def recorded(fn: F) -> F:
         params = dict(bound.arguments)
         params.pop("self", None)
         self._record(Call(self.name, fn.__name__, tuple(args), dict(kwargs), params, self.clock.now()))
+        if self._closed and fn.__name__ == "stop":
+            return None  # as on the simulated cell: stopping a closed device is safe, and does nothing
         if self._closed and fn.__name__ != "close":
             raise DeviceFault(self.name, f"{fn.__name__}() called after close()")
         self._raise_scripted(fn.__name__)

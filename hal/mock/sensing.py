@@ -123,9 +123,14 @@ def _is_number(x: Any) -> bool:
 class MockForceSensor(MockDevice, ForceSensor):
     """A fake fingertip force sensor sampling a scripted force at its sample rate.
 
-    Sample ``k`` is taken at ``k / sample_rate`` (cell time). ``latest()`` returns the newest
-    sample taken by now; it raises DeviceTimeout when that sample is older than ``max_age``
-    (samples stopped, see :meth:`script_silence`).
+    Sample ``k`` is taken at ``k / sample_rate`` (cell time), from the first sample period
+    after the sensor was opened on: as on the simulated cell, there is no sample at the time
+    the sensor opens (``latest()`` raises DeviceTimeout until the clock has moved one sample
+    period). ``latest()`` returns the newest sample taken by now; it raises DeviceTimeout
+    when there is none yet, or when it is older than ``max_age`` (samples stopped, see
+    :meth:`script_silence`). ``history(s)`` holds the samples taken after ``now - s``;
+    ``tare()`` takes the mean of the last 10 ms as zero, and does nothing when there are no
+    samples in them.
 
     Args:
         name: Device name, e.g. ``force1``.
@@ -155,6 +160,8 @@ class MockForceSensor(MockDevice, ForceSensor):
         self._timeline = _Timeline(_Script(0.0, 0, _is_number))
         self._offset = 0.0
         self._silent_from: int | None = None
+        self._first = math.floor(self.clock.now() * self._rate + 1e-6) + 1
+        """The first sample's number: one sample period after the sensor opened."""
 
     @property
     def sample_rate(self) -> float:
@@ -201,8 +208,10 @@ class MockForceSensor(MockDevice, ForceSensor):
 
     @recorded
     def latest(self) -> ForceSample:
-        """The newest sample; DeviceTimeout when it is older than ``max_age``."""
+        """The newest sample; DeviceTimeout when there is none yet or it is older than ``max_age``."""
         k = self._newest_index()
+        if k < self._first:
+            raise DeviceTimeout(self.name, f"no force sample yet at t={self.clock.now():.4f}")
         t = k / self._rate
         age = self.clock.now() - t
         if age > self.max_age + _EPS:
@@ -213,11 +222,14 @@ class MockForceSensor(MockDevice, ForceSensor):
 
     @recorded
     def history(self, seconds: float) -> npt.NDArray[np.float64]:
-        """Samples of the last ``seconds`` (at most ``buffer_seconds``), an ``(n, 2)`` array, oldest first."""
+        """Samples taken after ``now - seconds`` (at most ``buffer_seconds``), an ``(n, 2)`` array, oldest first."""
+        return self._history(seconds)
+
+    def _history(self, seconds: float) -> npt.NDArray[np.float64]:
         k_end = self._newest_index()
         span = min(max(seconds, 0.0), self.buffer_seconds)
         t_from = self.clock.now() - span
-        k_from = max(0, math.ceil(t_from * self._rate - 1e-6))
+        k_from = max(self._first, math.floor(t_from * self._rate + 1e-6) + 1)
         ks = range(k_from, k_end + 1)
         out = np.empty((len(ks), 2), dtype=np.float64)
         for i, k in enumerate(ks):
@@ -227,8 +239,7 @@ class MockForceSensor(MockDevice, ForceSensor):
 
     @recorded
     def tare(self) -> None:
-        """Take the current reading as zero (raises DeviceTimeout as latest() does)."""
-        k = self._newest_index()
-        if self.clock.now() - k / self._rate > self.max_age + _EPS:
-            raise DeviceTimeout(self.name, "cannot tare: no fresh sample")
-        self._offset = self._raw(k)
+        """Take the mean reading of the last 10 ms as zero (nothing happens without samples in them)."""
+        recent = self._history(0.01)
+        if len(recent):
+            self._offset += float(np.mean(recent[:, 1]))

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from sim_util import grasp_pin, open_sim, run_until
 
-from pinsert.base.errors import DeviceFault, DeviceTimeout, HalError, SafetyStop
+from pinsert.base.errors import ConfigError, DeviceFault, DeviceTimeout, HalError, SafetyStop
 from pinsert.hal.interfaces import Axis, Cell, FixtureState, GripperState, MotionState, StationPoses, Vec3
 from pinsert.hal.mock import make_mock_cell
 from pinsert.hal.sim.oracle import oracle_for
@@ -373,6 +373,12 @@ def test_stations_seat_a_connector_and_present_a_pin(backend: Backend) -> None:
     st.present_pin("silver_064")
     assert not st.pin_ready()
     _until(backend, st.pin_ready, timeout=5.0, dt=0.01)
+
+
+def test_stations_refuse_an_unknown_connector(backend: Backend) -> None:
+    with pytest.raises(ConfigError, match="unknown connector type 'nope'"):
+        backend.cell.stations.load_connector("nope")
+    assert backend.cell.stations.fixture_state() is FixtureState.EMPTY
 
 
 # -- every device ----------------------------------------------------------------------------

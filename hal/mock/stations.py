@@ -10,6 +10,7 @@ from pinsert.hal.interfaces import (
     Vec3,
 )
 from pinsert.hal.mock.recording import _EPS, MockDevice, recorded
+from pinsert.perception.connector import find_connector
 
 __all__ = ["DEFAULT_POSES", "MockStations"]
 
@@ -63,7 +64,13 @@ class MockStations(MockDevice, Stations):
 
     @recorded
     def load_connector(self, connector: str) -> None:
-        """Start placing a connector of type ``connector``."""
+        """Start placing a connector of type ``connector``.
+
+        Raises:
+            ConfigError: ``connector`` names no connector type or layout file (as on the
+                simulated cell: :func:`pinsert.perception.connector.find_connector`).
+        """
+        find_connector(connector)
         self.connector = connector
         self._loaded_at = self.clock.now() + self.load_time
 

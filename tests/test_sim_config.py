@@ -95,3 +95,21 @@ def test_overrides_replace_config_numbers():
     with open_sim(seed=0, wrist={"x": {"max_speed": 5.0}}) as cell:
         assert cell.wrist.x.max_speed == 5.0
         assert cell.wrist.z.max_speed == 20.0
+
+
+def test_the_shipped_sim_cell_writes_out_every_declared_default():
+    from pinsert.base import yamlio
+    from pinsert.hal.sim.params import SIM
+
+    config = yamlio.load_mapping(SIM_YAML)
+    written = SIM.read(config["backends"]["sim"], "backends.sim")
+    defaults = SIM.read(yamlio.to_locdict({}, config.where()), "backends.sim")
+    for key in ("camera", "render", "faults"):  # optics default in CameraModel; render is the renderer's
+        written.pop(key), defaults.pop(key)
+    assert written == defaults
+
+
+def test_the_world_from_a_cell_file_is_the_cells_world():
+    w = World.from_cell_config(SIM_YAML, seed=3)
+    with open_sim(seed=3) as cell:
+        assert w.params == cell.camera._world.params  # type: ignore[attr-defined]

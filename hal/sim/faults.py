@@ -76,6 +76,7 @@ FAULT = Tagged(
         "connector_missing": _fault("load_connector does nothing: the fixture stays EMPTY"),
     },
     what="fault kind",
+    title="a {kind} fault",
     doc="one fault",
 )
 """The declaration of a fault entry (``backends.sim.faults[]``, or a mapping given to ``inject``)."""
@@ -84,10 +85,6 @@ KINDS: dict[str, tuple[str, ...]] = {
     kind: tuple(k for k in sec.fields if k not in ("kind", "start")) for kind, sec in FAULT.variants.items()
 }
 """Every fault kind and the parameters it takes (besides ``kind`` and ``start``)."""
-
-for _kind, _sec in FAULT.variants.items():
-    _sec.title = f"a {_kind} fault"
-
 
 @dataclass
 class Fault:

@@ -43,9 +43,9 @@ __all__ = [
 ]
 
 
+@dataclass(frozen=True)
 class _Marker:
-    def __init__(self, name: str) -> None:
-        self.name = name
+    name: str
 
     def __repr__(self) -> str:
         return self.name
@@ -238,8 +238,7 @@ class Integer(Number):
         """The choices, or the bounds."""
         if self.choices is not None:
             return _alternatives(self.choices)
-        text = super().limits()
-        return "" if text == "finite" else text
+        return "" if (text := super().limits()) == "finite" else text
 
 
 class Boolean(Field):
@@ -321,8 +320,7 @@ class Vector(Field):
 
     def limits(self) -> str:
         """The items' bounds."""
-        text = self.item.limits()
-        return "" if text == "finite" else f"each {text}"
+        return "" if (text := self.item.limits()) == "finite" else f"each {text}"
 
 
 class Raw(Field):
@@ -515,17 +513,19 @@ class Tagged(Field):
     Args:
         variants: Tag value -> its section (the tag key is added to each).
         what: How messages name the tag (``unknown fault kind 'x'``).
+        title: How messages name an entry, ``{kind}`` replaced (``a {kind} fault``).
     """
 
     type_name = "mapping"
 
-    def __init__(self, variants: Mapping[str, Section], *, tag: str = "kind", what: str = "kind", **kw: Any) -> None:
+    def __init__(self, variants: Mapping[str, Section], *, tag: str = "kind", what: str = "kind",
+                 title: str | None = None, **kw: Any) -> None:
         super().__init__(**kw)
         self.tag = tag
         self.what = what
         self.variants = {
-            name: Section({tag: String(name, doc=f"``{name}``"), **sec.fields}, doc=sec.doc, title=sec.title,
-                          check=sec.check)
+            name: Section({tag: String(name, doc=f"``{name}``"), **sec.fields}, doc=sec.doc,
+                          title=title.format(kind=name) if title else sec.title, check=sec.check)
             for name, sec in variants.items()
         }
 

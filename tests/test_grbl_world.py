@@ -71,7 +71,7 @@ def test_gripper_and_lights_are_the_controllers_outputs() -> None:
         run_until(cell, lambda: cell.gripper.state() == GripperState.CLOSED)
         run_until(cell, lambda: w.lights.back_on and w.lights.front_on, limit=0.2)
         assert w.lights.front_level == pytest.approx(0.5)
-        cell.back_light.set(False)  # M9 also stops flood: the driver turns the gripper's flood back on
+        cell.back_light.set(False)  # the gantry's flood: the effector's (the gripper's) stays on
         run_until(cell, lambda: not w.lights.back_on, limit=0.2)
         cell.clock.advance(0.1)
         assert w.gripper.value == "closed"
@@ -89,6 +89,7 @@ def test_a_stalled_axis_is_an_alarm_of_its_controller() -> None:
         assert cell.robot.state() == MotionState.IDLE  # the other controller is not
 
 
+@pytest.mark.slow
 def test_full_three_wire_job_through_the_drivers(tmp_path: Path) -> None:
     """The demo job (3 wires) on the simulated cell behind GRBL on ptys and CAN: all inserted."""
     from pinsert.app.jobs import run_job

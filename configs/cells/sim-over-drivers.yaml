@@ -22,7 +22,7 @@ devices:
   platform: grbl://emulator/effector?axis=Y&beams=P,D&radius=8
   gripper: grbl://emulator/effector?output=flood&settle=0.06
   front_light: grbl://emulator/effector?output=spindle
-  back_light: grbl://emulator/effector?output=mist
+  back_light: grbl://emulator/robot?output=flood   # a default build has no mist (M7): the gantry's flood
   force1: canforce://virtual/sim-over-drivers?sensor=1
   force2: canforce://virtual/sim-over-drivers?sensor=2
   camera: sim://camera
@@ -32,10 +32,11 @@ backends:
     emulators:
       robot:
         axes: {X: robot.x, Y: robot.y, Z: robot.z}
+        outputs: {flood: back_light}
       effector:
         axes: {X: wrist.x, Z: wrist.z, Y: platform}     # the platform's stepper on Y, in degrees
         pins: {P: beam1, D: beam2}                        # the through-beams on the probe and door inputs
-        outputs: {flood: gripper, spindle: front_light, mist: back_light}
+        outputs: {flood: gripper, spindle: front_light}
   canforce:
     emulator: {world: true}
   # the simulated world: sim.yaml's, unchanged

@@ -184,6 +184,9 @@ class GrblBackend(Backend):
             if kind not in _OUTPUTS:
                 raise url.error(f"option 'output' must be one of {', '.join(_OUTPUTS)}, got '{kind}'")
             ctl = self._controller(url)
+            if kind == "mist" and "M" not in ctl.build_options:
+                raise url.error(f"output mist (M7) is not in this controller's build: [OPT:{ctl.options}] has no 'M' "
+                                f"(ENABLE_M7 is off in a default GRBL 1.1h; M7 is error:20): use spindle or flood")
             peers = self._outputs[url.target]
             if any(p.kind == kind for p in peers):
                 raise url.error(f"output '{kind}' of {url.target} is already used by another device")

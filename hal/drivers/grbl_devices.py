@@ -321,6 +321,8 @@ class GrblPlatform(Platform):
 
 
 _OUTPUTS = {"flood": ("M8", "M9"), "mist": ("M7", "M9"), "spindle": ("M3", "M5")}
+_ACCESSORY = {"flood": "F", "mist": "M", "spindle": "SC"}
+"""The letters of each output in a status report's ``A:`` field (report.c)."""
 
 
 class _Output:
@@ -334,6 +336,18 @@ class _Output:
 
     def _acked(self) -> None:
         self.acked_at = self.ctl._now()
+
+    def confirmed(self) -> bool | None:
+        """The output as the newest status report after the switch tells it (``A:``); None: not told yet."""
+        acc = self.ctl.accessories
+        if acc is None or self.acked_at is None or self.ctl.accessories_time < self.acked_at:
+            return None
+        return any(c in acc for c in _ACCESSORY[self.kind])
+
+    def actual(self) -> bool:
+        """On or off: the controller's word when it has told it, else the last command."""
+        c = self.confirmed()
+        return self.on if c is None else c
 
     def set(self, on: bool, level: float, peers: list[_Output]) -> None:
         self.ctl.check(self.owner)
@@ -381,7 +395,8 @@ class GrblGripper(Gripper):
         acked = self._out.acked_at
         if acked is None or self._now() - max(acked, self._changed) < self._settle:
             return GripperState.MOVING
-        return GripperState.CLOSED if self._closed else GripperState.OPEN
+        closed = self._out.actual() != self._invert  # the status report's A: when it told it
+        return GripperState.CLOSED if closed else GripperState.OPEN
 
     def describe(self) -> dict[str, Any]:
         """Output used."""
@@ -400,8 +415,8 @@ class GrblLight(Light):
         self._out.set(on, lvl, self._peers)
 
     def is_on(self) -> bool:
-        """Whether it was last switched on."""
-        return self._out.on
+        """Whether it is on: the status report's ``A:`` field once it told it, else the last command."""
+        return self._out.actual()
 
     def level(self) -> float:
         """The level set."""

@@ -38,6 +38,9 @@ class Status:
         spindle: Spindle speed.
         pins: Active input pins (``Pn:`` letters).
         buffer: ``(planner blocks free, RX bytes free)`` when reported.
+        accessories: The ``A:`` letters (``S``/``C`` spindle, ``F`` flood, ``M`` mist) when the
+            report tells them: GRBL prints ``A:`` inside an ``Ov:`` report only (report.c), so
+            an ``Ov:`` report without ``A:`` means every output off; None when not told.
     """
 
     state: str
@@ -49,6 +52,7 @@ class Status:
     spindle: float
     pins: str
     buffer: tuple[int, int] | None
+    accessories: str | None = None
 
 
 def parse_status(line: str) -> Status:
@@ -87,6 +91,7 @@ def parse_status(line: str) -> Status:
         spindle=feed_parts[1] if len(feed_parts) > 1 else 0.0,
         pins=fields.get("Pn", ""),
         buffer=buffer,
+        accessories=fields.get("A", "" if "Ov" in fields else None),
     )
 
 

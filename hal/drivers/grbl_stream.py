@@ -97,6 +97,8 @@ class GrblStream:
         self._cancel_at: int | None = None  # requests count when a jog cancel was written
         self._stale = 0  # jogs sent before a cancel and not answered yet (see _Line.stale)
         self.held = False  # feed_hold() until resume(): nothing is streamed
+        self.accessories: str | None = None  # A: letters of the newest report that told them
+        self.accessories_time = 0.0
         self._banner = threading.Event()
         self._expect_reset = False
         self.alarm: int | None = None
@@ -396,6 +398,8 @@ class GrblStream:
             self.mpos = mpos
         self.status = status
         self.status_time = now
+        if status.accessories is not None:
+            self.accessories, self.accessories_time = status.accessories, now
         if status.state in ("Idle", "Alarm", "Door", "Sleep", "Check"):
             if status.state != "Check":
                 self.velocity = tuple(0.0 for _ in self.velocity)

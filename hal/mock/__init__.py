@@ -14,45 +14,40 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from pinsert.hal.mock.axes import MockAxis as MockAxis
     from pinsert.hal.mock.backend import MockBackend as MockBackend
-    from pinsert.hal.mock.devices import Call as Call
-    from pinsert.hal.mock.devices import MockAxis as MockAxis
-    from pinsert.hal.mock.devices import MockCamera as MockCamera
-    from pinsert.hal.mock.devices import MockCell as MockCell
-    from pinsert.hal.mock.devices import MockDevice as MockDevice
-    from pinsert.hal.mock.devices import MockForceSensor as MockForceSensor
-    from pinsert.hal.mock.devices import MockGripper as MockGripper
-    from pinsert.hal.mock.devices import MockLight as MockLight
-    from pinsert.hal.mock.devices import MockPlatform as MockPlatform
-    from pinsert.hal.mock.devices import MockRobot as MockRobot
-    from pinsert.hal.mock.devices import MockStations as MockStations
-    from pinsert.hal.mock.devices import MockWrist as MockWrist
-    from pinsert.hal.mock.devices import make_mock_cell as make_mock_cell
+    from pinsert.hal.mock.cell import MockCell as MockCell
+    from pinsert.hal.mock.cell import make_mock_cell as make_mock_cell
     from pinsert.hal.mock.fixtures import TickResult as TickResult
     from pinsert.hal.mock.fixtures import preempt as preempt
     from pinsert.hal.mock.fixtures import setup_skill as setup_skill
     from pinsert.hal.mock.fixtures import tick_for as tick_for
     from pinsert.hal.mock.fixtures import tick_until_done as tick_until_done
+    from pinsert.hal.mock.motion import MockGripper as MockGripper
+    from pinsert.hal.mock.motion import MockRobot as MockRobot
+    from pinsert.hal.mock.motion import MockWrist as MockWrist
+    from pinsert.hal.mock.optics import MockCamera as MockCamera
+    from pinsert.hal.mock.optics import MockLight as MockLight
+    from pinsert.hal.mock.recording import Call as Call
+    from pinsert.hal.mock.recording import MockDevice as MockDevice
+    from pinsert.hal.mock.sensing import MockForceSensor as MockForceSensor
+    from pinsert.hal.mock.sensing import MockPlatform as MockPlatform
+    from pinsert.hal.mock.stations import MockStations as MockStations
 
 _LAZY = {
-    **{
-        name: "pinsert.hal.mock.devices"
-        for name in (
-            "Call",
-            "MockAxis",
-            "MockCamera",
-            "MockCell",
-            "MockDevice",
-            "MockForceSensor",
-            "MockGripper",
-            "MockLight",
-            "MockPlatform",
-            "MockRobot",
-            "MockStations",
-            "MockWrist",
-            "make_mock_cell",
-        )
-    },
+    "Call": "pinsert.hal.mock.recording",
+    "MockDevice": "pinsert.hal.mock.recording",
+    "MockAxis": "pinsert.hal.mock.axes",
+    "MockRobot": "pinsert.hal.mock.motion",
+    "MockWrist": "pinsert.hal.mock.motion",
+    "MockGripper": "pinsert.hal.mock.motion",
+    "MockPlatform": "pinsert.hal.mock.sensing",
+    "MockForceSensor": "pinsert.hal.mock.sensing",
+    "MockCamera": "pinsert.hal.mock.optics",
+    "MockLight": "pinsert.hal.mock.optics",
+    "MockStations": "pinsert.hal.mock.stations",
+    "MockCell": "pinsert.hal.mock.cell",
+    "make_mock_cell": "pinsert.hal.mock.cell",
     **{
         name: "pinsert.hal.mock.fixtures"
         for name in ("TickResult", "preempt", "setup_skill", "tick_for", "tick_until_done")

@@ -10,6 +10,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # the benchmarks run whole insertions (pytest -m "not slow" leaves them out)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -21,6 +21,13 @@ def wide_console(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("COLUMNS", "250")
 
 
+def test_a_cell_is_found_by_name_on_the_search_path(capsys: pytest.CaptureFixture[str]) -> None:
+    assert halcheck.main(["mock"]) == 0
+    assert "hal check: " + str(ROOT / "configs" / "cells" / "mock.yaml") in capsys.readouterr().out
+    assert halcheck.main(["no_such_cell"]) == 2
+    assert "unknown cell 'no_such_cell'" in capsys.readouterr().out
+
+
 def test_sim_over_drivers_answers_and_every_axis_moves(capsys: pytest.CaptureFixture[str]) -> None:
     assert halcheck.main([str(SIM_OVER_DRIVERS), "--move"]) == 0
     out = capsys.readouterr().out
@@ -77,6 +84,7 @@ backends:
     return cfg
 
 
+@pytest.mark.slow  # wall-clock emulators
 def test_free_running_emulators_on_the_wall_clock(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert halcheck.main([str(wall_cell(tmp_path)), "--move"]) == 0
     out = capsys.readouterr().out
@@ -85,6 +93,7 @@ def test_free_running_emulators_on_the_wall_clock(tmp_path: Path, capsys: pytest
     assert out.count("and back") == 6
 
 
+@pytest.mark.slow  # wall-clock emulators
 def test_the_first_silent_device_is_named_and_the_exit_status_is_1(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -15,6 +15,8 @@ from py_trees.common import Status
 from pinsert.app.jobs import load_job, run_job
 from pinsert.hal.sim.oracle import oracle_for
 
+pytestmark = pytest.mark.slow  # whole jobs on the simulated cell (pytest -m "not slow" leaves them out)
+
 ROOT = Path(__file__).resolve().parent.parent
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "procedure"
 FORCE_LIMIT = 10.0

@@ -122,6 +122,7 @@ def small_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     return out, report
 
 
+@pytest.mark.slow
 def test_a_run_writes_the_csv_the_summary_and_the_plots(small_run: tuple[Path, dict]) -> None:
     out, report = small_run
     with (out / "trials.csv").open() as fh:
@@ -155,6 +156,7 @@ def test_a_run_writes_the_csv_the_summary_and_the_plots(small_run: tuple[Path, d
         assert f["rerun"] == f"pinsert trials --seed 11 --only {f['index']} --vary {VARY}"
 
 
+@pytest.mark.slow
 def test_cli_reruns_one_trial_alone_with_the_same_result(small_run: tuple[Path, dict], tmp_path: Path,
                                                          capsys: pytest.CaptureFixture[str]) -> None:
     out, _ = small_run
@@ -188,6 +190,7 @@ def test_cli_rejects_bad_arguments_without_a_traceback(tmp_path: Path, capsys: p
 # -- Dask ------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_dask_scheduler_runs_the_same_trial(small_run: tuple[Path, dict], tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed", reason="Dask is optional: pip install 'pinsert[cluster]'")
     out, _ = small_run
@@ -204,6 +207,7 @@ def test_dask_scheduler_runs_the_same_trial(small_run: tuple[Path, dict], tmp_pa
         assert again[key] == first[key], key
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path) -> None:
     pytest.importorskip("distributed", reason="Dask is optional: pip install 'pinsert[cluster]'")
     from pinsert.base.errors import PinsertError
@@ -212,6 +216,7 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path: Path) -> None:
         trials.run_trials(1, 0, vary="none", out_dir=tmp_path, scheduler="tcp://127.0.0.1:9", progress=False)
 
 
+@pytest.mark.slow
 def test_from_csv_summarises_a_stopped_run_again(small_run: tuple[Path, dict], tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     out, report = small_run

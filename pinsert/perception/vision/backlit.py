@@ -20,6 +20,7 @@ from pinsert.perception.vision._common import (
     FloatArray,
     Image,
     Point,
+    VisionError,
     Window,
     _check_image,
     _median,
@@ -30,6 +31,12 @@ from pinsert.perception.vision._common import (
 from pinsert.perception.vision._numbering import _layout_triplets, _refine, _score_hypotheses
 
 BoolArray = npt.NDArray[np.bool_]
+MIN_HOLES = 5
+"""Fewest matched holes of a proven numbering: a homography has 8 degrees of freedom, so 4
+holes fit it exactly whatever their numbering; a fifth is the first check."""
+MAX_RESIDUAL_PX = 1.0
+"""Largest RMS residual of a proven fit, px (the hole centroids are good to about 0.1 px; under
+a weak back light and blur, p99 about 0.7 px in the simulated cell)."""
 _Match = tuple[FloatArray, dict[int, int], float, Point | None]
 """A numbering: homography, layout index -> blob index, rotation (deg), mark centroid."""
 
@@ -113,8 +120,16 @@ class _Face:
     width: int
 
 
-def _find_face(img: Image, off_x: int, off_y: int) -> _Face | str:
-    """The largest dark region of the frame (Otsu threshold), or why there is none."""
+def _find_face(img: Image, off_x: int, off_y: int, aspect: float = 1.0) -> _Face | str:
+    """The face: the largest dark region of the frame (Otsu threshold), or why there is none.
+
+    When that region covers most of the frame's edge it is not the face alone but the face
+    merged with a dim back panel around it (the front-lit connector side is then the
+    brightest thing in view): the face is looked for inside it (:func:`_face_in_dim_panel`);
+    if none stands out (a panel as dark as the face), the holes are searched for in the whole
+    region. ``aspect``: the largest height-to-width ratio of the face's image (the layout's
+    longer side over its shorter: a face seen from above is not foreshortened across the view).
+    """
     thr, _ = cv2.threshold(img, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     dark = (img < thr).astype(np.uint8)
     contours, _ = cv2.findContours(dark, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -123,11 +138,65 @@ def _find_face(img: Image, off_x: int, off_y: int) -> _Face | str:
     face = max(contours, key=cv2.contourArea)
     if cv2.contourArea(face) < 400:
         return "no connector: the dark region is too small for a face"
-    fx, fy, fw, fh = cv2.boundingRect(face)
-    window = Window(float(fx + off_x), float(fy + off_y), float(fx + fw - 1 + off_x), float(fy + fh - 1 + off_y))
     filled = np.zeros_like(dark)
     cv2.drawContours(filled, [face], -1, 1, thickness=-1)
+    if _edge_fraction(filled) > 0.5:
+        inner = _face_in_dim_panel(img, filled > 0, aspect)
+        if inner is not None:
+            face, filled = inner
+        # else the face is as dark as the panel: the holes are searched for in both
+    fx, fy, fw, fh = cv2.boundingRect(face)
+    window = Window(float(fx + off_x), float(fy + off_y), float(fx + fw - 1 + off_x), float(fy + fh - 1 + off_y))
     return _Face(window, filled > 0, fw)
+
+
+def _edge_fraction(mask: npt.NDArray[np.uint8]) -> float:
+    """The fraction of the frame's edge pixels that ``mask`` covers."""
+    edge = np.concatenate([mask[0], mask[-1], mask[1:-1, 0], mask[1:-1, -1]])
+    return float(np.count_nonzero(edge)) / edge.size
+
+
+def _face_in_dim_panel(
+    img: Image, region: BoolArray, aspect: float
+) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.uint8]] | None:
+    """The face inside a dark region that also holds the back panel around it.
+
+    The region's levels (smoothed against the sensor noise) are split again by Otsu; the face
+    is the largest convex region of either part that does not touch the frame's edge and is
+    not taller than the layout allows (the connector side's shaded edges are). Its convex
+    hull is the face's mask: a registration slot or a hole at the rim, lit by the back light
+    or by the front light on the connector's side, leaves a notch in the region but not in the
+    face.
+    """
+    smooth = cv2.GaussianBlur(img, (0, 0), 1.5)
+    vals = smooth[region].reshape(1, -1)
+    if vals.size < 400:
+        return None
+    t2, _ = cv2.threshold(vals, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    best: tuple[float, npt.NDArray[np.int32]] | None = None
+    for size in (3, 11, 21):  # an opening cuts the side's shaded edges away from the face
+        opening = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+        for part in (region & (smooth >= t2), region & (smooth < t2)):
+            mask = cv2.morphologyEx(part.astype(np.uint8), cv2.MORPH_OPEN, opening)
+            contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            for c in contours:
+                area = cv2.contourArea(c)
+                if area < 400 or (best is not None and area <= best[0]):
+                    continue
+                hull = cv2.convexHull(c)
+                x, y, w, h = cv2.boundingRect(hull)
+                off_edge = x > 0 and y > 0 and x + w < img.shape[1] and y + h < img.shape[0]
+                if off_edge and h <= aspect * w and area >= 0.9 * cv2.contourArea(hull):
+                    best = (area, np.asarray(hull, np.int32))
+        if best is not None:
+            break
+    if best is None:
+        return None
+    filled = np.zeros(img.shape, np.uint8)
+    cv2.drawContours(filled, [best[1]], -1, 1, thickness=-1)
+    # grown back by what the opening took from the rim (where the registration slot is)
+    grown = np.asarray(cv2.dilate(filled, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))), np.uint8)
+    return best[1], grown
 
 
 def _bright_blobs(img: Image, face: _Face) -> list[_Blob]:
@@ -253,6 +322,7 @@ class _Numbering:
             return f"too few holes matched to the layout ({len(matched)} of {self.n_holes})"
         # The mark: an unmatched blob, bigger than a hole, where the homography puts the mark.
         pm_img = apply_homography(hmat, self.mark_uv)[0]
+        holes_img = apply_homography(hmat, self.lay_uv)
         used = {int(c.hole_idx[j]) for j in matched.values()}
         mark: Point | None = None
         best_d = max(4.0, 0.5 * c.tol)
@@ -260,7 +330,8 @@ class _Numbering:
             if i in used or c.rel[i] < 1.3:
                 continue
             dmk = float(np.hypot(*(c.all_pts[i] - pm_img)))
-            if dmk < best_d:
+            # nearer the image of a hole than of the mark: a hole (of a wrong numbering), not the mark
+            if dmk < best_d and dmk < float(np.hypot(*(holes_img - c.all_pts[i]).T).min()):
                 best_d = dmk
                 mark = (float(c.all_pts[i, 0] + self.off[0]), float(c.all_pts[i, 1] + self.off[1]))
         return hmat, matched, rotation, mark
@@ -276,14 +347,22 @@ class _Numbering:
             if off_x or off_y:
                 start = np.array([[1.0, 0.0, -off_x], [0.0, 1.0, -off_y], [0.0, 0.0, 1.0]]) @ start
             result = self.refined(apply_homography(start, self.lay_uv), math.nan)
-        if isinstance(result, str):
-            result = self.attempt(mark_pt)
+        if isinstance(result, str) or result[3] is None:
+            result = _better(result, self.attempt(mark_pt))
         if mark_pt is not None and (isinstance(result, str) or result[3] is None):
-            # The mark candidate was not confirmed by the fit: number the holes by the nominal rotation.
-            alt = self.attempt(None)
-            if not isinstance(alt, str) and (isinstance(result, str) or len(alt[1]) >= len(result[1])):
-                result = alt
+            # The mark candidate was not confirmed by the fit: hypotheses near the nominal
+            # rotation instead (the mark must still be seen where that fit puts it).
+            result = _better(result, self.attempt(None))
         return result
+
+
+def _better(a: _Match | str, b: _Match | str) -> _Match | str:
+    """The numbering with more evidence: the mark seen where its fit puts it, then more holes."""
+    if isinstance(b, str):
+        return b if isinstance(a, str) else a
+    if isinstance(a, str):
+        return b
+    return b if (b[3] is not None, len(b[1])) >= (a[3] is not None, len(a[1])) else a
 
 
 def analyse_backlit(
@@ -292,6 +371,8 @@ def analyse_backlit(
     *,
     expected: Window | None = None,
     prior: npt.ArrayLike | None = None,
+    min_holes: int = MIN_HOLES,
+    max_residual_px: float = MAX_RESIDUAL_PX,
 ) -> HoleAnalysis:
     """Analyse a back-lit frame: connector window, holes, registration mark, numbering.
 
@@ -312,10 +393,20 @@ def analyse_backlit(
             -> image px), e.g. from before wires were inserted. The blobs are then matched to
             its predictions first, which stays reliable when wires hide many holes; the
             search below is the fall-back.
+        min_holes: Fewest holes matched for a numbering to count as proven; more than 4 (4
+            points fit a homography exactly, whatever their numbering).
+        max_residual_px: Largest RMS distance of the matched holes from the fit, px.
 
     Returns:
-        The analysis (``ok`` False with a ``reason`` when it cannot be done).
+        The analysis. ``ok`` only when the numbering is proven: the registration mark seen
+        where the fit puts it (a rotated numbering of a symmetric layout fits the holes as
+        well as the right one; only the mark tells them apart), at least ``min_holes`` holes
+        matched and their residual within ``max_residual_px``. Otherwise ``ok`` is False,
+        ``reason`` says why, and there is no homography (``mark``, ``residual_px`` and
+        ``window`` are kept for the log).
     """
+    if min_holes < 5:
+        raise VisionError(f"min_holes must be more than 4 (4 holes fit any numbering exactly), got {min_holes}")
     img = _check_image(image)
     off_x = off_y = 0
     if expected is not None:
@@ -323,7 +414,7 @@ def analyse_backlit(
     lo, hi = _percentile_u8(img[::2, ::2], (1.0, 99.5))
     if hi < 20 or hi - lo < 12:
         return HoleAnalysis(False, f"dark or flat frame (grey levels {lo:.0f}..{hi:.0f})")
-    face = _find_face(img, off_x, off_y)
+    face = _find_face(img, off_x, off_y, max(layout.size) / min(layout.size))
     if isinstance(face, str):
         return HoleAnalysis(False, face)
     blobs = _bright_blobs(img, face)
@@ -336,7 +427,39 @@ def analyse_backlit(
     result = numbering.best(prior)
     if isinstance(result, str):
         return HoleAnalysis(False, result, window=face.window)
-    return _analysis(result, cand.hp, numbering.lay_uv, layout, (off_x, off_y))
+    analysis = _analysis(result, cand.hp, numbering.lay_uv, layout, (off_x, off_y))
+    why = _unproven(analysis, min_holes, max_residual_px) or _unexplained(cand, result, numbering.lay_uv)
+    if why:
+        return HoleAnalysis(False, f"numbering not proven: {why}", window=analysis.window, mark=analysis.mark,
+                            residual_px=analysis.residual_px, rotation_deg=analysis.rotation_deg)
+    return analysis
+
+
+def _unexplained(cand: _Candidates, result: _Match, lay_uv: FloatArray) -> str:
+    """Why the fit does not explain the blobs: clean, hole-sized blobs far from every hole it predicts.
+
+    A wrong numbering of a few blobs can fit them well; the holes it leaves over show it. (A
+    hole behind a wire is dark, or a fragment next to its predicted image: both explained.)
+    """
+    hmat, matched = result[0], result[1]
+    pred = apply_homography(hmat, lay_uv)
+    used = set(matched.values())
+    far = [j for j in cand.clean if j not in used
+           and float(np.hypot(*(pred - cand.hp[j]).T).min()) > cand.tol]
+    if len(far) > max(1, len(matched) // 4):
+        return f"{len(far)} hole-like blobs lie away from every hole the fit of {len(matched)} predicts"
+    return ""
+
+
+def _unproven(a: HoleAnalysis, min_holes: int, max_residual_px: float) -> str:
+    """Why a numbering is not proven (empty when it is)."""
+    if len(a.found) < min_holes:
+        return f"{len(a.found)} holes matched, fewer than {min_holes} (4 holes fit any numbering exactly)"
+    if not a.residual_px <= max_residual_px:
+        return f"the fit's residual {a.residual_px:.2f} px exceeds {max_residual_px:.2f} px"
+    if a.mark is None:
+        return "the registration mark is not seen where the fit puts it"
+    return ""
 
 
 def _analysis(
@@ -353,10 +476,8 @@ def _analysis(
     res = np.array([np.hypot(*(np.array(found[numbers[k]]) - predicted_all[k])) for k in matched])
     missing = tuple(numbers[k] for k in range(len(numbers)) if k not in matched)
     window = _face_window(hmat, layout)
-    reason = "" if mark is not None else "registration mark not seen: numbering from the nominal rotation"
     return HoleAnalysis(
         ok=True,
-        reason=reason,
         window=window,
         found=found,
         missing=missing,

@@ -1,6 +1,8 @@
 """GRBL 1.1 response and alarm codes with their documented meanings.
 
 From GRBL 1.1's ``doc/csv/error_codes_en_US.csv`` and ``alarm_codes_en_US.csv`` (short form).
+ALARM:10 is 1.1h's EXEC_ALARM_HOMING_FAIL_DUAL_APPROACH (system.h; ENABLE_DUAL_AXIS builds); the
+pull-off failure is ALARM:8.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ ALARM_CODES: dict[int, str] = {
     7: "homing fail: safety door was opened during active homing cycle",
     8: "homing fail: cycle failed to clear limit switch when pulling off",
     9: "homing fail: could not find limit switch within search distance",
+    10: "homing fail: second dual axis limit switch failed to trigger within the search distance after the first",
 }
 
 

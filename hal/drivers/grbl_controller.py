@@ -62,7 +62,7 @@ class GrblController(GrblStream):
             self._handshake()
             if self.alarm is not None or (self.status is not None and self.status.state == "Alarm"):
                 if home:
-                    self.command_sync("$H", timeout=max(self.timeout, 60.0))
+                    self.home()
                 elif unlock:
                     self.command_sync("$X")
                 self._wait_status()
@@ -72,6 +72,42 @@ class GrblController(GrblStream):
         except BaseException:
             self.close()
             raise
+
+    HOMING_CYCLES: tuple[tuple[int, ...], ...] = ((2,), (0, 1))
+    """config.h's default homing cycles: Z first, then X and Y together."""
+
+    def homing_timeout(self) -> float:
+        """The longest a ``$H`` can take, from ``$$`` (limits.c limits_go_home()), with a margin.
+
+        Per cycle: the search over 1.5 x the longest ``$13x`` at ``$25``, two pull-offs ``$27`` at
+        ``$25``, the locate over 5 x ``$27`` at ``$24``, and ``$26`` ms of debounce after each move.
+        """
+        st = self.settings
+        seek, feed = max(st.get(25, 500.0), 1.0) / 60, max(st.get(24, 25.0), 1.0) / 60
+        pulloff, debounce = st.get(27, 1.0), st.get(26, 250.0) / 1000
+        total = 0.0
+        for cycle in self.HOMING_CYCLES:
+            search = 1.5 * max(st.get(130 + i, 200.0) for i in cycle)
+            total += search / seek + 2 * pulloff / seek + 5 * pulloff / feed + 4 * debounce
+        return 1.2 * total + self.timeout
+
+    def home(self) -> None:
+        """Run ``$H`` and wait for it (set-up only), with :meth:`homing_timeout` as the bound.
+
+        GRBL answers no ``?`` while it homes (limits.c: no protocol_execute_realtime() in the
+        homing loop), so the status watchdog is off meanwhile: a real-time byte it would send
+        would act only after the homing (a ``!`` would leave GRBL in Hold).
+
+        Raises:
+            DeviceFault: ``$H`` refused, or a homing alarm (ALARM:6-10).
+            DeviceTimeout: no ``ok`` within the bound.
+        """
+        self.homing = True
+        try:
+            self.command_sync("$H", timeout=self.homing_timeout())
+        finally:
+            self.homing = False
+            self.status_time = self._now()  # the watchdog counts from the end of the homing
 
     def _wait(self, cond: Callable[[], bool], timeout: float) -> bool:
         """Wait (wall time) until ``cond()``; pumping the lock-step link instead of sleeping."""

@@ -97,6 +97,7 @@ class GrblStream:
         self._cancel_at: int | None = None  # requests count when a jog cancel was written
         self._stale = 0  # jogs sent before a cancel and not answered yet (see _Line.stale)
         self.held = False  # feed_hold() until resume(): nothing is streamed
+        self.homing = False  # a $H is running: GRBL sends no status report meanwhile
         self.accessories: str | None = None  # A: letters of the newest report that told them
         self.accessories_time = 0.0
         self._banner = threading.Event()
@@ -432,7 +433,7 @@ class GrblStream:
                 log.exception("%s: status listener failed", self.name)
 
     def _watchdog(self, now: float) -> None:
-        if not self._banner.is_set():
+        if not self._banner.is_set() or self.homing:
             return
         if self.status_time and now - self.status_time > self.timeout and self.fault is None:
             self.fault = f"no status report for {now - self.status_time:.1f} s (controller not answering)"

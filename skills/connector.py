@@ -67,7 +67,7 @@ class LocateHoles(CellSkill):
 
     PARAMETERS = {
         "attempts": Param(int, 3, "frame pairs to try before failing", min=1),
-        "min_found": Param(int, 4, "fewest holes that must be seen to fit the layout", min=2),
+        "min_found": Param(int, 5, "fewest holes that must be seen to fit the layout (4 fit any numbering)", min=5),
         "difference": Param(bool, True, "analyse back-lit minus front-lit (else the back-lit frame alone)"),
     }
     INPUT_PORTS = {
@@ -121,7 +121,7 @@ class LocateHoles(CellSkill):
         image = frame.image
         if self._dark is not None:
             image = np.clip(image.astype(np.int16) - self._dark.astype(np.int16), 0, 255).astype(np.uint8)
-        analysis = vision.analyse_backlit(image, self._layout, prior=self._prior)
+        analysis = vision.analyse_backlit(image, self._layout, prior=self._prior, min_holes=self.params["min_found"])
         enough = analysis.ok and len(analysis.found) >= self.params["min_found"]
         if enough:
             self.c.back_light.set(False)

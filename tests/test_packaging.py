@@ -75,3 +75,13 @@ def test_the_build_installs_nothing_outside_pinsert(tmp_path: Path) -> None:
     assert shipped == in_repo, "every tree and config is shipped as pinsert/data/..."
     starter = tmp_path / "pinsert" / "app" / "starter-project"
     assert (starter / "tests" / "test_skills.py").exists() and (starter / "gitignore").exists()
+
+
+def test_ci_runs_exactly_the_test_command_of_the_readme() -> None:
+    readme = (REPO / "README.md").read_text()
+    block = readme.split("To install and run the tests", 1)[1].split("\n\n", 2)[1]
+    command = block.strip()
+    assert command.startswith("python3 -m venv .venv && ") and command.endswith(".venv/bin/pytest")
+    ci = [line for line in (REPO / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
+    assert ci[-1] == command, "README.md's test command and .ci/run must be the same line"
+    assert "ruff check ." in command and "bash .ci/mypy" in command

@@ -230,3 +230,20 @@ def test_the_console_script_runs_from_any_folder(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=120, env=env)
     assert proc.returncode == 1, proc.stderr
     assert "wrote runs/demo-seed0" in proc.stdout
+
+
+def test_a_job_names_its_tree_beside_it_or_on_the_search_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    jobs = tmp_path / "configs" / "jobs"
+    jobs.mkdir(parents=True)
+    text = (REPO / "configs" / "jobs" / "demo.yaml").read_text()
+    (jobs / "named.yaml").write_text(text + "tree: insert_pin\n")
+    (jobs / "typo.yaml").write_text(text + "tree: harnes\n")
+    from pinsert.app.jobs import load_job
+
+    assert load_job(jobs / "named.yaml").tree == REPO / "trees" / "insert_pin.yaml"
+    assert main(["validate", str(jobs / "typo.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert f"{jobs / 'typo.yaml'}:" in err and "unknown tree 'harnes'" in err and "harness" in err

@@ -130,9 +130,9 @@ def load_job(path: str | Path) -> Job:
     if connector.endswith((".yaml", ".yml")) and local.is_file():
         connector = str(local.resolve())  # a layout file beside the job
     layout = find_connector(connector, d.where("connector"))
-    tree = (p.parent / v.tree).resolve() if v.tree else resources.find("tree", "harness")
-    if not tree.exists():
-        raise ConfigError(f"tree file '{v.tree or tree}' not found", d.where("tree"))
+    beside = p.parent / v.tree  # a tree file relative to the job, else a tree name on the search path
+    tree = beside.resolve() if v.tree and beside.is_file() else resources.find(
+        "tree", v.tree or "harness", d.where("tree") if v.tree else None)
     wires: list[Wire] = []
     seen: set[int] = set()
     for i, item in enumerate(v.wires):

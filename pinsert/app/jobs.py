@@ -241,15 +241,8 @@ def run_job(
     tree = load_tree(job.tree, inputs=job.tree_inputs())
     wall0 = time.perf_counter()
     with open_cell(cell_file, seed=seed, overrides=overrides) as cell:
-        oracle = _oracle(cell)
         ticks = {"n": 0}
-        journal = Journal(cell.clock, out, tick=lambda: ticks["n"])
-        bar = _Progress(len(job.wires), progress)
-        journal.on_wire_end.append(bar.wire_end)
-        if oracle is not None:
-            truth = _WireTruth(oracle)
-            journal.on_wire_begin.append(truth.begin)
-            journal.on_wire_end.append(truth.end)
+        journal, bar, oracle = _journal(cell, out, len(job.wires), progress, ticks)
         watchdog = ForceWatchdog(cell)
 
         def count(_: Any) -> None:
@@ -260,19 +253,10 @@ def run_job(
         log_ctx = TickLog(out / "ticks.jsonl") if ticklog else None
         py_trees.trees.setup(tree.root, cell=cell, clock=cell.clock, journal=journal)
         try:
-            runner = Runner(
-                tree.root,
-                cell.clock,
-                tick_hz or float(cell.options.get("tick_hz", 1000.0)),
-                cell=cell,
-                pre_tick=[watchdog],
-                post_tick=[count, *(post_tick or [])],
-                max_ticks=max_ticks,
-                max_time=max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0,
-                ticklog=log_ctx,
-                own_cell=False,
-                setup=False,
-            )
+            limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
+            runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
+                            pre_tick=[watchdog], post_tick=[count, *(post_tick or [])], max_ticks=max_ticks,
+                            max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
             journal.close_open(result.reason)
         finally:
@@ -287,6 +271,19 @@ def run_job(
         results["summary"]["true_peak_force_n"] = peak_truth
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+def _journal(cell: Any, out: Path, wires: int, progress: bool, ticks: dict[str, int]) -> tuple[Journal, _Progress, Any]:
+    """The run's journal, with the progress display and, on a simulated cell, each wire's truth (and the oracle)."""
+    oracle = _oracle(cell)
+    journal = Journal(cell.clock, out, tick=lambda: ticks["n"])
+    bar = _Progress(wires, progress)
+    journal.on_wire_end.append(bar.wire_end)
+    if oracle is not None:
+        truth = _WireTruth(oracle)
+        journal.on_wire_begin.append(truth.begin)
+        journal.on_wire_end.append(truth.end)
+    return journal, bar, oracle
 
 
 class _WireTruth:

@@ -19,7 +19,7 @@ devices:
   # one GRBL controller for the robot's gantry, one for the end effector
   robot: grbl://emulator/robot?map=x:X,y:Y,z:Z
   wrist: grbl://emulator/effector?map=x:X,z:Z
-  platform: grbl://emulator/effector?axis=Y&beams=P,D&radius=8
+  platform: grbl://emulator/effector?axis=Y&beams=P,Z&radius=8   # probe; Z limit ($21=0, $22=0)
   gripper: grbl://emulator/effector?output=flood&settle=0.06
   front_light: grbl://emulator/effector?output=spindle
   back_light: grbl://emulator/robot?output=flood   # a default build has no mist (M7): the gantry's flood
@@ -35,7 +35,7 @@ backends:
         outputs: {flood: back_light}
       effector:
         axes: {X: wrist.x, Z: wrist.z, Y: platform}     # the platform's stepper on Y, in degrees
-        pins: {P: beam1, D: beam2}                        # the through-beams on the probe and door inputs
+        pins: {P: beam1, Z: beam2}    # the beams on the probe and the Z limit input: neither can stop GRBL
         outputs: {flood: gripper, spindle: front_light}
   canforce:
     emulator: {world: true}

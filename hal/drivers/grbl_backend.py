@@ -48,6 +48,35 @@ def _parse_map(url: DeviceUrl, text: str, wanted: tuple[str, ...]) -> dict[str, 
     return out
 
 
+DEFAULT_BEAMS = "P,Z"
+"""The probe input and the Z limit input (the latter only on a controller that neither homes nor has hard limits)."""
+
+
+def beam_pin_problem(pin: str, ctl: GrblController) -> str | None:
+    """Why interrupting a beam on status-report input ``pin`` could stop the machine, or None.
+
+    The probe input ``P`` is read only by G38 probing (probe.c). A limit input ``X``/``Y``/``Z``
+    is an alarm with hard limits (``$21=1``: ALARM:1) and a homing switch with ``$22=1``. The
+    control inputs act: ``H`` feed hold, ``S`` cycle start, ``R`` reset; ``D`` is the safety door
+    (protocol.c: Door state, spindle and coolant off), reported only by builds with ``[OPT:+]``.
+    """
+    if pin == "P":
+        return None
+    if pin in "XYZ":
+        hard, homing = ctl.settings.get(21, 0.0), ctl.settings.get(22, 0.0)
+        if hard or homing:
+            return (f"it is the {pin} limit switch input, and this controller has $21={hard:g} (hard limits: "
+                    f"an interruption is ALARM:1) and $22={homing:g} (homing uses it); both must be 0")
+        return None
+    return {
+        "D": "it is the safety door: with [OPT:+] an interruption puts GRBL into Door, which stops spindle "
+             "and coolant (the gripper and the lights); a default build never reports D",
+        "H": "it is the feed hold input: an interruption holds the machine",
+        "S": "it is the cycle start input",
+        "R": "it is the reset input: an interruption resets the controller",
+    }[pin]
+
+
 class GrblLink(Protocol):
     """A device link: what ``grbl://emulator/NAME`` opens instead of a serial port.
 
@@ -172,11 +201,16 @@ class GrblBackend(Backend):
             letter = letter.lstrip("+-")
             if letter not in LETTERS or len(letter) != 1:
                 raise url.error(f"option 'axis' must be a GRBL axis letter {LETTERS}, got '{letter}'")
-            beams = url.option("beams", str, "P,D").upper().split(",")
-            if len(beams) != 2 or any(len(b) != 1 or b not in "XYZPDHRS" for b in beams):
-                raise url.error("option 'beams' must be two input-pin letters of the status report, e.g. P,D")
+            beams = url.option("beams", str, DEFAULT_BEAMS).upper().split(",")
+            if len(beams) != 2 or beams[0] == beams[1] or any(len(b) != 1 or b not in "XYZPDHRS" for b in beams):
+                raise url.error("option 'beams' must be two different input-pin letters of the status report, "
+                                f"e.g. {DEFAULT_BEAMS}")
             radius = url.option("radius", float, 6.0)
             ctl = self._controller(url)
+            for pin in beams:
+                why = beam_pin_problem(pin, ctl)
+                if why:
+                    raise url.error(f"a beam cannot be on input '{pin}' ({why})")
             axis = GrblAxis(ctl, "platform.axis", self._spec("platform", letter, sign, url, "deg"))
             return GrblPlatform(role, axis, (beams[0], beams[1]), radius)
         if role in ("gripper", "front_light", "back_light"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -51,24 +52,67 @@ def _hole_centroid(diff: np.ndarray, col: float, row: float) -> tuple[float, flo
     return float((win * xs).sum() / total), float((win * ys).sum() / total)
 
 
-def test_hole_centroids_match_the_exact_projection(layout: ConnectorLayout, clean: Renderer) -> None:
-    """Back-lit holes, background-subtracted: centroid within 0.1 px of the projected centre."""
+def _hole_offsets(layout: ConnectorLayout, r: Renderer, depth_of_truth: float, n: int = 10) -> tuple[list, list]:
+    """Back-lit minus front-lit hole centroids against the exact projection of each hole's centre
+    ``depth_of_truth`` below the face: (distances, (dx, dy) from the face-plane centre)."""
     rng = np.random.default_rng(7)
-    errors = []
-    for _ in range(10):
+    errors, offsets = [], []
+    for _ in range(n):
         centre = (rng.uniform(-6, 6), 12.0 + rng.uniform(-2, 2), rng.uniform(-6, 6))
         state = ConnectorState(layout, centre, rng.uniform(-180, 180))
-        lit = _img(clean, Scene(connector=state, lights=BACK))
-        dark = _img(clean, Scene(connector=state, lights=FRONT))
-        diff = lit - dark
+        diff = _img(r, Scene(connector=state, lights=BACK)) - _img(r, Scene(connector=state, lights=FRONT))
         for hole in layout.holes:
-            col, row = CAM.project(state.hole_world(hole.number))[0]
+            face = state.hole_world(hole.number)
+            col, row = CAM.project(face)[0]
             if not (12 <= col <= CAM.width - 13 and 9 <= row <= CAM.height - 10):
                 continue
+            tc, tr = CAM.project(face - np.array([0.0, depth_of_truth, 0.0]))[0]
             mc, mr = _hole_centroid(diff, col, row)
-            errors.append(np.hypot(mc - col, mr - row))
+            errors.append(np.hypot(mc - tc, mr - tr))
+            offsets.append((mc - col, mr - row))
+    return errors, offsets
+
+
+def test_an_opening_on_the_face_is_centred_on_the_face_plane_hole(layout: ConnectorLayout, clean: Renderer) -> None:
+    """No chamfer, the opening at the face: the centroid within 0.1 px of the projected centre."""
+    flat = dataclasses.replace(layout, chamfer=0.0, opening_depth=0.0)
+    errors, _ = _hole_offsets(flat, clean, 0.0)
     assert len(errors) > 80  # holes all over the image
     assert max(errors) < 0.1
+
+
+def test_a_lit_opening_below_the_face_is_its_exact_projection(layout: ConnectorLayout, clean: Renderer) -> None:
+    """A contact cavity narrows the opening to 0.4 mm at the chamfer's bottom (0.2 mm down): seen
+    whole through the chamfer, its centroid is the exact projection of the opening's centre."""
+    narrow = dataclasses.replace(layout, opening_diameter=0.4)
+    assert narrow.opening_depth == narrow.chamfer == 0.2
+    errors, offsets = _hole_offsets(narrow, clean, 0.2)
+    assert len(errors) > 80
+    assert max(errors) < 0.1
+    # ... about 9.6 px/mm x 0.2 mm below the face-plane hole centre
+    assert all(abs(dx) < 0.05 and 1.7 < dy < 2.1 for dx, dy in offsets)
+
+
+def test_the_near_wall_hides_part_of_a_wide_or_deep_opening(layout: ConnectorLayout, clean: Renderer) -> None:
+    """The brief's hole (0.8 mm, 0.2 mm chamfer, the opening at its bottom): the chamfer's near
+    wall hides the opening's near part, so the lit region is 1.6 px below the face-plane centre
+    (the issue's independent rendering: 1.6 px). An opening 1 mm deep is out of direct view: the
+    bore's far wall, lit through it, is what is seen."""
+    _, offsets = _hole_offsets(layout, clean, 0.0, n=3)
+    assert all(abs(dx) < 0.05 and 1.5 < dy < 1.7 for dx, dy in offsets)
+    deep = dataclasses.replace(layout, opening_depth=1.0)
+    _, offsets = _hole_offsets(deep, clean, 0.0, n=3)
+    assert all(abs(dx) < 0.05 and 1.6 < dy < 1.9 for dx, dy in offsets)
+
+
+def test_the_front_light_puts_a_crescent_on_the_chamfers_far_wall(layout: ConnectorLayout, clean: Renderer) -> None:
+    state = ConnectorState(layout, (0, 12, 0), 0.0)
+    off = _img(clean, Scene(connector=state, lights=FRONT))
+    col, row = CAM.project(state.hole_world(1))[0]
+    far = CAM.project(state.to_world([[0.0, 0.5]]))[0]  # the chamfer behind the hole's axis
+    near = CAM.project(state.to_world([[0.0, -0.55]]))[0]
+    face = off[round(row) + 12, round(col)]
+    assert off[round(far[1]), round(far[0])] > 1.5 * face > 1.5 * off[round(near[1]), round(near[0])]
 
 
 def test_back_light_shows_holes_and_mark_bright_through_a_dark_face(layout: ConnectorLayout, clean: Renderer) -> None:
@@ -76,6 +120,7 @@ def test_back_light_shows_holes_and_mark_bright_through_a_dark_face(layout: Conn
     lit = _img(clean, Scene(connector=state, lights=BACK))
     off = _img(clean, Scene(connector=state, lights=FRONT))
     col, row = CAM.project(state.hole_world(1))[0]
+    row += 1.6  # the lit opening, 0.2 mm below the face (test_the_near_wall_hides_part_of_a_wide_or_deep_opening)
     hole_lit, hole_off = lit[round(row), round(col)], off[round(row), round(col)]
     face = off[round(row) + 12, round(col)]  # a face point just in front of hole 1
     assert hole_lit > 200 > lit[round(row) + 12, round(col)] + 100  # bright hole in a dark face
@@ -93,7 +138,7 @@ def test_wire_occludes_its_hole(layout: ConnectorLayout, clean: Renderer) -> Non
     col, row = CAM.project(state.hole_world(1))[0]
     assert lit[round(row), round(col)] < 60
     other_c, other_r = CAM.project(state.hole_world(5))[0]
-    assert lit[round(other_r), round(other_c)] > 200
+    assert lit[round(other_r + 1.6), round(other_c)] > 200  # the lit opening, 1.6 px below the face
     with pytest.raises(ValueError, match="no such hole"):
         clean.render(Scene(connector=state, wires=[99]))
 
@@ -267,7 +312,7 @@ def test_rect_connector_and_rotation_render(clean: Renderer) -> None:
     img = _img(clean, Scene(connector=state, lights=BACK))
     for hole in rect.holes:
         col, row = CAM.project(state.hole_world(hole.number))[0]
-        assert img[round(row), round(col)] > 200
+        assert img[round(row + 1.6), round(col)] > 200  # the lit opening, 1.6 px below the face
 
 
 def test_bad_render_config_is_a_located_config_error() -> None:

@@ -6,8 +6,12 @@ Its result is linear in the light levels: per pixel, a coefficient for the front
 for the back light, the nearest depth and the fraction of the pixel covered by an object.
 The renderer combines them with the levels, exposure and gain of each frame.
 
-Every sample is a ray through the exact pinhole; a hole is a disc of the face plane, so the
-hole's image is the exact perspective image of that disc, anti-aliased by area sampling.
+Every sample is a ray through the exact pinhole, anti-aliased by area sampling. A hole is
+a lead-in chamfer (a 45 degree cone from the face down to the hole's diameter), a bore below
+it, and the narrowest opening (a disc at ``opening_depth`` below the face, ``opening_radius``
+wide) through which the back light comes: each ray that enters a hole is followed inside it
+(:func:`_hole_interior`) to the wall or the opening it meets. The front light makes a crescent
+on the chamfer's far wall; the bore walls glow with the back light the opening lets through.
 """
 
 from __future__ import annotations
@@ -22,8 +26,9 @@ from pinsert.hal.sim.optics import CameraModel
 
 F64 = npt.NDArray[np.float64]
 
-_BACKGROUND, _FACE, _SIDE, _WIRE, _HOLE, _CHAMFER, _MARK = 0, 1, 2, 10, 1000, 2000, 3000
-"""What a sample sees (``_WIRE + k``, ``_HOLE + k``, ``_CHAMFER + k`` for the k-th)."""
+_BACKGROUND, _FACE, _SIDE, _WIRE, _HOLE, _CHAMFER, _MARK, _BORE_WALL = 0, 1, 2, 10, 1000, 2000, 3000, 4000
+"""What a sample sees (``_WIRE + k``, ``_HOLE + k`` (the opening), ``_CHAMFER + k``,
+``_BORE_WALL + k`` (the bore and the cavity's shoulder) for the k-th)."""
 F32 = npt.NDArray[np.float32]
 BoolArray = npt.NDArray[np.bool_]
 
@@ -70,7 +75,9 @@ class StaticGeometry:
         rotation_deg: Rotation about ``yw``.
         holes: ``(u, v)`` of every hole, mm.
         hole_radius: mm.
-        chamfer: Lead-in chamfer width, mm.
+        chamfer: Lead-in chamfer width (and depth: 45 degrees), mm.
+        opening_depth: Depth of the narrowest opening below the face, mm (>= ``chamfer``).
+        opening_radius: Radius of that opening, mm (<= ``hole_radius``).
         mark: Mark centre ``(u, v)`` and size ``(du, dv)``, mm.
         wires: ``(u, v)`` of the holes with a wire in them.
         reflectance: Face reflectance.
@@ -85,6 +92,8 @@ class StaticGeometry:
     holes: tuple[tuple[float, float], ...]
     hole_radius: float
     chamfer: float
+    opening_depth: float
+    opening_radius: float
     mark: tuple[float, float, float, float]
     wires: tuple[tuple[float, float], ...]
     reflectance: float
@@ -253,28 +262,9 @@ def _cast(rays: _Rays, g: StaticGeometry, mat: Materials, cam: CameraModel, feat
         face_front = _lambert(np.full(idx.size, light[1]), g.reflectance, mat.ambient)
         back = np.zeros(idx.size)
         ident = np.full(idx.size, _FACE, np.int32)
-        rh = g.hole_radius
-        rc = rh + g.chamfer
-        for k, (hu, hv) in enumerate(g.holes if features else ()):
-            du = u - hu
-            dv = v - hv
-            rr = du * du + dv * dv
-            near = rr < rc * rc
-            if not np.any(near):
-                continue
-            inside = rr < rh * rh
-            ring = near & ~inside
-            face_front[inside] = mat.hole_dark
-            back[inside] = mat.through
-            ident[inside] = _HOLE + k
-            ident[ring] = _CHAMFER + k
-            if np.any(ring):
-                rho = np.sqrt(rr[ring])
-                # chamfer cone (45 deg): normal points up and toward the hole's axis
-                nrm = (-(du[ring] / rho)[:, None] * au - (dv[ring] / rho)[:, None] * av + np.array([0.0, 1.0, 0.0]))
-                nrm /= math.sqrt(2.0)
-                face_front[ring] = _lambert(nrm @ light, g.reflectance, mat.ambient)
         if features:
+            ray_uv = (d[idx] @ au, d[idx] @ av, -d[idx, 1])
+            _shade_holes(g, mat, light, (au, av), (u, v), ray_uv, (face_front, back, ident))
             mu, mv, mdu, mdv = g.mark
             slot = (np.abs(u - mu) <= mdu / 2.0) & (np.abs(v - mv) <= mdv / 2.0)
             face_front[slot] = mat.hole_dark
@@ -305,6 +295,95 @@ def _cast(rays: _Rays, g: StaticGeometry, mat: Materials, cam: CameraModel, feat
         rays.front[j] = _lambert(nw[nearer] @ light, mat.wire, mat.ambient)
         rays.back[j] = 0.0
         rays.ident[j] = _WIRE + k
+
+
+def _shade_holes(
+    g: StaticGeometry,
+    mat: Materials,
+    light: F64,
+    axes: tuple[F64, F64],
+    uv: tuple[F64, F64],
+    ray: tuple[F64, F64, F64],
+    out: tuple[F64, F64, npt.NDArray[np.int32]],
+) -> None:
+    """Shade the face samples ``uv`` whose rays (``ray``: direction along u, v and down) enter a hole."""
+    au, av = axes
+    u, v = uv
+    front, back, ident = out
+    rh = g.hole_radius
+    rc = rh + g.chamfer
+    for k, (hu, hv) in enumerate(g.holes):
+        du = u - hu
+        dv = v - hv
+        near = du * du + dv * dv < rc * rc
+        if not np.any(near):
+            continue
+        kind, ha, hb, t = _hole_interior(du[near], dv[near], ray[0][near], ray[1][near], ray[2][near], g)
+        f = np.full(kind.size, mat.hole_dark)
+        b = np.zeros(kind.size)
+        cone = kind == _CONE
+        if np.any(cone):
+            rho = np.maximum(np.hypot(ha[cone], hb[cone]), 1e-12)
+            # chamfer cone (45 deg): normal points up and toward the hole's axis
+            nrm = (-(ha[cone] / rho)[:, None] * au - (hb[cone] / rho)[:, None] * av + np.array([0.0, 1.0, 0.0]))
+            nrm /= math.sqrt(2.0)
+            f[cone] = _lambert(nrm @ light, g.reflectance, mat.ambient)
+        wall = kind == _BORE
+        if np.any(wall):
+            # the bore wall glows with the back light through the opening below it: the view
+            # factor of a disc of the opening's radius from a point at height h above its plane
+            h = g.opening_depth - t[wall]
+            b[wall] = mat.through * 0.5 * (1.0 - h / np.sqrt(h * h + (2.0 * g.opening_radius) ** 2))
+        b[kind == _OPENING] = mat.through
+        front[near] = f
+        back[near] = b
+        ident[near] = np.where(cone, _CHAMFER + k, np.where(kind == _OPENING, _HOLE + k, _BORE_WALL + k))
+
+
+_CONE, _BORE, _OPENING, _SHOULDER = 0, 1, 2, 3
+"""What a ray inside a hole meets first: the chamfer, the bore's wall, the opening, the
+cavity's shoulder around a narrower opening."""
+
+
+def _hole_interior(
+    a0: F64, b0: F64, da: F64, db: F64, down: F64, g: StaticGeometry
+) -> tuple[npt.NDArray[np.int8], F64, F64, F64]:
+    """Follow rays that cross a hole's top (at ``(a0, b0)`` from its axis, mm) down inside it.
+
+    The hole is the convex solid of a cone (radius ``hole_radius + chamfer`` at the face down
+    to ``hole_radius`` at depth ``chamfer``) over a cylinder down to the opening's plane at
+    ``opening_depth``. A ray that is inside it at that plane reached the plane without
+    touching a wall (the solid is convex); otherwise it left through the cone or the bore,
+    whichever comes first.
+
+    Returns:
+        What each ray meets (``_CONE``, ``_BORE``, ``_OPENING``, ``_SHOULDER``), where
+        (``a``, ``b`` from the axis, mm) and at what depth below the face (mm).
+    """
+    rh, c, depth = g.hole_radius, g.chamfer, g.opening_depth
+    r_top = rh + c
+    pp = a0 * a0 + b0 * b0
+    pd = a0 * da + b0 * db
+    dd = da * da + db * db
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_open = depth / down
+        qa, qb = a0 + s_open * da, b0 + s_open * db
+        reach = qa * qa + qb * qb <= rh * rh
+        # the cone: |p + s d| = r_top - down s (the positive root of A s^2 + B s + C, C < 0)
+        a_c = dd - down * down
+        b_c = 2.0 * (pd + r_top * down)
+        disc = b_c * b_c - 4.0 * a_c * (pp - r_top * r_top)
+        s_cone = np.where(np.abs(a_c) > 1e-12, (-b_c + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a_c),
+                          -(pp - r_top * r_top) / b_c)
+        s_cone = np.where((disc >= 0) & (s_cone > 0), s_cone, np.inf)
+        on_cone = ~reach & (s_cone * down <= c + 1e-9)
+        # the bore: |p + s d| = rh, leaving it (the larger root)
+        disc_b = pd * pd - dd * (pp - rh * rh)
+        s_bore = (-pd + np.sqrt(np.maximum(disc_b, 0.0))) / np.maximum(dd, 1e-12)
+    s = np.where(reach, s_open, np.where(on_cone, s_cone, s_bore))
+    kind = np.where(reach, np.where(qa * qa + qb * qb <= g.opening_radius**2, _OPENING, _SHOULDER),
+                    np.where(on_cone, _CONE, _BORE)).astype(np.int8)
+    return kind, a0 + s * da, b0 + s * db, s * down
 
 
 def _edges(ident: npt.NDArray[np.int32]) -> BoolArray:

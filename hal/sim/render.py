@@ -326,6 +326,8 @@ class Renderer:
             holes=tuple((h.u, h.v) for h in lay.holes),
             hole_radius=lay.hole_diameter / 2.0,
             chamfer=float(lay.chamfer),
+            opening_depth=float(max(lay.opening_depth, lay.chamfer)),
+            opening_radius=float(min(lay.opening_diameter, lay.hole_diameter)) / 2.0,
             mark=(lay.mark[0], lay.mark[1], lay.mark_size[0], lay.mark_size[1]),
             wires=tuple(wires),
             reflectance=float(c.reflectance),

@@ -12,6 +12,7 @@ image it fits (a homography of the face plane), so ratios of lengths in it are a
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,6 +51,10 @@ class ConnectorLayout:
             ``(u, v)`` in mm; behind every hole (largest ``v``) so that every hole is reached
             by moving forward.
         detent_depth: Depth below the face at which a pin's detent is felt, mm.
+        opening_depth: Depth below the face of the hole's narrowest opening, mm: where the back
+            light comes through (the chamfer's bottom by default, deeper for a contact cavity).
+        opening_diameter: Diameter of that opening, mm (the hole's by default; a contact cavity
+            narrows it).
     """
 
     name: str
@@ -63,6 +68,14 @@ class ConnectorLayout:
     mark_size: tuple[float, float]
     reference_touch: tuple[float, float]
     detent_depth: float = 8.0
+    opening_depth: float = math.nan
+    opening_diameter: float = math.nan
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.opening_depth):
+            object.__setattr__(self, "opening_depth", self.chamfer)
+        if math.isnan(self.opening_diameter):
+            object.__setattr__(self, "opening_diameter", self.hole_diameter)
 
     def hole(self, number: int) -> Hole:
         """The hole with this number; KeyError if there is none."""
@@ -87,6 +100,13 @@ def _check_connector(v: Values) -> None:
             raise ConfigError(f"hole numbers must be unique integers, got {number:g}{again}",
                               v.source["holes"].where(i))
         seen.add(number)
+    if v.opening_depth is not None and v.opening_depth < v.chamfer:
+        raise ConfigError(f"'opening_depth' ({v.opening_depth:g} mm) must be at least the chamfer's depth "
+                          f"({v.chamfer:g} mm): the opening is at the chamfer's bottom or below",
+                          v.where("opening_depth"))
+    if v.opening_diameter is not None and v.opening_diameter > v.hole_diameter:
+        raise ConfigError(f"'opening_diameter' ({v.opening_diameter:g} mm) must not exceed the hole's "
+                          f"({v.hole_diameter:g} mm)", v.where("opening_diameter"))
     back = max(h[2] for h in v.holes)
     if v.reference_touch[1] <= back:
         raise ConfigError(
@@ -116,6 +136,11 @@ CONNECTOR = Schema(
                                 doc="the registration mark's width and depth (du, dv)"),
             "reference_touch": Vector(2, unit="mm", doc="where the LED pin touches the face (u, v), behind every hole"),
             "detent_depth": Number(8.0, gt=0.0, max=1000.0, unit="mm", doc="depth below the face of a pin's detent"),
+            "opening_depth": Number(OPTIONAL, min=0.0, max=100.0, unit="mm",
+                                    doc="depth below the face of the narrowest opening, where the back light comes "
+                                        "through (default: the chamfer's depth)"),
+            "opening_diameter": Number(OPTIONAL, gt=0.0, max=100.0, unit="mm",
+                                       doc="diameter of that opening (default: the hole's)"),
         },
         title="a connector",
         check=_check_connector,
@@ -157,6 +182,8 @@ def load_connector(path: str | Path) -> ConnectorLayout:
         mark_size=v.mark_size,
         reference_touch=v.reference_touch,
         detent_depth=v.detent_depth,
+        opening_depth=math.nan if v.opening_depth is None else v.opening_depth,
+        opening_diameter=math.nan if v.opening_diameter is None else v.opening_diameter,
     )
 
 

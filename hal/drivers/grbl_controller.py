@@ -22,7 +22,6 @@ from pinsert.hal.drivers.grbl_protocol import (
     CYCLE_START,
     FEED_HOLD,
     JOG_CANCEL,
-    SOFT_RESET,
     Status,
     _Line,
     _Motion,
@@ -124,8 +123,7 @@ class GrblController(GrblStream):
     def _handshake(self) -> None:
         first_wait = 0.02 if self.pump is not None else min(0.5, self.timeout)
         if not self._wait(self._banner.is_set, first_wait):
-            self._expect_reset = True
-            self._write(SOFT_RESET)
+            self._soft_reset()
             if not self._wait(self._banner.is_set, self.timeout):
                 raise DeviceTimeout(
                     self.name,
@@ -326,9 +324,7 @@ class GrblController(GrblStream):
                 return
             self._epoch += 1
             if self.need_reset:
-                self._expect_reset = True
-                self._banner.clear()
-                self._write(SOFT_RESET)
+                self._soft_reset()  # sent again until the banner comes (a lost 0x18), within timeout
                 self.need_reset = False
             self._resetting = True
 

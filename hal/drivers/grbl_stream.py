@@ -102,6 +102,8 @@ class GrblStream:
         self.accessories_time = 0.0
         self._banner = threading.Event()
         self._expect_reset = False
+        self._reset_tries = 0
+        self._reset_at = self._reset_first = 0.0
         self.alarm: int | None = None
         self.fault: str | None = None
         self.need_reset = False
@@ -194,6 +196,7 @@ class GrblStream:
         out = bytearray()
         used = sum(len(x.text) + 1 for x in self._inflight)
         if self._expect_reset and not self._banner.is_set():
+            self._reset_retry(now)
             if poll:
                 self._write(b"?")
             return  # a reset is under way: whatever we send now would be flushed
@@ -343,6 +346,32 @@ class GrblStream:
         else:
             log.warning("%s: unexpected line %r ignored", self.name, line)
 
+    RESET_TRIES = 5
+    """Soft resets (0x18) sent, ``timeout / RESET_TRIES`` apart, before a missing banner is a fault."""
+
+    def _soft_reset(self) -> None:
+        """Write 0x18 and expect the banner; :meth:`_reset_retry` sends it again if it was lost."""
+        self._expect_reset = True
+        self._banner.clear()
+        self._reset_tries = 1
+        self._reset_at = self._reset_first = self._now()
+        self._write(SOFT_RESET)
+
+    def _reset_retry(self, now: float) -> None:
+        if now - self._reset_at < self.timeout / self.RESET_TRIES:
+            return
+        if self._reset_tries >= self.RESET_TRIES:
+            if self.fault is None or "soft reset" not in self.fault:
+                self.fault = (f"no banner after {self._reset_tries} soft resets (0x18) in "
+                              f"{now - self._reset_first:.1f} s: the controller does not answer")
+                log.error("%s: %s", self.name, self.fault)
+            return
+        self._reset_tries += 1
+        self._reset_at = now
+        log.warning("%s: no banner %.2f s after a soft reset: sending 0x18 again (%d/%d)", self.name,
+                    now - self._reset_first, self._reset_tries, self.RESET_TRIES)
+        self._write(SOFT_RESET)
+
     def _stale_answered(self, item: _Line, line: str) -> None:
         """A jog from before a cancel was parsed: if GRBL took it, it is moving again: cancel again."""
         self._stale -= 1
@@ -471,9 +500,7 @@ class GrblStream:
         self._rxbuf.clear()
         self._ser = ser
         self.status_time = 0.0
-        self._banner.clear()
-        self._expect_reset = True
         self.connected = True
         self.fault = "serial port was lost and came back; controller state unknown"
-        self._write(SOFT_RESET)
+        self._soft_reset()
 

@@ -29,13 +29,24 @@ TEST_SRC = _block("# tests/test_touch_down.py")
 TESTS = re.findall(r"^def (test_\w+)\(", TEST_SRC, flags=re.M)
 
 
+_MODULES: dict[str, types.ModuleType] = {}
+
+
+def _skill_module() -> types.ModuleType:
+    """The page's skill as module ``mypackage.skills``, built once (py_trees registers each port class by name)."""
+    if "skills" not in _MODULES:
+        module = types.ModuleType("mypackage.skills")
+        exec(compile(SKILL_SRC, "docs/writing-skills.md: mypackage/skills.py", "exec"), module.__dict__)
+        _MODULES["skills"] = module
+    return _MODULES["skills"]
+
+
 @pytest.fixture
 def doc_tests(monkeypatch: pytest.MonkeyPatch) -> dict[str, Any]:
     """The page's skill as module ``mypackage.skills``; its test module's namespace."""
     package = types.ModuleType("mypackage")
     package.__path__ = []
-    module = types.ModuleType("mypackage.skills")
-    exec(compile(SKILL_SRC, "docs/writing-skills.md: mypackage/skills.py", "exec"), module.__dict__)
+    module = _skill_module()
     package.skills = module  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "mypackage", package)
     monkeypatch.setitem(sys.modules, "mypackage.skills", module)

@@ -129,9 +129,12 @@ class DeviceUrl:
         ``url.number("timeout", Number(1.0, gt=0, max=60, unit="s"))``; an absent option
         gives the declared default.
         """
-        if name not in self.query:
-            return field.absent(self.location, f"option '{name}' (in '{self.raw}')")
-        return field.parse_text(self.query[name], self.location, f"option '{name}' (in '{self.raw}')")
+        try:
+            if name not in self.query:
+                return field.absent(self.location, name)
+            return field.parse_text(self.query[name], self.location, name)
+        except ConfigError as exc:
+            raise self.error(f"option {exc.message}") from None
 
 
 def parse_device_url(raw: str, location: Location) -> DeviceUrl:
@@ -179,6 +182,15 @@ class OpenContext:
     and add, another one, e.g. the GRBL emulators bind to the ``sim`` backend's world)."""
     all_overrides: dict[str, Any] = field(default_factory=dict)
     """Every scheme's overrides (for a backend that makes another scheme's backend)."""
+
+    def timeout_option(self, url: DeviceUrl, default: float, name: str = "timeout") -> float:
+        """A communication timeout from ``url``'s options, through its declaration.
+
+        Finite, > 0 and at most the cell's ``safety.max_device_timeout_s``; a ConfigError at
+        the device string otherwise. ``ctx.timeout_option(url, 1.0)`` in a backend's ``open``.
+        """
+        limit = cell_safety(self.config).max_device_timeout_s
+        return float(url.number(name, Number(default, gt=0.0, max=limit, unit="s")))
 
 
 class Backend(abc.ABC):
@@ -333,6 +345,14 @@ def read_cell_config(path: str | Path) -> yamlio.LocDict:
     d = yamlio.load_mapping(Path(path))
     CELL.read(d)
     return d
+
+
+def cell_safety(config: yamlio.LocDict) -> Values:
+    """The ``safety:`` section of a cell config (all defaults when it has none), checked."""
+    safety = config.get("safety")
+    if safety is None:
+        return SAFETY.absent(config.where(), "safety")
+    return SAFETY.read(safety, config.where("safety"), "safety")
 
 
 def cell_values(config: yamlio.LocDict) -> Values:

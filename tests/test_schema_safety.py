@@ -103,3 +103,19 @@ def test_url_options_must_be_finite(text):
     url = parse_device_url(f"grbl://emulator/robot?timeout={text}", Location("c.yaml", 3, 10))
     with pytest.raises(ConfigError, match=rf"c.yaml:3:10: option 'timeout' must be a finite number, got '{text}'"):
         url.option("timeout", float)
+
+
+def test_a_backend_reads_a_timeout_bounded_by_the_safety_section(tmp_path):
+    from pinsert.base import yamlio
+    from pinsert.hal.cellconfig import OpenContext
+
+    p = _cell(tmp_path, "  max_device_timeout_s: 1.0 ", "  max_device_timeout_s: 0.5 ")
+    config = yamlio.load_mapping(p)
+    ctx = OpenContext(p, config, None, 0, config["backends"]["sim"])
+    where = Location(str(p), 20, 3)
+    assert ctx.timeout_option(parse_device_url("grbl://x/y?timeout=0.25", where), 0.2) == 0.25
+    assert ctx.timeout_option(parse_device_url("grbl://x/y", where), 0.2) == 0.2
+    for text, why in (("nan", "finite"), ("2", r"in \(0, 0.5\]"), ("-1", r"in \(0, 0.5\]"), ("soon", "a number")):
+        message = rf"{re.escape(str(where))}: option 'timeout' must be (a )?{why}.*\(in 'grbl"
+        with pytest.raises(ConfigError, match=message):
+            ctx.timeout_option(parse_device_url(f"grbl://x/y?timeout={text}", where), 0.2)

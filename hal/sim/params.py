@@ -28,7 +28,7 @@ from pinsert.base.schema import (
     Values,
     Vector,
 )
-from pinsert.hal.cellconfig import SAFETY, STATIONS, station_poses
+from pinsert.hal.cellconfig import STATIONS, cell_safety, station_poses
 from pinsert.hal.interfaces import StationPoses
 from pinsert.hal.sim.faults import FAULT
 from pinsert.hal.sim.optics import CameraModel
@@ -369,8 +369,7 @@ def parse_sim_params(
     v = SIM.read(d, "backends.sim")
     stations = station_poses(STATIONS.read(yamlio.get(config, "stations", yamlio.LocDict), config.where("stations"),
                                            "stations"))
-    safety = SAFETY.read(config["safety"], config.where("safety"), "safety") if "safety" in config else (
-        SAFETY.absent(config.where(), "safety"))
+    safety = cell_safety(config)
     for name, sec in (("force", v.force), ("camera", v.camera)):
         if sec.timeout > safety.max_device_timeout_s:
             raise ConfigError(

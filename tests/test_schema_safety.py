@@ -119,3 +119,12 @@ def test_a_backend_reads_a_timeout_bounded_by_the_safety_section(tmp_path):
         message = rf"{re.escape(str(where))}: option 'timeout' must be (a )?{why}.*\(in 'grbl"
         with pytest.raises(ConfigError, match=message):
             ctx.timeout_option(parse_device_url(f"grbl://x/y?timeout={text}", where), 0.2)
+
+
+def test_a_nan_timeout_in_a_grbl_device_string_is_refused_at_its_line(tmp_path):
+    drivers = SIM_YAML.parent / "sim-over-drivers.yaml"
+    robot = "robot: grbl://emulator/robot?map=x:X,y:Y,z:Z"
+    p = _cell(tmp_path, robot, robot + "&timeout=nan", drivers)
+    with pytest.raises(ConfigError, match=r"option 'timeout' must be a finite number, got 'nan'") as err:
+        open_cell(p, seed=0)
+    assert str(err.value).startswith(_where(p, "grbl://emulator/robot"))

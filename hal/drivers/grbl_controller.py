@@ -106,7 +106,7 @@ class GrblController(GrblStream):
             self.command_sync("$H", timeout=self.homing_timeout())
         finally:
             self.homing = False
-            self.status_time = self._now()  # the watchdog counts from the end of the homing
+            self._unanswered_since = None  # the watchdog counts from the end of the homing
 
     def _wait(self, cond: Callable[[], bool], timeout: float) -> bool:
         """Wait (wall time) until ``cond()``; pumping the lock-step link instead of sleeping."""
@@ -140,6 +140,9 @@ class GrblController(GrblStream):
                 self.version = line[5:-1].split(":", 1)[0]
             elif line.startswith("[OPT:"):
                 self.options = line[5:-1]
+                parts = self.options.split(",")
+                if len(parts) >= 2 and parts[1].isdigit():
+                    self.planner_blocks = int(parts[1])
         self._wait_status()
 
     def _wait_status(self) -> None:

@@ -21,7 +21,6 @@ import serial
 from pinsert.base.errors import DeviceFault
 from pinsert.hal.drivers.grbl_codes import alarm_meaning, error_meaning
 from pinsert.hal.drivers.grbl_protocol import (
-    FEED_HOLD,
     JOG_CANCEL,
     RX_BUFFER_SIZE,
     SOFT_RESET,
@@ -98,6 +97,10 @@ class GrblStream:
         self._stale = 0  # jogs sent before a cancel and not answered yet (see _Line.stale)
         self.held = False  # feed_hold() until resume(): nothing is streamed
         self.homing = False  # a $H is running: GRBL sends no status report meanwhile
+        self._unanswered_since: float | None = None  # first '?' written since the last report
+        self._last_io = 0.0
+        self.starved = 0  # times the planner ran dry under a moving motion (a host stall)
+        self.planner_blocks = 15  # [OPT:...,15,128]
         self.accessories: str | None = None  # A: letters of the newest report that told them
         self.accessories_time = 0.0
         self._banner = threading.Event()
@@ -151,10 +154,15 @@ class GrblStream:
         """Stream queued lines, ask for a status report when one is due, watch the controller."""
         if not self.connected:
             return
+        if now - self._last_io > self.timeout / 4:
+            self._unanswered_since = None  # the host itself stalled: that is not the controller's silence
+        self._last_io = now
         poll = now - self._last_poll >= self.poll_period
         if poll:
             self._last_poll = now
             self._requests += 1
+            if self._unanswered_since is None:
+                self._unanswered_since = now
         with self._lock:
             self._stream(now, poll)  # lines and the status request in one write
         self._watchdog(now)
@@ -225,9 +233,31 @@ class GrblStream:
             self._write(bytes(out))
 
     SEGMENT_TIME = 0.025
-    """Seconds of motion per streamed jog segment (jogging.md: 25-60 ms)."""
+    """Least seconds of motion per streamed jog segment (jogging.md: 25-60 ms)."""
     LOOKAHEAD = 4
-    """Segments kept planned ahead of the axis (latency of a change: about this many segments)."""
+    """Least segments kept planned ahead of the axis."""
+    STALL_TIME = 0.25
+    """Seconds of motion kept planned ahead, so a host stall this long does not starve the planner."""
+
+    def _segment_plan(self, m: _Motion) -> tuple[float, float]:
+        """(segment length, distance kept planned ahead) for a motion (jogging.md).
+
+        A segment lasts at least ``SEGMENT_TIME`` and ``v^2 / (2 a (N - 1))`` (N planner
+        blocks: GRBL plans to a stop over what it holds); the look-ahead covers ``STALL_TIME``,
+        the braking distance and ``LOOKAHEAD`` segments, within ``N - 2`` blocks so that no
+        jog waits in the RX buffer for a full planner.
+        """
+        accel = max(self.settings.get(120 + m.index, 100.0), 1e-6)
+        blocks = max(self.planner_blocks, 4)
+        seg = max(m.rate * self.SEGMENT_TIME, m.rate * m.rate / (2 * accel * (blocks - 1)), 0.005)
+        ahead = max(self.LOOKAHEAD * seg, 1.2 * m.rate * m.rate / (2 * accel), m.rate * self.STALL_TIME)
+        return seg, min(ahead, (blocks - 2) * seg)
+
+    def _planner_room(self) -> int:
+        """Planner blocks free for another jog (from the last ``Bf:``, less the jogs sent since)."""
+        if self.status is None or self.status.buffer is None:
+            return self.planner_blocks
+        return self.status.buffer[0] - sum(1 for x in self._inflight if x.motion is not None)
 
     def _segments(self) -> None:
         """Queue the next short jogs of segmented motions, keeping a few planned ahead."""
@@ -239,11 +269,11 @@ class GrblStream:
             pos = self.mpos[m.index] if m.index < len(self.mpos) else 0.0
             start = pos if m.sent_to is None else m.sent_to
             direction = 1.0 if m.final >= start else -1.0
-            accel = self.settings.get(120 + m.index, 100.0)
-            seg = max(m.rate * self.SEGMENT_TIME, 0.005)
-            ahead = max(self.LOOKAHEAD * seg, 1.2 * m.rate * m.rate / (2 * accel))
+            seg, ahead = self._segment_plan(m)
             queued = sum(1 for x in self._queue if x.motion is m)
-            while queued < 2 and abs(m.final - start) > 1e-6 and (start - pos) * direction < ahead:
+            room = self._planner_room()
+            while queued < 2 and queued < room - 1 and abs(m.final - start) > 1e-6 \
+                    and (start - pos) * direction < ahead:
                 end = m.final if abs(m.final - start) <= seg * 1.5 else start + direction * seg
                 line = _Line(f"$J=G53G21{m.letter}{end:.4f}F{m.rate * 60:.3f}", m.owners[0], m, epoch=self._epoch)
                 self._queue.append(line)
@@ -426,8 +456,10 @@ class GrblStream:
                 self.velocity = tuple((a - b) / dt for a, b in zip(mpos, self._prev_mpos, strict=False))
             self._prev_mpos, self._prev_time = mpos, now
             self.mpos = mpos
+        was_idle = self.status is not None and self.status.state == "Idle"
         self.status = status
         self.status_time = now
+        self._unanswered_since = None
         if status.accessories is not None:
             self.accessories, self.accessories_time = status.accessories, now
         if status.state in ("Idle", "Alarm", "Door", "Sleep", "Check"):
@@ -440,6 +472,12 @@ class GrblStream:
                 for m in self._motions:
                     if m.acked_at_request is not None and self._reports > m.acked_at_request:
                         m.done = True
+                    elif not was_idle and m.segmented and not m.cancelled and m.sent_to is not None and not self.held \
+                            and not any(x.motion is m for x in self._inflight) and self._cancel_at is None:
+                        # Idle mid-motion, nothing of it in flight: the planner ran dry (a host
+                        # stall). Not a fault: the next segments start from rest.
+                        self.starved += 1
+                        log.info("%s: planner ran dry under %s; resuming", self.name, m.owners[0].name)
                     elif m.cancelled and self._cancel_at is None:
                         m.done = True  # the jog cancel it was part of has completed
                 # Responses lost on the wire: the controller is idle with nothing buffered.
@@ -464,10 +502,13 @@ class GrblStream:
     def _watchdog(self, now: float) -> None:
         if not self._banner.is_set() or self.homing:
             return
-        if self.status_time and now - self.status_time > self.timeout and self.fault is None:
-            self.fault = f"no status report for {now - self.status_time:.1f} s (controller not answering)"
-            log.error("%s: %s; sending feed hold", self.name, self.fault)
-            self._write(JOG_CANCEL + FEED_HOLD)
+        since = self._unanswered_since
+        if since is not None and now - since > self.timeout and self.fault is None:
+            self.fault = f"no status report for {now - since:.1f} s (controller not answering)"
+            # Only a jog cancel: every motion is a jog, and a '!' reaching an Idle controller
+            # would leave it in Hold:0, where every later $J= is error:8.
+            log.error("%s: %s; sending jog cancel", self.name, self.fault)
+            self._write(JOG_CANCEL)
             with self._lock:
                 self._finish_all(cancelled=True)
 

@@ -2,7 +2,7 @@
 
     python -m benchmarks.accuracy_vision [--n 500] [--servo 1000] [--empty 10000] [--seed 1] [--json]
         [--shading 40] [--sections backlit,backlit_wires,backlit_wires_prior,servo,servo_tip_lit,no_pin,
-                    strip_rule,tip_vs_background,x_bias_vs_light]
+                    strip_rule,tip_vs_background,x_bias_vs_light,holes_face_plane] [--depths 40]
 
 Figures (issue 4):
 
@@ -21,7 +21,12 @@ Figures (issue 4):
   first-order (depth-ratio) and the full correction;
 - shading: how far the visible end and the shoulder (``vision.pin_shoulder``) lie from the
   true tip over the dark background and over the lit face (``tip_vs_background``), and the
-  x centroid's bias by the front light's azimuth (``x_bias_vs_light``).
+  x centroid's bias by the front light's azimuth (``x_bias_vs_light``);
+- the hole's optics (``holes_face_plane``): the lit opening lies below the face (at the
+  chamfer's bottom or deeper); hole centroid error against the true *face-plane* hole centre
+  by opening depth (0-1 mm), as seen, shifted by the opening's depth times the vertical image
+  gain, and corrected by ``vision.opening_offset_px`` (the part of the opening the hole's top
+  lets the camera see) with the image gains the cell measures at the LED teach.
 
 Ground truth is the simulator's exact camera model; the vision code never sees it.
 """
@@ -412,6 +417,54 @@ def _solve_xz(cam: CameraModel, y: float, target: np.ndarray, guess: np.ndarray)
     return p
 
 
+DEPTHS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+"""Opening depths (mm) of ``holes_face_plane``; the chamfer is the brief's 0.2 mm (none at 0)."""
+
+
+def teach_gains(cam: CameraModel, con: ConnectorState) -> tuple[float, float]:
+    """The image gains the LED teach measures (rows per mm down, rows per mm toward the camera), at the reference."""
+    led = con.to_world([con.layout.reference_touch])[0] + np.array([0.0, 0.8, 0.0])
+    dy, dz = np.array([0.0, 0.5, 0.0]), np.array([0.0, 0.0, 0.5])
+    rows = cam.project(np.array([led - dy, led + dy, led - dz, led + dz]))[:, 1]
+    return float(rows[0] - rows[1]), float(rows[2] - rows[3])
+
+
+def holes_face_plane(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int,
+                     rng: np.random.Generator) -> dict[str, Any]:
+    """Hole centroids against the true face-plane centres, by opening depth: as seen and corrected."""
+    out: dict[str, Any] = {}
+    for depth in DEPTHS:
+        lay = replace(layout, chamfer=min(layout.chamfer, depth), opening_depth=depth)
+        seen: list[float] = []
+        fixed: list[float] = []
+        naive: list[float] = []
+        failed = 0
+        for i in range(n):
+            s = random_setup(rng, lay)
+            on = ren.render(backlit_scene(s, 2 * i))
+            off = ren.render(replace(backlit_scene(s, 2 * i + 1), lights=Lights(front_level=s.level)))
+            diff = np.clip(on.astype(np.int16) - off.astype(np.int16), 0, 255).astype(np.uint8)
+            a = vision.analyse_backlit(diff, lay)
+            if not a.ok:
+                failed += 1
+                continue
+            gains = teach_gains(cam, s.connector)
+            shift = vision.opening_offset_px(lay, *gains)
+            truth = truth_holes(cam, s.connector)
+            for k, (x, y) in a.found.items():
+                seen.append(float(np.hypot(x - truth[k][0], y - truth[k][1])))
+                fixed.append(float(np.hypot(x - truth[k][0], y - shift - truth[k][1])))
+                naive.append(float(np.hypot(x - truth[k][0], y - depth * gains[0] - truth[k][1])))
+        tag = f"depth_{depth:.1f}mm"
+        out[f"{tag}_seen_p99_px"] = float(np.percentile(seen, 99)) if seen else float("nan")
+        out[f"{tag}_depth_x_gain_p99_px"] = float(np.percentile(naive, 99)) if naive else float("nan")
+        out[f"{tag}_corrected_p50_px"] = float(np.median(fixed)) if fixed else float("nan")
+        out[f"{tag}_corrected_p99_px"] = float(np.percentile(fixed, 99)) if fixed else float("nan")
+        out[f"{tag}_holes"] = len(seen)
+        out[f"{tag}_frames_not_analysed"] = failed
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="back-lit frames (each: without and with wires)")
@@ -419,6 +472,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--empty", type=int, default=10000, help="frames without a pin in the strip")
     ap.add_argument("--study", type=int, default=200, help="connector poses for the strip-rule study")
     ap.add_argument("--shading", type=int, default=40, help="frames per case of the shading studies")
+    ap.add_argument("--depths", type=int, default=40, help="frames per opening depth of holes_face_plane")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", action="store_true", help="print JSON")
     ap.add_argument("--sections", default="", help="comma-separated sections to run (default: all)")
@@ -438,6 +492,7 @@ def main(argv: list[str] | None = None) -> int:
         ("strip_rule", lambda: strip_rule_study(cam, layout, args.study, rng)),
         ("tip_vs_background", lambda: tip_vs_background(cam, ren, layout, args.shading, rng)),
         ("x_bias_vs_light", lambda: x_bias_vs_light(cam, ren, layout, args.shading, rng)),
+        ("holes_face_plane", lambda: holes_face_plane(cam, ren, layout, args.depths, rng)),
     ]
     wanted = {v.strip() for v in args.sections.split(",") if v.strip()}
     unknown = wanted - {name for name, _ in sections}

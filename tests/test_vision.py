@@ -44,9 +44,20 @@ def backlit(ren, con, level, gradient, wires=(), frame=0):
     ))
 
 
+def teach_gains(con):
+    """The image gains the LED teach measures (rows per mm down and toward the camera), from the exact camera."""
+    led = con.to_world([con.layout.reference_touch])[0] + np.array([0.0, 0.8, 0.0])
+    dy, dz = np.array([0.0, 0.5, 0.0]), np.array([0.0, 0.0, 0.5])
+    rows = CAM.project(np.array([led - dy, led + dy, led - dz, led + dz]))[:, 1]
+    return float(rows[0] - rows[1]), float(rows[2] - rows[3])
+
+
 def truth(con):
+    """Where each hole's light is seen: its face-plane centre's exact image, the lit opening's
+    offset below it (``vision.opening_offset_px``: the hole's top hides part of the opening)."""
     lay = con.layout
     px = CAM.project(con.to_world([[h.u, h.v] for h in lay.holes]))
+    px[:, 1] += vision.opening_offset_px(lay, *teach_gains(con))
     return {h.number: px[i] for i, h in enumerate(lay.holes)}
 
 
@@ -368,6 +379,6 @@ def test_a_prior_homography_numbers_the_holes_when_wires_hide_many():
     after = renderer.render(Scene(connector=conn, wires=wires, lights=lights, frame_number=2, noise_seed=2))
     a = vision.analyse_backlit(after, lay, prior=before.homography)
     assert a.ok, a.reason
-    truth = {h.number: cam.project(conn.to_world([[h.u, h.v]]))[0] for h in lay.holes}
-    assert all(math.dist(a.found[k], truth[k]) < 1.0 for k in a.found)  # numbered right
-    assert all(math.dist(a.predicted[w], truth[w]) < 0.5 for w in wires)
+    seen = truth(conn)
+    assert all(math.dist(a.found[k], seen[k]) < 1.0 for k in a.found)  # numbered right
+    assert all(math.dist(a.predicted[w], seen[w]) < 0.5 for w in wires)

@@ -41,6 +41,7 @@ __all__ = [
     "estimate_focal_px",
     "fit_homography",
     "grasp_from_beams",
+    "lit_opening_offset",
     "local_scale",
     "strip_offset",
     "strip_target",
@@ -426,3 +427,62 @@ def vertical_ratio(h: npt.ArrayLike, uv: Sequence[float] | FloatArray, principal
     p = m @ np.array([uv[0], uv[1], 1.0])
     ray = p / np.linalg.norm(p)
     return float(math.sqrt(max(0.0, 1.0 - float(up @ ray) ** 2)))
+
+
+# ---------------------------------------------------------------------------------------- hole optics
+
+CUT = 0.2
+"""The hole centroid's weights start at this fraction of the blob's peak (as in
+:func:`pinsert.perception.vision.analyse_backlit`)."""
+
+
+def lit_opening_offset(
+    hole_diameter: float,
+    chamfer: float,
+    opening_depth: float,
+    opening_diameter: float,
+    sight: float,
+    *,
+    cut: float = CUT,
+) -> float:
+    """Where a back-lit hole's light is seen, from its face-plane centre: mm along the face toward the camera.
+
+    The back light comes through the hole's narrowest opening, ``opening_depth`` below the face.
+    Seen from above at an angle, a point that deep lies on the line of sight of a face point
+    ``sight * opening_depth`` nearer the camera, and the hole's top (``hole_diameter / 2 +
+    chamfer`` wide: the chamfer's outer edge) hides the part of the opening beyond it. Traced
+    back onto the face along the lines of sight, the lit opening is the intersection of two
+    discs: the top, and the opening shifted toward the camera. The other lines of sight
+    through the bore's mouth (the chamfer's bottom) end on the bore's far wall, which glows
+    with the light through the opening (a disc's view factor from the wall point), and those
+    through the rest of the top on the chamfer (no back light). The result is the centroid of
+    that light, with the weights above ``cut`` of its peak (as the hole centroids are taken).
+
+    ``sight`` is the horizontal run of a line of sight per unit of its drop (the cotangent of
+    the view's elevation). The cell measures it itself, as the ratio of two image gains of the
+    LED teach: image rows per mm down over image rows per mm toward the camera. The offset in
+    px is then the result times the latter gain.
+
+    Raises:
+        GeometryError: non-finite or negative sizes.
+    """
+    vals = [_finite(x, n) for x, n in ((hole_diameter, "hole_diameter"), (chamfer, "chamfer"),
+                                        (opening_depth, "opening_depth"), (opening_diameter, "opening_diameter"),
+                                        (sight, "sight"))]
+    if min(vals) < 0 or hole_diameter <= 0 or sight <= 0:
+        raise GeometryError(f"hole sizes and the sight ratio must be positive, got {vals}")
+    rh, ro, depth = hole_diameter / 2.0, opening_diameter / 2.0, max(opening_depth, chamfer)
+    r_top = rh + chamfer
+    g = np.linspace(-r_top, r_top, 161)
+    xx, yy = np.meshgrid(g, g)  # yy: toward the camera
+    top = xx * xx + yy * yy <= r_top * r_top
+    w = (top & (xx * xx + (yy - sight * depth) ** 2 <= ro * ro)).astype(np.float64)
+    mouth = top & (xx * xx + (yy - sight * chamfer) ** 2 <= rh * rh) & (w == 0)
+    if depth > chamfer and np.any(mouth):
+        # the far wall: y - sight * t = -sqrt(rh^2 - x^2), at depth t below the face
+        t = np.clip((yy[mouth] + np.sqrt(np.maximum(rh * rh - xx[mouth] ** 2, 0.0))) / sight, chamfer, depth)
+        h = depth - t
+        w[mouth] = 0.5 * (1.0 - h / np.sqrt(h * h + (2.0 * ro) ** 2))
+    w = np.clip(w - cut * float(w.max()), 0.0, None)
+    total = float(w.sum())
+    return float((w * yy).sum() / total) if total > 0 else 0.0

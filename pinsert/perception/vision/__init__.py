@@ -27,7 +27,7 @@ See ``docs/vision.md``.
 from __future__ import annotations
 
 from pinsert.perception.vision._common import FloatArray, Image, Point, VisionError, Window
-from pinsert.perception.vision.backlit import HoleAnalysis, analyse_backlit
+from pinsert.perception.vision.backlit import HoleAnalysis, analyse_backlit, opening_offset_px
 from pinsert.perception.vision.led import LedBlob, find_led
 from pinsert.perception.vision.lighting import Lighting, lighting_quality
 from pinsert.perception.vision.pin import PinObservation, find_pin
@@ -59,5 +59,6 @@ __all__ = [
     "find_pin",
     "lighting_quality",
     "measure_strip",
+    "opening_offset_px",
     "pin_shoulder",
 ]

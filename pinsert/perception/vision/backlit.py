@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from pinsert.perception.connector import ConnectorLayout
-from pinsert.perception.geometry import apply_homography
+from pinsert.perception.geometry import apply_homography, lit_opening_offset
 from pinsert.perception.vision._common import (
     FloatArray,
     Image,
@@ -57,6 +57,8 @@ class HoleAnalysis:
         predicted: Image position of every hole from the homography, by hole number.
         residual_px: RMS distance of found centroids from their predictions.
         rotation_deg: Rough rotation of the layout in the image, degrees (diagnostic).
+        layout: The layout analysed (``None`` when not ``ok``). The hole images are those of
+            the lit openings, below the face: :func:`opening_offset_px` says how far.
     """
 
     ok: bool
@@ -69,6 +71,23 @@ class HoleAnalysis:
     predicted: dict[int, Point] = field(default_factory=dict)
     residual_px: float = math.nan
     rotation_deg: float = math.nan
+    layout: ConnectorLayout | None = None
+
+
+def opening_offset_px(layout: ConnectorLayout, down_px_per_mm: float, forward_px_per_mm: float) -> float:
+    """How far below its face-plane centre a back-lit hole's light is seen, px (image rows).
+
+    The light comes through the hole's opening, below the face (``layout.opening_depth``), and
+    the hole's top hides part of it (:func:`pinsert.perception.geometry.lit_opening_offset`).
+    No calibration: the two image gains are those the cell measures itself at the LED teach
+    (image rows per mm of a downward move and of a move toward the camera); their ratio is the
+    run of a line of sight per unit of its drop.
+    """
+    if not (down_px_per_mm > 0 and forward_px_per_mm > 0):
+        return 0.0
+    mm = lit_opening_offset(layout.hole_diameter, layout.chamfer, layout.opening_depth, layout.opening_diameter,
+                            down_px_per_mm / forward_px_per_mm)
+    return mm * forward_px_per_mm
 
 
 @dataclass(frozen=True)
@@ -109,6 +128,10 @@ def _blob_centroid(
     cy = float(wts.sum(axis=1) @ np.arange(r0, r1)) / m
     area = float(np.clip((a - bg) / peak, 0.0, 1.0).sum())
     return _Blob(cx, cy, area, peak, dark_edge)
+
+
+_TOP_PIXELS = 40
+"""The holes' level in the top-hat is at least that of this many of its brightest pixels."""
 
 
 @dataclass(frozen=True)
@@ -210,6 +233,10 @@ def _bright_blobs(img: Image, face: _Face) -> list[_Blob]:
     sigma = _noise_sigma(img.astype(np.int16))
     th_vals = np.asarray(tophat[inside], dtype=np.uint8)  # a top-hat of 8-bit data is 8-bit
     top = _percentile_u8(th_vals, (99.5,))[0] if th_vals.size else 0.0
+    if th_vals.size > _TOP_PIXELS:
+        # a large region (the side, wires) and small lit openings: 0.5 % of it is more than the
+        # holes' pixels, so the level of the brightest few dozen pixels is the holes' instead
+        top = max(top, float(np.partition(th_vals, th_vals.size - _TOP_PIXELS)[th_vals.size - _TOP_PIXELS]))
     hole_thr = max(0.3 * top, 6.0 * sigma, 3.0)
     bright = ((tophat > hole_thr) & inside).astype(np.uint8)
     n, _, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=8)
@@ -486,6 +513,7 @@ def _analysis(
         predicted={numbers[k]: (float(p[0]), float(p[1])) for k, p in enumerate(predicted_all)},
         residual_px=float(np.sqrt((res**2).mean())),
         rotation_deg=rotation,
+        layout=layout,
     )
 
 

@@ -297,8 +297,14 @@ def strip_target(
     face homography gives; ``"full"`` also corrects the x alignment for the vertical's
     vanishing point, estimated from the homography with the principal point at the image
     centre. None of them needs a calibrated number.
+
+    The hole's image is its face-plane centre's: the lit opening seen in the back-lit frame
+    lies below the face, ``vision.opening_offset_px`` rows lower (from the layout and the image
+    gains the LED teach measured).
     """
     hx, hy = _hole_image(holes, hole)
+    if holes.layout is not None:
+        hy -= vision.opening_offset_px(holes.layout, ref.gains.down_px_per_mm, ref.gains.forward_px_per_mm)
     if perspective == "none" or holes.homography is None:
         return (hx, hy), geometry.StripTarget(ref.strip_offset_px, 0.0, math.nan, math.nan)
     h = np.asarray(holes.homography, dtype=float)

@@ -18,6 +18,7 @@ from pinsert.hal.interfaces import Vec3
 from pinsert.hal.mock import preempt, setup_skill, tick_until_done
 from pinsert.hal.sim.optics import CameraModel
 from pinsert.hal.sim.render import ConnectorState, Lights, PinState, Renderer, Scene
+from pinsert.perception import vision
 from pinsert.perception.connector import load_connector
 from pinsert.skills.connector import LocateHoles
 from pinsert.skills.servo import AdvanceToStrip, DescendToStrip, SidestepToHole
@@ -98,7 +99,11 @@ def _holes(cell) -> object:
 def test_locate_holes_finds_every_hole_with_the_back_light_and_turns_it_off(mock_cell):
     holes = _holes(mock_cell)
     assert sorted(holes.found) == list(LAYOUT.numbers)
-    truth = {h.number: CAMERA.project(CONNECTOR.to_world([[h.u, h.v]]))[0] for h in LAYOUT.holes}
+    # the lit openings lie below the face: their light is seen vision.opening_offset_px rows lower
+    led = CONNECTOR.to_world([LAYOUT.reference_touch])[0] + np.array([0.0, 0.8, 0.0])
+    rows = CAMERA.project(led + np.array([[0, -0.5, 0], [0, 0.5, 0], [0, 0, -0.5], [0, 0, 0.5]]))[:, 1]
+    shift = np.array([0.0, vision.opening_offset_px(LAYOUT, rows[0] - rows[1], rows[2] - rows[3])])
+    truth = {h.number: CAMERA.project(CONNECTOR.to_world([[h.u, h.v]]))[0] + shift for h in LAYOUT.holes}
     worst = max(math.dist(holes.found[n], truth[n]) for n in truth)
     assert worst < 0.3
     mock_cell.back_light.assert_called("set", True)

@@ -63,10 +63,10 @@ stations: {{fixture: [0, 0, 0], feeder: [60, 40, -40], led_rest: [-60, 40, -40],
 devices:
   robot: {robot}
   wrist: grbl://emulator/effector?map=x:X,z:-Z
-  platform: grbl://emulator/effector?axis=Y&beams=P,D&radius=8
+  platform: grbl://emulator/effector?axis=Y&beams=P,Z&radius=8
   gripper: grbl://emulator/effector?output=flood&settle=0.01
   front_light: grbl://emulator/effector?output=spindle
-  back_light: grbl://emulator/effector?output=mist
+  back_light: grbl://emulator/gantry?output=flood
   force1: canforce://virtual/{channel}?sensor=1&timeout=0.2
   force2: canforce://virtual/{channel}?sensor=2&timeout=0.2
   camera: cv://replay.avi?loop=true

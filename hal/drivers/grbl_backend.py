@@ -10,6 +10,7 @@ import serial
 
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
+from pinsert.base.schema import Number
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.drivers.grbl_controller import GrblController
 from pinsert.hal.drivers.grbl_devices import (
@@ -126,7 +127,7 @@ class GrblBackend(Backend):
         self._links[url.target] = link
         self.emulators[name] = link.emulator
         timeout = url.option("timeout", float, 2.0)
-        poll = url.option("poll_hz", float, 250.0 if link.simulated else 50.0)
+        poll = url.number("poll_hz", Number(250.0 if link.simulated else 50.0, gt=0.0, max=1000.0, unit="Hz"))
         clock = self.ctx.clock.now if link.simulated else None
         pump = (lambda: None) if link.simulated else None
         ctl = GrblController(link.port, timeout=timeout, poll_hz=poll, name=f"grbl emulator/{name}",
@@ -148,7 +149,7 @@ class GrblBackend(Backend):
                     port,
                     baud=url.option("baud", int, 115200),
                     timeout=url.option("timeout", float, 2.0),
-                    poll_hz=url.option("poll_hz", float, 50.0),
+                    poll_hz=url.number("poll_hz", Number(50.0, gt=0.0, max=1000.0, unit="Hz")),
                     opener=self.opener,
                 )
                 ctl.open(home=url.option("home", bool, False), unlock=url.option("unlock", bool, False))

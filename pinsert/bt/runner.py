@@ -14,6 +14,7 @@ closed, and then the cell is closed if the runner owns it.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +24,7 @@ from py_trees.common import Status
 from py_trees.ports import NoDataAvailable
 
 from pinsert.base.clock import Clock
-from pinsert.base.errors import PinsertError
+from pinsert.base.errors import ConfigError, PinsertError
 from pinsert.bt.ticklog import TickLog
 
 log = logging.getLogger(__name__)
@@ -73,6 +74,10 @@ class Runner:
         ticklog: Where to record every tick (None: no tick log).
         own_cell: Close ``cell`` when the run ends (default True).
         setup: Call ``setup(cell=..., clock=...)`` on every behaviour before the first tick.
+
+    Raises:
+        ConfigError: ``tick_hz`` or ``max_time`` is not a finite number > 0 (a NaN rate would
+            tick for ever without time passing; an infinite one writes an endless tick log).
     """
 
     def __init__(
@@ -90,8 +95,10 @@ class Runner:
         own_cell: bool = True,
         setup: bool = True,
     ) -> None:
-        if tick_hz <= 0:
-            raise ValueError(f"tick_hz must be > 0, got {tick_hz}")
+        if isinstance(tick_hz, bool) or not isinstance(tick_hz, int | float) or not 0 < tick_hz < math.inf:
+            raise ConfigError(f"tick_hz must be > 0 and finite (ticks a second), got {tick_hz!r}")
+        if max_time is not None and not 0 < max_time < math.inf:
+            raise ConfigError(f"the run's time limit must be a finite number > 0 s, got {max_time!r}")
         self.root = root
         self.clock = clock
         self.tick_hz = float(tick_hz)

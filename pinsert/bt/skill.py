@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import inspect
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -66,6 +67,13 @@ class Param:
         choices: Allowed values, when the parameter is an enumeration.
         min: Smallest allowed value (numbers).
         max: Largest allowed value (numbers).
+        finite: A float must be finite (default True): NaN is false for every bound, so a
+            NaN would switch a limit off, and an infinity never ends a wait. Declare
+            ``finite=False`` only where infinity means something (then NaN is still refused).
+
+    Raises:
+        ConfigError: (at the declaration) a bound is NaN, ``min > max``, or the default is
+            outside the declaration.
     """
 
     type: type
@@ -74,6 +82,17 @@ class Param:
     choices: tuple[Any, ...] | None = None
     min: float | None = None
     max: float | None = None
+    finite: bool = True
+
+    def __post_init__(self) -> None:
+        for bound in (self.min, self.max):
+            if bound is not None and (isinstance(bound, bool) or not isinstance(bound, int | float)
+                                      or math.isnan(bound)):
+                raise ConfigError(f"Param bounds must be numbers, got min={self.min!r}, max={self.max!r}")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ConfigError(f"Param min {self.min} is above its max {self.max}")
+        if not self.required and self.default is not None:
+            self.check("default", self.default)
 
     @property
     def required(self) -> bool:
@@ -91,6 +110,9 @@ class Param:
             raise ConfigError(f"parameter '{name}' must be {t.__name__}, got {type(value).__name__} {value!r}")
         if self.choices is not None and value not in self.choices:
             raise ConfigError(f"parameter '{name}' must be one of {list(self.choices)}, got {value!r}")
+        if isinstance(value, float) and not math.isfinite(value) and (self.finite or math.isnan(value)):
+            what = "a finite number" if self.finite else "a number (not NaN)"
+            raise ConfigError(f"parameter '{name}' must be {what}, got {value!r}")
         if self.min is not None and value < self.min:
             raise ConfigError(f"parameter '{name}' must be >= {self.min}, got {value!r}")
         if self.max is not None and value > self.max:

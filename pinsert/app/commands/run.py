@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -151,6 +152,17 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
             cell.close()
 
 
+def _tick_rate(text: str) -> float:
+    """``--tick-hz``: a finite number > 0 (argparse turns the error into exit status 2)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value < math.inf:
+        raise argparse.ArgumentTypeError(f"a finite number of ticks a second > 0, got '{text}'")
+    return value
+
+
 def _arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("target", nargs="?", metavar="TREE_OR_JOB",
                    help="a job or tree: a file, or a name on the search path (default: the job demo)")
@@ -161,7 +173,7 @@ def _arguments(r: argparse.ArgumentParser) -> None:
                    "(default runs/JOB-seedN or runs/TREE-TIME, or a fresh name beside it)")
     r.add_argument("--ticks", type=int, metavar="N", help="stop after N ticks")
     r.add_argument("--time", type=float, metavar="S", help="stop after S seconds of clock time")
-    r.add_argument("--tick-hz", type=float, metavar="HZ", help="tick rate (default: the cell's, else 1000)")
+    r.add_argument("--tick-hz", type=_tick_rate, metavar="HZ", help="tick rate (default: the cell's, else 1000)")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="give a tree input")
     r.add_argument("--no-log", action="store_true", help="write no tick log")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")

@@ -189,8 +189,8 @@ class Builder(SubtreeBuilder):
         if k == "timeout":
             if unknown:
                 arg = 1.0
-            if isinstance(arg, bool) or not isinstance(arg, int | float) or arg <= 0:
-                self.error(f"'timeout' takes the time limit in seconds (a number > 0), got {arg!r}", arg_loc)
+            if isinstance(arg, bool) or not isinstance(arg, int | float) or not 0 < arg < float("inf"):
+                self.error(f"'timeout' takes the time limit in seconds (a finite number > 0), got {arg!r}", arg_loc)
                 return None
             return Timeout(name=title, child=child, duration=float(arg))
         if k == "run_once":

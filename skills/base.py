@@ -44,6 +44,7 @@ from typing import Any, ClassVar
 from pinsert.base.errors import HalError
 from pinsert.bt.skill import PortInformation, Skill, Status
 from pinsert.hal.interfaces import Cell, Frame, MotionState
+from pinsert.hal.safety import CONTACT_THRESHOLD_N, approach_speed_limit
 from pinsert.skills.support import FrameGate, MotionOwner
 
 
@@ -96,6 +97,10 @@ class CellSkill(Skill):
     """
 
     _phase_handlers: ClassVar[dict[enum.Enum, Callable[[Any], Status]]] = {}
+    EXPECTS_CONTACT: ClassVar[bool] = False
+    """Whether the skill touches something on purpose. While none running does, any fingertip force
+    above the contact guard's threshold stops all motion and ends the run
+    (:class:`pinsert.hal.safety.ContactGuard`)."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Check that every phase of ``cls.Phase`` has exactly one handler (see the module docstring)."""
@@ -236,3 +241,24 @@ class CellSkill(Skill):
     def options(self, key: str, default: Any) -> Any:
         """A value of the cell config's ``options:`` section."""
         return self.c.options.get(key, default)
+
+    def contact_speed_limit(self, trip_n: float | None = None) -> float:
+        """The fastest this skill may move toward a surface it may touch, mm/s (a property of the cell).
+
+        From the cell's force limit (``safety.force_limit_n``), the force at which motion is
+        stopped (``trip_n``; default: the contact guard's threshold for a skill that does not
+        expect contact, the force watchdog's trip for one that does), the contact's stiffness,
+        the stop latency and the braking deceleration (``options.contact_stiffness_n_per_mm``,
+        ``options.stop_latency_s``, ``options.stop_decel_mm_s2``: conservative bounds of the
+        cell, default 25 N/mm, 5 ms and 2000 mm/s^2) and the tick period: see
+        :func:`pinsert.hal.safety.approach_speed_limit`.
+        """
+        safety = self.c.options.get("safety") or {}
+        limit = float(safety.get("force_limit_n", self.options("force_limit_n", 10.0)))
+        if trip_n is None:
+            trip_n = (float(safety.get("trip_fraction", 0.85)) * limit if self.EXPECTS_CONTACT
+                      else CONTACT_THRESHOLD_N)
+        return approach_speed_limit(
+            limit, trip_n, float(self.options("contact_stiffness_n_per_mm", 25.0)),
+            float(self.options("stop_latency_s", 0.005)), 1.0 / float(self.options("tick_hz", 1000.0)),
+            float(self.options("stop_decel_mm_s2", 2000.0)))

@@ -21,6 +21,9 @@ __all__ = ["InsertToDetent"]
 class InsertToDetent(CellSkill):
     """Servo down until the insertion detent is felt; stop well below the cell's force limit."""
 
+    EXPECTS_CONTACT = True
+    """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""
+
     PARAMETERS = {
         "approach_speed": Param(float, 25.0, "speed down to just above the face, mm/s", min=0.1),
         "insert_speed": Param(float, 6.0, "speed from just above the face on, mm/s", min=0.05),
@@ -65,7 +68,9 @@ class InsertToDetent(CellSkill):
         self._peak = 0.0
         self._peak_y = math.nan
         self._last_t = self.now()
-        self.motion.move_to(self.c.robot.y, self._slow_y, self.params["approach_speed"])
+        # the approach may meet the face early (a pin that slipped lower): no faster than the cell can stop
+        self._speed_cap = self.contact_speed_limit()
+        self.motion.move_to(self.c.robot.y, self._slow_y, min(self.params["approach_speed"], self._speed_cap))
         self.set_phase(self.Phase.APPROACHING, 10.0)
 
     def _forces_since(self) -> float:
@@ -100,7 +105,7 @@ class InsertToDetent(CellSkill):
         """Once just above the face, go on at the insertion speed."""
         robot_y = self.c.robot.y
         if robot_y.state() is MotionState.IDLE:
-            self.motion.move_to(robot_y, self._deepest_y, self.params["insert_speed"])
+            self.motion.move_to(robot_y, self._deepest_y, min(self.params["insert_speed"], self._speed_cap))
             self.set_phase(self.Phase.INSERTING, 20.0)
         return Status.RUNNING
 

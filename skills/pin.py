@@ -245,6 +245,9 @@ class MeasureOrientation(CellSkill):
 class ReleasePin(CellSkill):
     """Open the fingers, leaving the pin in its hole, and lift to the safe height."""
 
+    EXPECTS_CONTACT = True
+    """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""
+
     PARAMETERS = {"lift_speed": Param(float, 50.0, "lift speed, mm/s", min=0.1)}
     INPUT_PORTS: dict[str, PortInformation] = {}
     OUTPUT_PORTS: dict[str, PortInformation] = {}

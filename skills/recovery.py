@@ -23,6 +23,9 @@ __all__ = ["AdjustLighting", "BeginWire", "CheckDetentDepth", "CheckLighting", "
 class Retract(CellSkill):
     """Stop the wrist and lift the robot straight up to the safe height (recovery)."""
 
+    EXPECTS_CONTACT = True
+    """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""
+
     PARAMETERS = {
         "speed": Param(float, 30.0, "lift speed, mm/s", min=0.1),
         "extra_mm": Param(float, 0.0, "lift this much above the safe height, mm", min=0.0),

@@ -7,9 +7,11 @@ measures of its own motion, and the surface height is taught by touch.
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 
+from pinsert.base.errors import DeviceTimeout
 from pinsert.bt.skill import Param, Status
 from pinsert.hal.interfaces import Frame, MotionState, Vec3
 from pinsert.perception import vision
@@ -63,6 +65,9 @@ class LedTouch(CellSkill):
     during the last millimetres of the descent, the wrist gains from two short moves after
     the touch.
     """
+
+    EXPECTS_CONTACT = True
+    """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""
 
     PARAMETERS = {
         "approach_speed": Param(float, 15.0, "descent speed until just above the highest possible face, mm/s",
@@ -363,12 +368,27 @@ class MoveAboveReference(CellSkill):
 
     When wires already stand in front of the reference, the pin goes to the same ``zw`` but
     sideways of them (``descent_dx``), where the camera still sees it.
+
+    The descent never lowers a tip the camera has seen too low: every frame during the
+    descent is searched for the pin's tip in the descent's column, and a tip seen lower than
+    the longest pin's should be (``watch_mm`` above strip 1; the longest pin ends ``margin_mm``
+    above it) stops the descent at once; the pin then rises until its tip is seen above that
+    row again (at most ``max_rise_mm``; else the skill fails, naming the pin length). The last
+    ``safety.surface_zone_mm`` of the descent, where a pin longer than the job says could meet
+    the face, go at most at the cell's contact speed limit (:meth:`CellSkill.contact_speed_limit`).
     """
 
     PARAMETERS = {
         "margin_mm": Param(float, 3.0, "extra height above strip 1 for the longest pin, mm", min=0.0),
         "clearance_px": Param(float, 22.0, "keep the pin's image this far from an inserted wire's column, px",
                               min=0.0),
+        "watch_mm": Param(float, 1.5, "a tip seen lower than this above strip 1 during the descent stops it, mm",
+                          min=0.0),
+        "near_speed": Param(float, 15.0, "descent speed in the last surface zone (capped by the cell), mm/s",
+                            min=0.1),
+        "rise_speed": Param(float, 10.0, "speed of the rise when the tip was seen too low, mm/s", min=0.1),
+        "max_rise_mm": Param(float, 40.0, "fail when the tip is still too low after rising this far, mm", min=0.5),
+        "window_px": Param(float, 14.0, "half width of the column band searched for the tip, px", min=4.0),
     }
     INPUT_PORTS = {
         "reference": port(Reference, "the taught reference"),
@@ -380,12 +400,16 @@ class MoveAboveReference(CellSkill):
     OUTPUT_PORTS = {"descent_dx": port(float, "sideways offset of the descent from the reference, mm")}
 
     class Phase(enum.Enum):
-        """One phase: the plan's moves."""
+        """The plan's moves, the slow last zone, and a rise when the tip was seen too low."""
 
         MOVING = "moving above the reference"
+        APPROACHING = "descending slowly near the surface zone"
+        STOPPING = "stopping: the tip was seen too low"
+        RISING = "rising until the tip is seen above strip 1"
+        SETTLING = "settling above strip 1"
 
     def start(self) -> None:
-        """Plan: wrist to zero, up, across, down to the start height."""
+        """Plan: wrist to zero, up, across, down to the zone's top; then slowly to the start height."""
         ref: Reference = self.get_input("reference")
         holes = self.optional_input("holes")
         dx = clear_column_offset(ref, holes, list(self.get_input("occupied")), self.params["clearance_px"],
@@ -395,17 +419,54 @@ class MoveAboveReference(CellSkill):
         led_len = float(self.options("led_protrusion_mm", 20.0))
         strip_h = ref.strip_offset_px / ref.gains.down_px_per_mm
         surface_y = ref.contact_y - led_len  # robot y that puts a tip of zero protrusion on the face
-        y = surface_y + self.get_input("pin_length_max") + strip_h + self.params["margin_mm"]
+        self._length_max = float(self.get_input("pin_length_max"))
+        y = surface_y + self._length_max + strip_h + self.params["margin_mm"]
+        zone = float((self.c.options.get("safety") or {}).get("surface_zone_mm", 5.0))
+        self._start_y = y
         target = Vec3(ref.axis_x + dx, y, ref.axis_z - grasp.offset_mm)
         here = self.c.robot.position()
         safe = max(self.c.stations.poses().safe_height, y, here.y)
-        self._plan = [Vec3(here.x, safe, here.z), Vec3(target.x, safe, target.z), target]
+        zone_top = min(safe, y + zone)
+        self._plan = [Vec3(here.x, safe, here.z), Vec3(target.x, safe, target.z), Vec3(target.x, zone_top, target.z)]
+        self._col = ref.image[0] + dx * ref.gains.right_px_per_mm
+        self._limit_row = ref.strip1_row - self.params["watch_mm"] * ref.gains.down_px_per_mm
+        self._face_row = ref.image[1]
+        self._risen_from = 0.0
+        self._looking = False
+        self.want_frame_after()
         self.motion.move_to(self.c.wrist.x, 0.0)
         self.motion.move_to(self.c.wrist.z, 0.0)
         self.set_phase(self.Phase.MOVING, 10.0)
 
+    def _tip_too_low(self) -> bool | None:
+        """Whether the newest frame shows the tip below the watch row (None: no new frame)."""
+        try:
+            frame = self.fresh_frame()
+        except DeviceTimeout:
+            return None  # no frame yet: nothing seen (the contact guard still watches the force)
+        if frame is None:
+            return None
+        h, w = frame.image.shape
+        half = self.params["window_px"]
+        x0, x1 = max(0.0, self._col - half), min(w - 1.0, self._col + half)
+        y1 = min(h - 1.0, self._face_row)
+        if x1 - x0 < 3 or y1 < 3:
+            return False
+        obs = vision.find_pin(frame.image, roi=vision.Window(x0, 0.0, x1, y1))
+        self._seen_row = None if obs is None else float(obs.tip[1])
+        return obs is not None and obs.tip[1] > self._limit_row
+
+    def _stop_descent(self) -> Status:
+        self.c.robot.stop()
+        self.log.warning("%s: tip seen at row %.1f, below the watch row %.1f: stopping the descent", self.name,
+                         self._seen_row or math.nan, self._limit_row)
+        self.set_phase(self.Phase.STOPPING, 2.0)
+        return Status.RUNNING
+
     def on_moving(self) -> Status:
-        """Walk the plan."""
+        """Walk the plan, watching for a tip seen too low."""
+        if len(self._plan) < 3 and self._tip_too_low():  # from the first move on
+            return self._stop_descent()
         if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
             return Status.RUNNING
         if self._plan:
@@ -417,5 +478,55 @@ class MoveAboveReference(CellSkill):
                 for ax in (robot.x, robot.y, robot.z):
                     self.motion.started(ax)
             return Status.RUNNING
-        return Status.SUCCESS
+        speed = min(self.params["near_speed"], self.contact_speed_limit())
+        self.motion.move_to(self.c.robot.y, self._start_y, speed)
+        self.set_phase(self.Phase.APPROACHING, 10.0 + 20.0 / speed)
+        return Status.RUNNING
 
+    def on_approaching(self) -> Status:
+        """Slowly down the last zone to the start height; at rest, one look confirms the tip is not too low."""
+        too_low = self._tip_too_low()
+        if too_low:
+            return self._stop_descent()
+        if self.c.robot.y.state() is not MotionState.IDLE:
+            return Status.RUNNING
+        if not self._looking:
+            self._looking = True
+            self.want_frame_after()
+            return Status.RUNNING
+        return Status.RUNNING if too_low is None else Status.SUCCESS
+
+    def on_stopping(self) -> Status:
+        """Once at rest, rise (watching) until the tip is seen above the watch row."""
+        if not self.robot_idle():
+            return Status.RUNNING
+        y = self.c.robot.y
+        self._risen_from = y.position()
+        self.motion.move_to(y, y.position() + self.params["max_rise_mm"], self.params["rise_speed"])
+        self.want_frame_after()
+        self.set_phase(self.Phase.RISING, 5.0 + self.params["max_rise_mm"] / self.params["rise_speed"])
+        return Status.RUNNING
+
+    def on_rising(self) -> Status:
+        """Rise until a frame shows the tip above the watch row; fail at the end of the rise."""
+        too_low = self._tip_too_low()
+        y = self.c.robot.y
+        if too_low is False:
+            y.stop()
+            self.set_phase(self.Phase.SETTLING, 2.0)
+            return Status.RUNNING
+        if y.state() is MotionState.IDLE:
+            return self.fail(
+                f"the pin's tip is still seen below strip 1 after rising {self.params['max_rise_mm']:.0f} mm: "
+                f"the pin is much longer than the job's pin_length_max ({self._length_max:g} mm)")
+        return Status.RUNNING
+
+    def on_settling(self) -> Status:
+        """At rest above strip 1 (the pin is longer than the job said: descend_to_strip takes it from here)."""
+        if not self.robot_idle():
+            return Status.RUNNING
+        rose = self.c.robot.y.position() - self._risen_from
+        self.feedback_message = (f"the tip was seen below strip 1: rose {rose:.1f} mm (the pin is longer than "
+                                 f"the job's pin_length_max {self._length_max:g} mm)")
+        self.log.warning("%s: %s", self.name, self.feedback_message)
+        return Status.SUCCESS

@@ -230,7 +230,7 @@ def run_job(
     from pinsert.bt.runner import Runner
     from pinsert.bt.ticklog import TickLog
     from pinsert.hal.cellconfig import open_cell
-    from pinsert.hal.safety import ForceWatchdog
+    from pinsert.hal.safety import ContactGuard, ForceWatchdog
 
     job = load_job(job_path)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
@@ -244,6 +244,7 @@ def run_job(
         ticks = {"n": 0}
         journal, bar, oracle = _journal(cell, out, len(job.wires), progress, ticks)
         watchdog = ForceWatchdog(cell)
+        guard = ContactGuard(cell)
 
         def count(_: Any) -> None:
             ticks["n"] += 1
@@ -255,9 +256,11 @@ def run_job(
         try:
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
-                            pre_tick=[watchdog], post_tick=[count, *(post_tick or [])], max_ticks=max_ticks,
+                            pre_tick=[watchdog, guard], post_tick=[count, *(post_tick or [])], max_ticks=max_ticks,
                             max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
+            if guard.tripped is not None and journal.current is not None:
+                journal.finish_wire(False, guard.tripped, None)  # the wire's reason is the contact itself
             journal.close_open(result.reason)
         finally:
             bar.close()

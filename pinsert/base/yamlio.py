@@ -4,11 +4,20 @@ Every configuration file of pinsert (trees, cells, connectors, jobs) is read her
 safe loader: nothing in a file can import or run code. Mappings and sequences come back as
 :class:`LocDict` and :class:`LocList`, which remember where each key and item stood, so any
 later check can report ``FILE:LINE:COL: message``.
+
+A hostile file is refused with a located :class:`ConfigError`, never a crash or a hang: only
+regular files are read (a device, a FIFO or a folder is refused before a byte is read), at
+most :data:`MAX_FILE_BYTES`; nesting deeper than :data:`MAX_DEPTH` is refused while the file
+is composed (PyYAML composes recursively), and so are anchors and aliases that would make
+the document hold more than :data:`MAX_NODES` nodes once expanded (an "alias bomb": the
+nodes are counted while composing, each alias adding the size of what it repeats).
 """
 
 from __future__ import annotations
 
 import difflib
+import os
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -18,6 +27,17 @@ import yaml
 from pinsert.base.errors import ConfigError, Location
 
 T = TypeVar("T")
+
+MAX_FILE_BYTES = 1 << 20
+"""The largest configuration file read (1 MiB; pinsert's own are under 20 kB)."""
+
+MAX_DEPTH = 100
+"""The deepest nesting of mappings and sequences in a file (pinsert's own files nest under 20)."""
+
+MAX_NODES = 100_000
+"""The most nodes (scalars, mappings, sequences) a document may hold with every alias expanded."""
+
+_MAX_SHOWN = 60
 
 
 class LocDict(dict[str, Any]):
@@ -76,10 +96,64 @@ def _loc(path: str, node: yaml.Node) -> Location:
     return Location(path, mark.line + 1, mark.column + 1)
 
 
+def shown(text: str, limit: int = _MAX_SHOWN) -> str:
+    """``text`` for a message, cut to ``limit`` characters (a message never echoes a whole file)."""
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that builds LocDict/LocList; duplicate keys are errors."""
+    """SafeLoader that builds LocDict/LocList; duplicate keys are errors; depth and size are bounded."""
 
     source = "<string>"
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._expanded = 0
+        self._sizes: dict[int, int] = {}
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        """Compose one node, refusing nesting past :data:`MAX_DEPTH` and expansion past :data:`MAX_NODES`."""
+        if self.check_event(yaml.AliasEvent):
+            mark = self.peek_event().start_mark
+            node = super().compose_node(parent, index)
+            size = self._sizes.get(id(node))
+            if size is None:
+                raise ConfigError(
+                    "an alias inside its own anchor (a structure that holds itself) is not allowed",
+                    Location(self.source, mark.line + 1, mark.column + 1),
+                )
+            self._count(size, mark)
+            return node
+        mark = self.peek_event().start_mark
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise ConfigError(
+                f"nested more than {MAX_DEPTH} levels deep (mappings and lists inside each other)",
+                Location(self.source, mark.line + 1, mark.column + 1),
+            )
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if isinstance(node, yaml.MappingNode):
+            size = 1 + sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
+        elif isinstance(node, yaml.SequenceNode):
+            size = 1 + sum(self._sizes[id(c)] for c in node.value)
+        else:
+            size = 1
+        self._sizes[id(node)] = size
+        self._count(1, mark)
+        return node
+
+    def _count(self, size: int, mark: Any) -> None:
+        self._expanded += size
+        if self._expanded > MAX_NODES:
+            raise ConfigError(
+                f"the document holds more than {MAX_NODES} values once its aliases are expanded "
+                "(anchors and aliases that repeat each other: an alias bomb?)",
+                Location(self.source, mark.line + 1, mark.column + 1),
+            )
 
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LocDict:
@@ -96,7 +170,7 @@ def _construct_mapping(loader: _Loader, node: yaml.MappingNode) -> LocDict:
         if skey in out:
             first = out.key_locs[skey]
             raise ConfigError(
-                f"duplicate key '{skey}' (first at line {first.line})", _loc(loader.source, key_node)
+                f"duplicate key '{shown(skey)}' (first at line {first.line})", _loc(loader.source, key_node)
             )
         out[skey] = loader.construct_object(value_node, deep=True)
         out.key_locs[skey] = _loc(loader.source, key_node)
@@ -130,21 +204,53 @@ def loads(text: str, source: str = "<string>") -> Any:
         context = f" ({exc.context})" if exc.context else ""
         raise ConfigError(f"malformed YAML: {problem}{context}", loc) from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"malformed YAML: {exc}", Location(source)) from None
+        raise ConfigError(f"malformed YAML: {shown(str(exc), 200)}", Location(source)) from None
+    except RecursionError:  # a backstop: compose_node refuses deep nesting first
+        raise ConfigError(f"nested too deeply (more than {MAX_DEPTH} levels)", Location(source)) from None
     finally:
         loader.dispose()
 
 
-def load(path: str | Path) -> Any:
-    """Read and parse a YAML file (see :func:`loads`)."""
+def read_text(path: str | Path, max_bytes: int = MAX_FILE_BYTES) -> str:
+    """The text of a configuration file: a regular file of at most ``max_bytes``, in UTF-8.
+
+    The file is opened without blocking (a FIFO never hangs the open) and checked to be a
+    regular file before anything is read, so ``/dev/zero`` or a folder is refused at once.
+
+    Raises:
+        ConfigError: no such file, not a regular file, too large, unreadable, or not UTF-8.
+    """
     p = Path(path)
+    where = Location(str(p))
     try:
-        text = p.read_text(encoding="utf-8")
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
     except FileNotFoundError:
-        raise ConfigError(f"no such file: {p}", Location(str(p))) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read {p}: {exc}", Location(str(p))) from None
-    return loads(text, str(p))
+        raise ConfigError(f"no such file: {p}", where) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot read {p}: {exc.strerror or exc}", where) from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            what = "a folder" if stat.S_ISDIR(mode) else "a device, FIFO or socket"
+            raise ConfigError(f"not a regular file ({what}): only files are read", where)
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise ConfigError(f"cannot read {p}: {exc.strerror or exc}", where) from None
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:
+        raise ConfigError(f"larger than {max_bytes} bytes: not a configuration file?", where)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ConfigError(f"not UTF-8 text (byte {exc.start + 1})", Location(str(p), line)) from None
+
+
+def load(path: str | Path) -> Any:
+    """Read and parse a YAML file (see :func:`read_text` and :func:`loads`)."""
+    return loads(read_text(path), str(path))
 
 
 def load_mapping(path: str | Path) -> LocDict:

@@ -28,14 +28,22 @@ def _validate_job(path: Path) -> list[ConfigError]:
     return validate(job.tree, inputs=job.tree_inputs())
 
 
-def run(args: argparse.Namespace) -> int:
-    """Check every file; print every problem; exit status 2 if any."""
+def check(path: Path) -> list[ConfigError]:
+    """Every problem of one tree or job file (empty when fine); a file that cannot be read is one."""
     from pinsert.bt.loader import validate
 
+    try:
+        job = path.exists() and is_job(path)
+    except ConfigError as exc:
+        return list(exc.errors)
+    return _validate_job(path) if job else validate(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check every file, each whatever the others hold; print every problem; exit status 2 if any."""
     bad = 0
     for f in args.files:
-        path = Path(f)
-        errors = _validate_job(path) if path.exists() and is_job(path) else validate(f)
+        errors = check(Path(f))
         if errors:
             bad += 1
             for e in errors:

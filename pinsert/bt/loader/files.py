@@ -1,4 +1,14 @@
-"""Reading tree files: the top-level keys, includes, subtrees with their declared ports, tree inputs."""
+"""Reading tree files: the top-level keys, includes, subtrees with their declared ports, tree inputs.
+
+Includes are confined: an ``include`` is a relative path, looked up beside the including
+file and then in the ``trees/`` folder of each root of the search path
+(:func:`pinsert.base.resources.search_path`: the project, ``PINSERT_PATH``, pinsert's own
+library); what it names, symbolic links resolved, must lie inside the main tree's folder or
+one of those ``trees/`` folders. Only regular files of bounded size are read
+(:func:`pinsert.base.yamlio.read_text`), includes nest at most :data:`MAX_INCLUDE_DEPTH`
+deep, and a file that is not a tree file (no ``pinsert_tree:`` at its top) is reported as
+such, never echoed key by key.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +16,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from pinsert.base import yamlio
+from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, Location
 from pinsert.base.registry import RegistryError
 from pinsert.base.yamlio import LocDict, LocList, did_you_mean, kind
@@ -23,13 +33,30 @@ from pinsert.bt.loader.model import (
 )
 from pinsert.bt.loader.porttypes import PORT_TYPES, Unknown, check_value, lookup_type, type_name, type_names
 
+MAX_INCLUDE_DEPTH = 16
+"""How deep includes may nest (a file including a file including ...)."""
+
+
+def include_roots(main: Path) -> list[Path]:
+    """The folders an include may lead into: the main tree's folder, and ``trees/`` of each search-path root."""
+    roots = [main.resolve().parent]
+    for root in resources.search_path():
+        folder = (root / resources.KINDS["tree"]).resolve()
+        if folder not in roots and folder.is_dir():
+            roots.append(folder)
+    return roots
+
 
 class FileReader(Context):
     """Reads a tree file and the files it includes into subtree definitions and tree inputs."""
 
+    roots: list[Path]
+
     def read_file(self, path: Path, stack: tuple[Path, ...], included_at: Location | None) -> LocDict | None:
         """Read ``path`` and, first, the files it includes; None when unreadable or already read."""
         resolved = path.resolve()
+        if included_at is None:
+            self.roots = include_roots(path)
         if resolved in stack:
             chain = " -> ".join(p.name for p in (*stack[stack.index(resolved) :], resolved))
             assert included_at is not None
@@ -46,28 +73,8 @@ class FileReader(Context):
                 self.errors.extend(exc.errors)
             return None
         self.files[resolved] = d
-        main = included_at is None
-        allowed = TOP_KEYS if main else INCLUDED_KEYS
-        for key in d:
-            if key not in allowed:
-                hint = did_you_mean(key, allowed)
-                extra = "" if main or key not in TOP_KEYS else " (an included file holds subtrees only)"
-                self.error(
-                    f"unknown key '{key}' at the top of a tree file{hint}{extra}; expected: {', '.join(allowed)}",
-                    d.where(key, value=False),
-                )
-        if "pinsert_tree" not in d:
-            self.error(
-                f"missing 'pinsert_tree: {FORMAT_VERSION}' (the tree format version) at the top of the file",
-                Location(str(path), 1, 1),
-            )
-        else:
-            version = d["pinsert_tree"]
-            if not isinstance(version, int) or isinstance(version, bool) or version != FORMAT_VERSION:
-                self.error(
-                    f"unsupported tree format version {version!r}; this pinsert reads pinsert_tree: {FORMAT_VERSION}",
-                    d.where("pinsert_tree"),
-                )
+        if not self.check_top(d, path, included_at):
+            return None
         includes = d.get("include") or []
         if includes == []:
             where = []
@@ -83,7 +90,12 @@ class FileReader(Context):
             if not isinstance(inc, str):
                 self.error(f"an include must be a file name, got {kind(inc)}", loc)
                 continue
-            self.read_file(Path(os.path.normpath(path.parent / inc)), (*stack, resolved), loc)
+            if len(stack) >= MAX_INCLUDE_DEPTH:
+                self.error(f"includes nest more than {MAX_INCLUDE_DEPTH} files deep", loc)
+                break
+            target = self.resolve_include(inc, path, loc)
+            if target is not None:
+                self.read_file(target, (*stack, resolved), loc)
         subs = d.get("subtrees") or empty_map(d.where())
         if not isinstance(subs, LocDict):
             self.error(f"'subtrees' must be a mapping of name -> subtree, got {kind(subs)}", d.where("subtrees"))
@@ -91,6 +103,74 @@ class FileReader(Context):
         for name, body in subs.items():
             self.read_subtree(name, body, subs)
         return d
+
+    def check_top(self, d: LocDict, path: Path, included_at: Location | None) -> bool:
+        """Check the version and the top-level keys; False for an included file that is not a tree file."""
+        main = included_at is None
+        if "pinsert_tree" not in d:
+            if included_at is not None:
+                self.error(
+                    f"included file {path} is not a pinsert tree file (no 'pinsert_tree: {FORMAT_VERSION}' at its top)",
+                    included_at,
+                )
+                return False
+            self.error(
+                f"missing 'pinsert_tree: {FORMAT_VERSION}' (the tree format version) at the top of the file",
+                Location(str(path), 1, 1),
+            )
+            return True  # a tree without its version line: its keys are not echoed, its tree is still checked
+        version = d["pinsert_tree"]
+        if not isinstance(version, int) or isinstance(version, bool) or version != FORMAT_VERSION:
+            shown = yamlio.shown(repr(version)) if isinstance(version, int | float | str) else kind(version)
+            self.error(
+                f"unsupported tree format version {shown}; this pinsert reads pinsert_tree: {FORMAT_VERSION}",
+                d.where("pinsert_tree"),
+            )
+        allowed = TOP_KEYS if main else INCLUDED_KEYS
+        for key in d:
+            if key not in allowed:
+                hint = did_you_mean(key, allowed)
+                extra = "" if main or key not in TOP_KEYS else " (an included file holds subtrees only)"
+                self.error(
+                    f"unknown key '{yamlio.shown(key)}' at the top of a tree file{hint}{extra}; "
+                    f"expected: {', '.join(allowed)}",
+                    d.where(key, value=False),
+                )
+        return True
+
+    def resolve_include(self, name: str, including: Path, loc: Location) -> Path | None:
+        """The file ``include: [name]`` of ``including`` names, confined to :attr:`roots`; None after an error."""
+        if not name.strip() or "\0" in name:
+            self.error("an include must be a file name, got an empty or malformed one", loc)
+            return None
+        if os.path.isabs(name):
+            self.error(
+                f"an include is a path relative to the including file (or a tree on the search path), "
+                f"not an absolute path: '{yamlio.shown(name)}'",
+                loc,
+            )
+            return None
+        beside = Path(os.path.normpath(including.parent / name))
+        outside: Path | None = None
+        for candidate in (beside, *(root / name for root in self.roots[1:])):
+            try:
+                real = candidate.resolve()
+                exists = real.exists()
+            except (OSError, RuntimeError, ValueError):
+                continue
+            if not exists:
+                continue
+            if any(real.is_relative_to(root) for root in self.roots):
+                return candidate if candidate is beside else real
+            outside = outside or real
+        if outside is not None:
+            self.error(
+                f"include '{yamlio.shown(name)}' leads outside the tree's folder and the search path's trees "
+                f"({', '.join(str(r) for r in self.roots)}): refused",
+                loc,
+            )
+            return None
+        return beside  # not found: read_file reports it
 
     def read_subtree(self, name: str, body: Any, subs: LocDict) -> None:
         """Check and record the subtree ``name`` (its ports, its root left to build)."""

@@ -398,3 +398,8 @@ class SimStations(_SimDevice, Stations):
     def pin_ready(self) -> bool:
         """Whether a pin waits at the feeder."""
         return self._w().pin_waiting is not None
+
+    def pin_types(self) -> dict[str, tuple[float, float]]:
+        """The feeder's pin types and each one's protrusion range, mm (configuration, not truth)."""
+        return {name: (float(pt.protrusion[0]), float(pt.protrusion[1]))
+                for name, pt in self._world.params.pin_types.items()}

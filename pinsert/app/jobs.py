@@ -23,7 +23,7 @@ import logging
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +58,8 @@ class Job:
     pin_type: str
     protrusion_mm: tuple[float, float]
     wires: tuple[Wire, ...]
+    where: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    """Locations in the job file of ``pin_type`` and ``protrusion_mm`` (for the checks against the cell)."""
 
     def tree_inputs(self) -> dict[str, Any]:
         """The values the harness tree receives as its inputs."""
@@ -145,11 +147,75 @@ def load_job(path: str | Path) -> Job:
             raise ConfigError(f"hole {item.hole} is used by two wires", item.where("hole"))
         seen.add(item.hole)
         wires.append(Wire(item.wire if item.wire is not None else f"W{i + 1}", item.hole))
+    check_layout(layout, v.wires, d.where("connector"))
     if v.order == "back_to_front":
         # A wire hides what stands behind it in the camera's view: insert the holes farthest
         # from the camera first, so that no wire stands in front of a hole still to be done.
         wires.sort(key=lambda w: -layout.hole(w.hole).v)
-    return Job(v.job, p, connector, tree, v.pin.type, v.pin.protrusion_mm, tuple(wires))
+    where = {"pin_type": v.pin.where("type"), "protrusion_mm": v.pin.where("protrusion_mm")}
+    return Job(v.job, p, connector, tree, v.pin.type, v.pin.protrusion_mm, tuple(wires), where)
+
+
+def check_layout(layout: Any, wires: Any, connector_at: Any) -> None:
+    """The job's holes lie on the face, clear of every other hole and of the registration mark.
+
+    A hole's outline is its diameter plus its lead-in chamfer on each side. Errors point at the
+    job's wire (a hole off the face or overlapping another) or its ``connector:`` line (the mark
+    on a hole: the numbering could not be proven).
+
+    Raises:
+        ConfigError: at FILE:LINE:COL of the job.
+    """
+    r = layout.hole_diameter / 2.0 + layout.chamfer
+    by_number = {h.number: h for h in layout.holes}
+    mu, mv = layout.mark
+    hu, hv = layout.mark_size[0] / 2.0, layout.mark_size[1] / 2.0
+    for h in layout.holes:
+        # nearest point of the mark's rectangle to the hole's centre
+        du = max(abs(h.u - mu) - hu, 0.0)
+        dv = max(abs(h.v - mv) - hv, 0.0)
+        if math.hypot(du, dv) < r:
+            raise ConfigError(f"connector {layout.name}: its registration mark at ({mu:g}, {mv:g}) mm sits on hole "
+                              f"{h.number}: the holes' numbering cannot be proven", connector_at)
+    for item in wires:
+        h = by_number[item.hole]
+        if layout.shape == "circle":
+            off = math.hypot(h.u, h.v) + r > layout.size[0] / 2.0 + 1e-9
+        else:
+            off = abs(h.u) + r > layout.size[0] / 2.0 + 1e-9 or abs(h.v) + r > layout.size[1] / 2.0 + 1e-9
+        if off:
+            raise ConfigError(f"hole {h.number} of connector {layout.name} at ({h.u:g}, {h.v:g}) mm does not lie on "
+                              f"its face ({layout.shape} {layout.size[0]:g} mm)", item.where("hole"))
+        for other in layout.holes:
+            gap = math.hypot(other.u - h.u, other.v - h.v)
+            if other.number != h.number and gap < 2.0 * r:
+                raise ConfigError(f"hole {h.number} of connector {layout.name} overlaps hole {other.number} "
+                                  f"({gap:.2f} mm apart, each {2 * r:.2f} mm across with its chamfer)",
+                                  item.where("hole"))
+
+
+def check_job_against_cell(job: Job, cell: Any) -> None:
+    """The job's pin type exists at the cell's feeder, and its length range fits the feeder's.
+
+    The feeder's types come from ``cell.stations.pin_types()`` (name -> (min, max) protrusion,
+    mm) when the stations say; a cell whose stations do not is not checked here.
+
+    Raises:
+        ConfigError: at the job's ``pin:`` entries.
+    """
+    types_of = getattr(cell.stations, "pin_types", None)
+    if types_of is None:
+        return
+    types = types_of()
+    if job.pin_type not in types:
+        raise ConfigError(f"pin type '{job.pin_type}' is not at the cell's feeder (it has: "
+                          f"{', '.join(sorted(types))})", job.where.get("pin_type"))
+    lo, hi = (float(x) for x in types[job.pin_type])
+    jlo, jhi = job.protrusion_mm
+    if jlo > lo or jhi < hi:
+        raise ConfigError(f"'protrusion_mm' [{jlo:g}, {jhi:g}] mm does not contain the feeder's range for "
+                          f"{job.pin_type} [{lo:g}, {hi:g}] mm: a pin outside the job's range would be driven "
+                          f"where the procedure has not looked", job.where.get("protrusion_mm"))
 
 
 class _Progress:
@@ -241,6 +307,7 @@ def run_job(
     tree = load_tree(job.tree, inputs=job.tree_inputs())
     wall0 = time.perf_counter()
     with open_cell(cell_file, seed=seed, overrides=overrides) as cell:
+        check_job_against_cell(job, cell)  # before anything moves
         ticks = {"n": 0}
         journal, bar, oracle = _journal(cell, out, len(job.wires), progress, ticks)
         watchdog = ForceWatchdog(cell)
@@ -305,6 +372,7 @@ class _WireTruth:
             entry.truth["lateral_error_mm"] = pins[-1].entry_error
             entry.truth["seated"] = pins[-1].seated
             entry.truth["depth_mm"] = pins[-1].depth
+            entry.truth["entered_hole"] = pins[-1].hole  # the hole the pin is truly in (the world's numbering)
         else:
             entry.truth["lateral_error_mm"] = None  # no pin went in: no lateral error at insertion
 
@@ -338,16 +406,22 @@ def _results(
     for w in job.wires:
         e = by_hole.get(w.hole)
         if e is None:
-            wires.append({"wire": w.name, "hole": w.hole, "inserted": False,
+            wires.append({"wire": w.name, "hole": w.hole, "entered_hole": None, "outcome": "not_attempted",
+                          "inserted": False,
                           "reason": f"not attempted (run ended: {reason or status})",
                           "lateral_error_mm": None, "peak_force_n": 0.0, "cycle_time_s": 0.0, "ticks": 0})
             continue
         lat = e.truth.get("lateral_error_mm")
+        entered = e.truth.get("entered_hole")
+        outcome = _wire_outcome(bool(e.inserted), w.hole, entered, e.reason)
         wires.append({
             "wire": w.name,
             "hole": w.hole,
-            "inserted": bool(e.inserted),
-            "reason": e.reason if not e.inserted else None,
+            "entered_hole": entered,  # from the simulator's truth; None without it or when no pin went in
+            "outcome": outcome,
+            "inserted": outcome == "inserted",
+            "reason": (f"wrong_hole: the pin entered hole {entered}, not hole {w.hole}" if outcome == "wrong_hole"
+                       else e.reason if not e.inserted else None),
             "lateral_error_mm": None if lat is None or not math.isfinite(lat) else float(lat),
             "peak_force_n": float(e.truth.get("peak_force_n", e.peak_force_n)),
             "cycle_time_s": float((e.finished_at or cell_time) - e.started_at),
@@ -360,6 +434,7 @@ def _results(
         "wires": wires,
         "summary": {
             "inserted": sum(1 for w in wires if w["inserted"]),
+            "wrong_hole": sum(1 for w in wires if w["outcome"] == "wrong_hole"),
             "total": len(wires),
             "wall_time_s": wall,
             "cell_time_s": cell_time,
@@ -367,6 +442,20 @@ def _results(
             "reason": reason,
         },
     }
+
+
+def _wire_outcome(inserted: bool, hole: int, entered: int | None, reason: str | None) -> str:
+    """A wire's outcome: ``inserted``, ``wrong_hole``, ``unexpected_contact`` or ``skipped``.
+
+    ``wrong_hole``: the pin is in any hole but its own (a miswire), whatever the cell believed.
+    """
+    if entered is not None and entered != hole:
+        return "wrong_hole"
+    if inserted:
+        return "inserted"
+    if reason and reason.startswith("unexpected contact"):
+        return "unexpected_contact"
+    return "skipped"
 
 
 def format_table(results: dict[str, Any]) -> Any:
@@ -379,7 +468,8 @@ def format_table(results: dict[str, Any]) -> Any:
         t.add_column(col, justify=just)  # type: ignore[arg-type]
     for w in results["wires"]:
         lat = "-" if w["lateral_error_mm"] is None else f"{w['lateral_error_mm']:.3f}"
-        res = "inserted" if w["inserted"] else f"skipped: {w['reason']}"
+        res = ("inserted" if w["inserted"] else f"WRONG HOLE {w['entered_hole']}" if w["outcome"] == "wrong_hole"
+               else f"skipped: {w['reason']}")
         t.add_row(w["wire"], str(w["hole"]), res, lat, f"{w['peak_force_n']:.2f}", f"{w['cycle_time_s']:.2f}",
                   str(w["ticks"]))
     s = results["summary"]

@@ -105,7 +105,9 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
         raise ConfigError(f"trials need a simulated cell (no ground truth from {spec.cell})")
     peak = float(summ.get("true_peak_force_n", wire["peak_force_n"]))
     lat = wire["lateral_error_mm"]
-    if not wire["inserted"]:
+    if wire.get("outcome") == "wrong_hole":
+        outcome, cause = "wrong_hole", str(wire["reason"])
+    elif not wire["inserted"]:
         outcome, cause = "failed", str(wire["reason"] or summ.get("reason") or "unknown")
     elif lat is None:
         outcome, cause = "failed", "reported inserted, but no pin went in (truth)"
@@ -113,6 +115,7 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
         outcome, cause = "failed", f"force limit exceeded ({peak:.2f} N > {FORCE_LIMIT_N:g} N)"
     else:
         outcome, cause = "inserted", ""
-    row.update(outcome=outcome, cause=cause, lateral_error_mm=lat, peak_force_n=peak,
+    row.update(outcome=outcome, cause=cause, entered_hole=wire.get("entered_hole"), lateral_error_mm=lat,
+               peak_force_n=peak,
                cycle_time_s=wire["cycle_time_s"], cell_time_s=summ["cell_time_s"], wall_time_s=wall)
     return row

@@ -71,7 +71,7 @@ HOLES = tuple(range(1, 14))
 """The holes of the brief's connector (``circular13``): each trial picks one at random."""
 
 CSV_COLUMNS = [
-    "index", "seed", "hole", *VARIATIONS, "outcome", "cause", "lateral_error_mm", "peak_force_n",
+    "index", "seed", "hole", *VARIATIONS, "outcome", "cause", "entered_hole", "lateral_error_mm", "peak_force_n",
     "cycle_time_s", "cell_time_s", "wall_time_s", "rerun_differs",
 ]
 """The columns of ``trials.csv`` (a variation not varied is left empty)."""

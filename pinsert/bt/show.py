@@ -7,6 +7,7 @@ symbols for composites and statuses, from the structure and statuses the tick lo
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 from py_trees import display
@@ -124,6 +125,21 @@ def deepest(data: TickLogData, state: TickState, status: str) -> dict[str, Any] 
     return max(pool, key=lambda n: (depth[n["id"]], n["id"]))
 
 
+def _wires_entered(results: Path) -> list[str]:
+    """One line a wire from the job's ``results.json`` beside the tick log: target, hole entered, outcome."""
+    try:
+        wires = json.loads(results.read_text())["wires"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    out = []
+    for w in wires:
+        entered = w.get("entered_hole")
+        seen = "-" if entered is None else str(entered)
+        out.append(f"  wire {w.get('wire')}: hole {w.get('hole')}, entered {seen}: "
+                   f"{w.get('outcome', 'inserted' if w.get('inserted') else 'skipped')}")
+    return ["wires (target, hole entered from the simulator's truth, outcome):", *out] if out else []
+
+
 def summary(data: TickLogData) -> str:
     """Ticks, outcome, and where the run failed (the deepest failing node and its feedback)."""
     h = data.header
@@ -143,6 +159,7 @@ def summary(data: TickLogData) -> str:
         lines.append("outcome: unknown (the log has no end record: the run was killed?)")
     else:
         lines.append(f"outcome: {end.get('status')} ({end.get('reason')})")
+    lines.extend(_wires_entered(Path(data.path).with_name("results.json")))
     state = data.state_at(int(last["tick"]))
     status = end.get("status") if end else None
     where = None

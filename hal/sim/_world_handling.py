@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from typing import Any
@@ -119,6 +120,15 @@ class WorldHandling(WorldContact):
         """Start placing a connector in the fixture (LOADING, then LOADED after ``load_time``)."""
         self.sync()
         layout = self.layout(connector)
+        for f in self.faults:
+            if f.kind == "connector_swap" and f.active(self.t):
+                other = f.params["connector"]
+                layout = _mirrored(layout) if other == "mirror" else self.layout(other)
+                log.debug("connector_swap fault: %s placed instead of %s", layout.name, connector)
+        offset = [0.0, 0.0]
+        for f in self.faults:
+            if f.kind == "fixture_offset" and f.active(self.t):
+                offset = [offset[0] + f.params["dx"], offset[1] + f.params["dz"]]
         if any(f.kind == "connector_missing" and f.active(self.t) for f in self.faults):
             log.debug("connector_missing fault: load_connector(%s) does nothing", connector)
             return
@@ -132,9 +142,9 @@ class WorldHandling(WorldContact):
             rng = self.rng
             centre = np.array(
                 [
-                    nominal.x + rng.uniform(-fx.position_error, fx.position_error),
+                    nominal.x + rng.uniform(-fx.position_error, fx.position_error) + offset[0],
                     nominal.y + rng.uniform(-fx.height_error, fx.height_error),
-                    nominal.z + rng.uniform(-fx.position_error, fx.position_error),
+                    nominal.z + rng.uniform(-fx.position_error, fx.position_error) + offset[1],
                 ]
             )
             rot = float(rng.uniform(-fx.rotation_error, fx.rotation_error))
@@ -160,3 +170,14 @@ class WorldHandling(WorldContact):
             self.pin_waiting = pin_type
 
         self.schedule(self.t + self.params.feed_time, done)
+
+
+def _mirrored(layout: ConnectorLayout) -> ConnectorLayout:
+    """The layout mirrored left to right (``u -> -u``): the same numbers on the mirror-image holes."""
+    return dataclasses.replace(
+        layout,
+        name=f"{layout.name} (mirrored)",
+        holes=tuple(dataclasses.replace(h, u=-h.u) for h in layout.holes),
+        mark=(-layout.mark[0], layout.mark[1]),
+        reference_touch=(-layout.reference_touch[0], layout.reference_touch[1]),
+    )

@@ -5,8 +5,8 @@ grasp faults ``on_force``: the true axial force in N that sets it off) and param
 
 Kinds: ``dropped_frames``, ``black_frames``, ``light_failure``, ``force_stuck``,
 ``force_noisy``, ``force_silent``, ``axis_stall``, ``pin_slip``, ``pin_drop``,
-``connector_missing``; each one's parameters, defaults and bounds are declared once in
-:data:`FAULT` and listed in ``docs/formats.md`` (generated from it).
+``connector_missing``, ``connector_swap``, ``fixture_offset``; each one's parameters,
+defaults and bounds are declared once in :data:`FAULT` and listed in ``docs/formats.md`` (generated from it).
 
 Example::
 
@@ -74,6 +74,16 @@ FAULT = Tagged(
         ),
         "pin_drop": _fault("the gripped pin falls", on_force=_ON_FORCE),
         "connector_missing": _fault("load_connector does nothing: the fixture stays EMPTY"),
+        "connector_swap": _fault(
+            "load_connector places another connector than the one asked for",
+            connector=String(REQUIRED, doc="a connector type or layout file, or 'mirror': the asked layout mirrored "
+                                           "left to right (u -> -u)"),
+        ),
+        "fixture_offset": _fault(
+            "the connector is placed this far from where the fixture's pose says (on top of its uncertainty)",
+            dx=Number(0.0, min=-50.0, max=50.0, unit="mm", doc="added to the face centre's xw"),
+            dz=Number(0.0, min=-50.0, max=50.0, unit="mm", doc="added to the face centre's zw"),
+        ),
     },
     what="fault kind",
     title="a {kind} fault",

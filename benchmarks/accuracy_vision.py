@@ -83,10 +83,14 @@ def backlit_scene(s: Setup, frame: int) -> Scene:
     )
 
 
-def truth_holes(cam: CameraModel, con: ConnectorState) -> dict[int, np.ndarray]:
-    """Exact image of every hole centre."""
+def truth_holes(cam: CameraModel, con: ConnectorState, *, lit: bool = False) -> dict[int, np.ndarray]:
+    """Exact image of every hole's face-plane centre; with ``lit``, moved down by the lit opening's
+    offset (``vision.opening_offset_px`` with the exact camera's teach gains): where the hole's
+    light is seen, the truth of the centroid itself."""
     lay = con.layout
     px = cam.project(con.to_world([[h.u, h.v] for h in lay.holes]))
+    if lit:
+        px[:, 1] += vision.opening_offset_px(lay, *teach_gains(cam, con))
     return {h.number: px[i] for i, h in enumerate(lay.holes)}
 
 
@@ -134,7 +138,7 @@ def run_backlit(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n: int
         t0 = time.perf_counter()
         a = vision.analyse_backlit(img, layout, prior=h_prior)
         times.append(time.perf_counter() - t0)
-        truth = truth_holes(cam, s.connector)
+        truth = truth_holes(cam, s.connector, lit=True)
         if not a.ok:
             failures.append(a.reason)
             continue

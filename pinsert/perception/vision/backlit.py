@@ -130,8 +130,8 @@ def _blob_centroid(
     return _Blob(cx, cy, area, peak, dark_edge)
 
 
-_TOP_PIXELS = 40
-"""The holes' level in the top-hat is at least that of this many of its brightest pixels."""
+_FAINT = 0.15
+"""A blob whose peak is below this fraction of the blobs' median peak is not a hole."""
 
 
 @dataclass(frozen=True)
@@ -233,10 +233,6 @@ def _bright_blobs(img: Image, face: _Face) -> list[_Blob]:
     sigma = _noise_sigma(img.astype(np.int16))
     th_vals = np.asarray(tophat[inside], dtype=np.uint8)  # a top-hat of 8-bit data is 8-bit
     top = _percentile_u8(th_vals, (99.5,))[0] if th_vals.size else 0.0
-    if th_vals.size > _TOP_PIXELS:
-        # a large region (the side, wires) and small lit openings: 0.5 % of it is more than the
-        # holes' pixels, so the level of the brightest few dozen pixels is the holes' instead
-        top = max(top, float(np.partition(th_vals, th_vals.size - _TOP_PIXELS)[th_vals.size - _TOP_PIXELS]))
     hole_thr = max(0.3 * top, 6.0 * sigma, 3.0)
     bright = ((tophat > hole_thr) & inside).astype(np.uint8)
     n, _, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=8)
@@ -248,6 +244,11 @@ def _bright_blobs(img: Image, face: _Face) -> list[_Blob]:
         b = _blob_centroid(img, x0, y0, bw, bh, sigma)
         if b is not None:
             blobs.append(b)
+    if len(blobs) >= 3:
+        # Far fainter than the typical blob: not a hole but the face's lit rim or a reflection
+        # (a large dark region with small lit openings puts the threshold near the noise).
+        floor = _FAINT * _median([b.peak for b in blobs])
+        blobs = [b for b in blobs if b.peak >= floor]
     return blobs
 
 
@@ -455,24 +456,35 @@ def analyse_backlit(
     if isinstance(result, str):
         return HoleAnalysis(False, result, window=face.window)
     analysis = _analysis(result, cand.hp, numbering.lay_uv, layout, (off_x, off_y))
-    why = _unproven(analysis, min_holes, max_residual_px) or _unexplained(cand, result, numbering.lay_uv)
+    why = _unproven(analysis, min_holes, max_residual_px) or _unexplained(cand, result, numbering.lay_uv, layout)
     if why:
         return HoleAnalysis(False, f"numbering not proven: {why}", window=analysis.window, mark=analysis.mark,
                             residual_px=analysis.residual_px, rotation_deg=analysis.rotation_deg)
     return analysis
 
 
-def _unexplained(cand: _Candidates, result: _Match, lay_uv: FloatArray) -> str:
-    """Why the fit does not explain the blobs: clean, hole-sized blobs far from every hole it predicts.
+def _unexplained(cand: _Candidates, result: _Match, lay_uv: FloatArray, layout: ConnectorLayout) -> str:
+    """Why the fit does not explain the blobs: clean, hole-sized blobs on the face far from every hole it predicts.
 
     A wrong numbering of a few blobs can fit them well; the holes it leaves over show it. (A
-    hole behind a wire is dark, or a fragment next to its predicted image: both explained.)
+    hole behind a wire is dark, or a fragment next to its predicted image: both explained.
+    Blobs the fit puts off the face, or within a hole's width of its rim, are not holes:
+    the rim's lit edge, the panel seen past a wire.)
     """
     hmat, matched = result[0], result[1]
     pred = apply_homography(hmat, lay_uv)
     used = set(matched.values())
     far = [j for j in cand.clean if j not in used
            and float(np.hypot(*(pred - cand.hp[j]).T).min()) > cand.tol]
+    if far:
+        uv = apply_homography(np.linalg.inv(hmat), cand.hp[far])
+        margin = layout.hole_diameter
+        if layout.shape == "circle":
+            on_face = np.hypot(uv[:, 0], uv[:, 1]) < layout.size[0] / 2.0 - margin
+        else:
+            half_u, half_v = layout.size[0] / 2.0 - margin, layout.size[1] / 2.0 - margin
+            on_face = (np.abs(uv[:, 0]) < half_u) & (np.abs(uv[:, 1]) < half_v)
+        far = [j for j, inside in zip(far, on_face, strict=True) if inside]
     if len(far) > max(1, len(matched) // 4):
         return f"{len(far)} hole-like blobs lie away from every hole the fit of {len(matched)} predicts"
     return ""

@@ -152,7 +152,7 @@ def summary(data: TickLogData) -> str:
         if h.get(key) not in (None, "", {}):
             lines.append(f"{key}: {h[key]}")
     last = data.records[-1] if data.records else {"tick": 0, "t": h.get("t0", 0.0)}
-    hz = f" at {h['tick_hz']:g} Hz" if h.get("tick_hz") else ""
+    hz = f" at {float(h['tick_hz']):g} Hz" if h.get("tick_hz") else ""
     lines.append(f"ticks: {data.ticks}, clock time {float(last['t']) - float(h.get('t0', 0.0)):.4f} s{hz}")
     end = data.end
     if end is None:

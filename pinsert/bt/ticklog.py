@@ -25,9 +25,13 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import enum
+import itertools
 import json
 import logging
 import math
+import os
+import reprlib
+import stat
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
@@ -53,58 +57,106 @@ _MAX_ITEMS = 16
 _MAX_TEXT = 200
 
 
+_MAX_INT_BITS = 64
+_MAX_BYTES_SHOWN = 48
+_MAX_MESSAGE = 2000
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxlong, _REPR.maxother = 2, _MAX_TEXT, 60, _MAX_TEXT
+_REPR.maxtuple = _REPR.maxlist = _REPR.maxarray = _REPR.maxdict = _REPR.maxset = _REPR.maxfrozenset = 8
+_REPR.maxdeque = 8
+NON_FINITE = ("nan", "inf", "-inf")
+"""How the writer spells a float that JSON cannot hold (the reader takes them back for ``t``)."""
+
+
 def summarise(value: Any, depth: int = 0) -> Any:
-    """A JSON-able, bounded rendering of a blackboard value.
+    """A JSON-able, bounded rendering of a blackboard value (strict JSON: no NaN, no infinity).
 
     numpy arrays become ``{"array": [shape], "dtype", "min", "max"}`` (small ones are kept
-    whole), long sequences and mappings are cut after 16 items, dataclasses become mappings,
-    enums their value, anything else its ``repr`` cut to 200 characters.
+    whole), long sequences and mappings are cut after 16 items and nesting after 3 levels,
+    dataclasses become mappings, enums their value, NaN and the infinities the strings of
+    :data:`NON_FINITE`, integers past 64 bits and bytes a short text, anything else a bounded
+    ``repr`` (:mod:`reprlib`) cut to 200 characters. The cost is bounded whatever the value:
+    a value built from aliases of aliases is never expanded.
     """
-    if value is None or isinstance(value, bool | int | str):
-        return value if not isinstance(value, str) or len(value) <= _MAX_TEXT else value[:_MAX_TEXT] + "..."
+    if value is None or isinstance(value, bool):
+        return value
+    if isinstance(value, int):
+        return value if value.bit_length() <= _MAX_INT_BITS else _big_int(value)
+    if isinstance(value, str):
+        return value if len(value) <= _MAX_TEXT else value[:_MAX_TEXT] + "..."
     if isinstance(value, float):
         return value if math.isfinite(value) else str(value)
+    if isinstance(value, bytes | bytearray | memoryview):
+        raw = bytes(value[:_MAX_BYTES_SHOWN])
+        more = len(value) - len(raw) if not isinstance(value, memoryview) else value.nbytes - len(raw)
+        return repr(raw) + (f"... {more} more bytes" if more > 0 else "")
     if isinstance(value, enum.Enum):
-        return summarise(value.value, depth)
+        return summarise(value.value, depth + 1) if depth < 3 else _text(value.value)
     shape = getattr(value, "shape", None)
     if shape is not None and hasattr(value, "dtype"):
-        size = int(getattr(value, "size", 0))
-        if size <= _MAX_ITEMS and depth < 3:
-            return summarise(value.tolist(), depth + 1)
-        out: dict[str, Any] = {"array": list(shape), "dtype": str(value.dtype)}
-        if size:
-            try:
-                out["min"] = summarise(value.min().item())
-                out["max"] = summarise(value.max().item())
-            except (TypeError, ValueError):
-                pass
-        return out
+        return _array(value, depth)
     if depth >= 3:
         return _text(value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
-        return {
-            "type": type(value).__name__,
-            **{k: summarise(v, depth + 1) for k, v in list(fields.items())[:_MAX_ITEMS]},
-        }
+        fields = [f.name for f in dataclasses.fields(value)][:_MAX_ITEMS]
+        return {"type": type(value).__name__, **{k: summarise(getattr(value, k, None), depth + 1) for k in fields}}
     if isinstance(value, Mapping):
-        items = list(value.items())
-        out = {str(k): summarise(v, depth + 1) for k, v in items[:_MAX_ITEMS]}
-        if len(items) > _MAX_ITEMS:
-            out["..."] = f"{len(items) - _MAX_ITEMS} more"
+        out: dict[str, Any] = {}
+        for k, v in itertools.islice(value.items(), _MAX_ITEMS):
+            out[k if isinstance(k, str) and len(k) <= _MAX_TEXT else _text(k)] = summarise(v, depth + 1)
+        if len(value) > _MAX_ITEMS:
+            out["..."] = f"{len(value) - _MAX_ITEMS} more"
         return out
     if isinstance(value, list | tuple | set | frozenset):
-        seq = list(value)
-        rendered = [summarise(v, depth + 1) for v in seq[:_MAX_ITEMS]]
-        if len(seq) > _MAX_ITEMS:
-            rendered.append(f"... {len(seq) - _MAX_ITEMS} more")
+        rendered = [summarise(v, depth + 1) for v in itertools.islice(value, _MAX_ITEMS)]
+        if len(value) > _MAX_ITEMS:
+            rendered.append(f"... {len(value) - _MAX_ITEMS} more")
         return rendered
     return _text(value)
 
 
+def _array(value: Any, depth: int) -> Any:
+    size = int(getattr(value, "size", 0))
+    if size <= _MAX_ITEMS and depth < 3:
+        return summarise(value.tolist(), depth + 1)
+    out: dict[str, Any] = {"array": [summarise(n) for n in value.shape], "dtype": str(value.dtype)[:_MAX_TEXT]}
+    if size:
+        try:
+            out["min"] = summarise(value.min().item())
+            out["max"] = summarise(value.max().item())
+        except (TypeError, ValueError, AttributeError):
+            pass
+    return out
+
+
+def _big_int(value: int) -> str:
+    if value.bit_length() <= 600:  # str() of an int is refused past 4300 digits, and costs its square
+        return _text(value)
+    return f"{'-' if value < 0 else ''}<an integer of {value.bit_length()} bits>"
+
+
 def _text(value: Any) -> str:
-    text = repr(value)
+    """A bounded ``repr``: containers are cut while rendering, never expanded first."""
+    try:
+        text = _REPR.repr(value)
+    except Exception as exc:  # a value whose repr fails must not stop the run
+        text = f"<{type(value).__name__}: repr failed: {type(exc).__name__}>"
     return text if len(text) <= _MAX_TEXT else text[:_MAX_TEXT] + "..."
+
+
+def _message(text: str) -> str:
+    return text if len(text) <= _MAX_MESSAGE else text[:_MAX_MESSAGE] + f"... ({len(text) - _MAX_MESSAGE} more)"
+
+
+def _finite(value: Any) -> Any:
+    """``value`` with every non-finite float spelled as text (strict JSON)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
 
 
 class _Capture(logging.Handler):
@@ -114,9 +166,9 @@ class _Capture(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            self.records.append([record.levelname, record.name, record.getMessage()])
+            self.records.append([record.levelname, record.name, _message(record.getMessage())])
         except Exception:  # a malformed message must not break the run
-            self.records.append([record.levelname, record.name, str(record.msg)])
+            self.records.append([record.levelname, record.name, _message(_text(record.msg))])
 
 
 def _kind_of(node: py_trees.behaviour.Behaviour) -> str:
@@ -211,8 +263,12 @@ class TickLog:
 
     def begin(self, root: py_trees.behaviour.Behaviour, *, t: float = 0.0, tick_hz: float | None = None) -> None:
         """Write the header and start capturing blackboard writes and log records."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = self.path.open("w", encoding="utf-8", buffering=1 << 16)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._fh = self.path.open("w", encoding="utf-8", buffering=1 << 16)
+        except OSError as exc:
+            where = Location(str(self.path))
+            raise ConfigError(f"cannot write the tick log here: {exc.strerror or exc}", where) from None
         self._root = root
         self._order, entries = structure(root, self.nodes_info)
         self._index = {id(n): i for i, n in enumerate(self._order)}
@@ -260,11 +316,11 @@ class TickLog:
             fb = node.feedback_message
             if fb != last_feedback[i]:
                 last_feedback[i] = fb
-                feedback[i] = fb
+                feedback[i] = _message(fb) if isinstance(fb, str) else _text(fb)
         writes = self._written()
         root_status = self._order[0].status.value
         assert self._fh is not None
-        if not (changed or feedback or writes or self._capture.records):
+        if not (changed or feedback or writes or self._capture.records) and math.isfinite(t):
             # the common tick (nothing but the visit): formatted directly, the same JSON as below
             self._fh.write(
                 f'{{"tick":{tick},"t":{t!r},"status":"{root_status}","visited":[{",".join(map(str, visited))}]}}\n'
@@ -317,7 +373,11 @@ class TickLog:
 
     def _write(self, rec: dict[str, Any]) -> None:
         assert self._fh is not None
-        self._fh.write(json.dumps(rec, default=_text, separators=(",", ":")) + "\n")
+        try:
+            line = json.dumps(rec, default=_text, separators=(",", ":"), allow_nan=False)
+        except ValueError:  # a NaN or an infinity outside the summarised values (a time, a meta value)
+            line = json.dumps(_finite(rec), default=_text, separators=(",", ":"), allow_nan=False)
+        self._fh.write(line + "\n")
 
 
 # --------------------------------------------------------------------------------------------
@@ -391,44 +451,173 @@ class TickLogData:
         )
 
 
-def read(path: str | Path) -> TickLogData:
-    """Read a tick log; a file that is not one is a ConfigError naming the line."""
-    p = Path(path)
+MAX_LINE = 64 << 20
+"""The longest line the reader takes (64 MiB; the writer's records are bounded far below)."""
+
+_STATUSES = frozenset(st.value for st in Status)
+
+
+class _Bad(Exception):
+    """A field of a record is wrong (the reader turns it into a located ConfigError)."""
+
+
+def _number(value: Any, what: str) -> float:
+    if isinstance(value, str) and value in NON_FINITE:
+        return float(value)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _Bad(f"'{what}' must be a number")
+    return float(value)
+
+
+def _int(value: Any, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _Bad(f"'{what}' must be an integer")
+    return value
+
+
+def _mapping(rec: dict[str, Any], key: str, value_type: type | tuple[type, ...], *, id_keys: bool = False) -> None:
+    table = rec.get(key, {})
+    if not isinstance(table, dict):
+        raise _Bad(f"'{key}' must be a mapping")
+    for k, v in table.items():
+        if id_keys and not k.lstrip("-").isdigit():
+            raise _Bad(f"'{key}' must map node ids to values")
+        if not isinstance(v, value_type):
+            raise _Bad(f"'{key}' holds a value of the wrong type")
+
+
+def _check_header(rec: dict[str, Any]) -> None:
+    """The header's fields that ``show`` reads: nodes (parents first), blackboard, t0, tick_hz."""
+    nodes = rec.get("nodes", [])
+    if not isinstance(nodes, list):
+        raise _Bad("'nodes' must be a list")
+    for i, n in enumerate(nodes):
+        if not isinstance(n, dict) or n.get("id") != i or isinstance(n.get("id"), bool):
+            raise _Bad(f"node {i} must be a mapping with 'id': {i} (nodes are listed in order)")
+        parent = n.get("parent")
+        if parent is not None and (isinstance(parent, bool) or not isinstance(parent, int) or not 0 <= parent < i):
+            raise _Bad(f"the parent of node {i} must be an earlier node's id, or null")
+        if not isinstance(n.get("name"), str) or not isinstance(n.get("kind", ""), str):
+            raise _Bad(f"node {i} must have a 'name' and a 'kind' that are strings")
+        if not isinstance(n.get("loc", ""), str):
+            raise _Bad(f"the 'loc' of node {i} must be a string")
+    if not isinstance(rec.get("blackboard", {}), dict):
+        raise _Bad("'blackboard' must be a mapping")
+    _number(rec.get("t0", 0.0), "t0")
+    if rec.get("tick_hz") is not None:
+        _number(rec["tick_hz"], "tick_hz")
+
+
+def _check_tick(rec: dict[str, Any]) -> None:
+    """A tick record: tick, t, status, visited, nodes, feedback, bb, log."""
+    _int(rec["tick"], "tick")
+    _number(rec.get("t", 0.0), "t")
+    if rec.get("status", Status.INVALID.value) not in _STATUSES:
+        raise _Bad("'status' must be one of " + ", ".join(sorted(_STATUSES)))
+    visited = rec.get("visited", [])
+    if not isinstance(visited, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in visited):
+        raise _Bad("'visited' must be a list of node ids")
+    _mapping(rec, "nodes", str, id_keys=True)
+    if not all(v in _STATUSES for v in rec.get("nodes", {}).values()):
+        raise _Bad("'nodes' must map node ids to statuses")
+    _mapping(rec, "feedback", str, id_keys=True)
+    _mapping(rec, "bb", object)
+    _check_log(rec)
+
+
+def _check_log(rec: dict[str, Any]) -> None:
+    entries = rec.get("log", [])
+    if not isinstance(entries, list) or not all(
+        isinstance(e, list) and len(e) == 3 and all(isinstance(x, str) for x in e) for e in entries
+    ):
+        raise _Bad("'log' must be a list of [LEVEL, LOGGER, TEXT]")
+
+
+def _check_end(rec: dict[str, Any]) -> None:
+    if not isinstance(rec["end"], dict):
+        raise _Bad("'end' must be a mapping")
+    _check_log(rec)
+
+
+def _open(p: Path) -> IO[bytes]:
     try:
-        fh = p.open(encoding="utf-8")
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
     except FileNotFoundError:
         raise ConfigError(f"no such tick log: {p}", Location(str(p))) from None
     except OSError as exc:
-        raise ConfigError(f"cannot read {p}: {exc}", Location(str(p))) from None
+        raise ConfigError(f"cannot read {p}: {exc.strerror or exc}", Location(str(p))) from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ConfigError("not a regular file: a tick log is a file", Location(str(p)))
+    return os.fdopen(fd, "rb")
+
+
+def _parse(raw: bytes, where: Location) -> Any:
+    """One line's JSON; ConfigError (at ``where``, with the column when known) when it is not."""
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not a tick log line: not UTF-8 text (byte {exc.start + 1})",
+                          Location(where.file, where.line, exc.start + 1)) from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"not a tick log line: {exc.msg}", Location(where.file, where.line, exc.colno)) from None
+    except (ValueError, RecursionError) as exc:  # a number of 5000 digits; nesting deeper than json's stack
+        why = "nested too deeply" if isinstance(exc, RecursionError) else "a number too long to read"
+        raise ConfigError(f"not a tick log line: {why}", where) from None
+
+
+def _header(rec: dict[str, Any], where: Location) -> dict[str, Any]:
+    version = rec.get("pinsert_ticklog")
+    if version is None:
+        raise ConfigError(f"not a pinsert tick log (its first line has no 'pinsert_ticklog': {FORMAT})", where)
+    if version != FORMAT or isinstance(version, bool):
+        shown = repr(version)[:40] if isinstance(version, int | float | str) else type(version).__name__
+        raise ConfigError(f"tick log format version {shown}: this pinsert reads version {FORMAT}", where)
+    return rec
+
+
+def read(path: str | Path) -> TickLogData:
+    """Read a tick log; a file that is not one, or a record that is malformed, is a ConfigError naming the line.
+
+    A last line cut short (a run killed while writing) is ignored with a warning. Every field
+    :mod:`pinsert.bt.show` reads is checked here, so a log that reads is a log that shows.
+    """
+    p = Path(path)
     header: dict[str, Any] | None = None
     records: list[dict[str, Any]] = []
     end: dict[str, Any] | None = None
-    with fh:
-        for n, line in enumerate(fh, start=1):
-            if not line.strip():
+    with _open(p) as fh:
+        n = 0
+        while raw := fh.readline(MAX_LINE + 1):
+            n += 1
+            where = Location(str(p), n, 1)
+            if len(raw) > MAX_LINE:
+                raise ConfigError(f"not a tick log line: longer than {MAX_LINE} bytes", where)
+            if not raw.strip():
                 continue
             try:
-                rec = json.loads(line)
-            except json.JSONDecodeError as exc:
-                if n > 1 and not line.endswith("\n"):
+                rec = _parse(raw, where)
+            except ConfigError:
+                if header is not None and not raw.endswith(b"\n"):
                     log.warning("%s:%d: the last line is cut short (the run was killed?); ignored", p, n)
                     break
-                raise ConfigError(f"not a tick log line: {exc.msg}", Location(str(p), n, exc.colno)) from None
+                raise
             if not isinstance(rec, dict):
-                raise ConfigError("not a tick log line: expected a JSON object", Location(str(p), n, 1))
-            if header is None:
-                if rec.get("pinsert_ticklog") != FORMAT:
-                    raise ConfigError(
-                        f"not a pinsert tick log (its first line has no 'pinsert_ticklog': {FORMAT})",
-                        Location(str(p), n, 1),
-                    )
-                header = rec
-            elif "end" in rec:
-                end = rec["end"]
-            elif "tick" in rec:
-                records.append(rec)
-            else:
-                raise ConfigError("not a tick log line: expected 'tick' or 'end'", Location(str(p), n, 1))
+                raise ConfigError("not a tick log line: expected a JSON object", where)
+            try:
+                if header is None:
+                    header = _header(rec, where)
+                    _check_header(rec)
+                elif "end" in rec:
+                    _check_end(rec)
+                    end = rec["end"]
+                elif "tick" in rec:
+                    _check_tick(rec)
+                    records.append(rec)
+                else:
+                    raise _Bad("expected 'tick' or 'end'")
+            except _Bad as exc:
+                raise ConfigError(f"not a tick log line: {exc}", where) from None
     if header is None:
         raise ConfigError("empty tick log", Location(str(p)))
     return TickLogData(path=p, header=header, records=records, end=end)

@@ -58,17 +58,28 @@ def fresh_dir(wanted: Path | None, default: Path) -> Path:
         ``default-2``, ``default-3``, ... that does not exist yet (the choice is printed).
 
     Raises:
-        UsageError: ``wanted`` already holds files (an earlier run's results are never overwritten).
+        UsageError: ``wanted`` already holds files (an earlier run's results are never overwritten),
+            or the directory cannot be created (``/proc/x``, ``/dev/full/x``, no permission).
     """
     if wanted is not None:
         if wanted.exists() and (not wanted.is_dir() or any(wanted.iterdir())):
             raise UsageError(f"--out {wanted} already holds files (an earlier run?): give a new or empty "
                              "directory; pinsert never overwrites a run")
-        return wanted
+        return _created(wanted, "--out")
     out, n = default, 1
     while out.exists():
         n += 1
         out = default.with_name(f"{default.name}-{n}")
     if n > 1:
         print(f"{default} exists: this run writes to {out}")
-    return out
+    return _created(out, "the run's directory")
+
+
+def _created(path: Path, what: str) -> Path:
+    """``path``, created now (so a directory that cannot be made is refused before anything runs)."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{what} {path}: cannot create this directory ({exc.strerror or exc}); "
+                         "give a directory pinsert may write") from None
+    return path

@@ -74,6 +74,7 @@ __all__ = [
     "NodeInfo",
     "Timeout",
     "load_tree",
+    "refuse_cell_skills",
     "type_name",
     "validate",
 ]
@@ -192,6 +193,31 @@ def load_tree(path: str | Path, inputs: dict[str, Any] | None = None, registry: 
         ConfigError: with every problem found (``.errors``), each ``FILE:LINE:COL: message``.
     """
     return _load(path, inputs, registry, validate_only=False)
+
+
+def refuse_cell_skills(tree: LoadedTree) -> None:
+    """Refuse a tree that would run with no cell (``--no-cell``) but holds skills that need one.
+
+    A skill class says it needs a cell with a true class attribute ``NEEDS_CELL`` (every
+    :class:`pinsert.skills.base.CellSkill` does).
+
+    Raises:
+        ConfigError: one located error per such skill, naming it.
+    """
+    errors = []
+    for node in tree.root.iterate():
+        if getattr(type(node), "NEEDS_CELL", False):
+            info = tree.nodes.get(node.id)
+            what = info.kind.removeprefix("skill:") if info is not None else type(node).__name__
+            named = f" ({node.name})" if node.name != what else ""
+            errors.append(ConfigError(
+                f"skill '{what}'{named} needs a cell: run it on one (--cell CELL, default sim), not --no-cell",
+                info.location if info is not None else Location(str(tree.path)),
+            ))
+    if errors:
+        unique = {str(e): e for e in errors}.values()
+        raise ConfigError.collect(sorted(unique, key=lambda e: (str(e.location.file), e.location.line)
+                                         if e.location else ("", 0)))
 
 
 def validate(

@@ -97,6 +97,8 @@ class CellSkill(Skill):
     """
 
     _phase_handlers: ClassVar[dict[enum.Enum, Callable[[Any], Status]]] = {}
+    NEEDS_CELL: ClassVar[bool] = True
+    """A cell skill cannot run without a cell (``pinsert run --no-cell`` refuses it at its tree line)."""
     EXPECTS_CONTACT: ClassVar[bool] = False
     """Whether the skill touches something on purpose. While none running does, any fingertip force
     above the contact guard's threshold stops all motion and ends the run

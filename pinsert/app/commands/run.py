@@ -101,6 +101,10 @@ def _run_tree(target: Path, args: argparse.Namespace) -> int:
     from pinsert.bt.ticklog import TickLog, read
 
     tree = load_tree(target, inputs=parse_set(args.set))
+    if args.no_cell:
+        from pinsert.bt.loader import refuse_cell_skills
+
+        refuse_cell_skills(tree)
     cell_path = None if args.no_cell else resources.find("cell", args.cell or "sim")
     ticklog = None
     if not args.no_log:

@@ -259,8 +259,9 @@ class SimForceSensor(_SimDevice, ForceSensor):
             ch.tare_value = float(np.mean(recent[:, 1])) + old
 
     def describe(self) -> dict[str, Any]:
-        """Backend and sample rate."""
-        return {"name": self.name, "backend": "sim", "sample_rate": self.sample_rate}
+        """Backend, sample rate and declared noise (N, one standard deviation: the device-health guard's)."""
+        return {"name": self.name, "backend": "sim", "sample_rate": self.sample_rate,
+                "noise_n": self._w().params.force.noise}
 
 
 class SimLight(_SimDevice, Light):

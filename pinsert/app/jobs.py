@@ -296,6 +296,7 @@ def run_job(
     from pinsert.bt.runner import Runner
     from pinsert.bt.ticklog import TickLog
     from pinsert.hal.cellconfig import open_cell
+    from pinsert.hal.health import DeviceHealthGuard
     from pinsert.hal.safety import ContactGuard, ForceWatchdog
 
     job = load_job(job_path)
@@ -311,7 +312,7 @@ def run_job(
         ticks = {"n": 0}
         journal, bar, oracle = _journal(cell, out, len(job.wires), progress, ticks)
         watchdog = ForceWatchdog(cell)
-        guard = ContactGuard(cell)
+        guard, health = ContactGuard(cell), DeviceHealthGuard(cell)  # health first: it vouches for the force
 
         def count(_: Any) -> None:
             ticks["n"] += 1
@@ -323,11 +324,12 @@ def run_job(
         try:
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
-                            pre_tick=[watchdog, guard], post_tick=[count, *(post_tick or [])], max_ticks=max_ticks,
-                            max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
+                            pre_tick=[health, watchdog, guard], post_tick=[count, *(post_tick or [])],
+                            max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
-            if guard.tripped is not None and journal.current is not None:
-                journal.finish_wire(False, guard.tripped, None)  # the wire's reason is the contact itself
+            tripped = health.tripped or guard.tripped
+            if tripped is not None and journal.current is not None:
+                journal.finish_wire(False, tripped, None)  # the wire's reason is the dead device or the contact
             journal.close_open(result.reason)
         finally:
             bar.close()

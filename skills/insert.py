@@ -9,8 +9,41 @@ import numpy as np
 
 from pinsert.bt.skill import Param, Status
 from pinsert.hal.interfaces import MotionState
+from pinsert.perception import geometry, vision
 from pinsert.skills.base import CellSkill, port
 from pinsert.skills.types import Reference
+
+HOLE_TOLERANCE_PX = 2.0
+"""How far a hole (or the mark) may be seen from where the face's homography puts it, px."""
+
+
+def hole_identity_problem(holes: vision.HoleAnalysis, hole: int, tol_px: float = HOLE_TOLERANCE_PX) -> str | None:
+    """Why the hole about to be entered may not be the hole the job names (None: it is).
+
+    Pixels only: the face's homography must keep the layout's handedness (a face seen from the
+    camera's side never appears mirrored: ``u`` to the right and ``v``, away from the camera, up
+    the image), the hole must be one the layout has, and the hole and the mark, where seen,
+    must lie where the homography puts them.
+    """
+    if holes.homography is None or holes.layout is None:
+        return "no hole numbering to check the hole against"
+    if hole not in holes.layout.numbers:
+        return f"connector {holes.layout.name} has no hole {hole}"
+    h = np.asarray(holes.homography, dtype=float)
+    p0, pu, pv = geometry.apply_homography(h, [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)])
+    det = (pu[0] - p0[0]) * (pv[1] - p0[1]) - (pu[1] - p0[1]) * (pv[0] - p0[0])
+    if det >= 0:
+        return "the holes are seen mirrored against the layout: not the connector the job names"
+    pred = holes.predicted.get(hole)
+    seen = holes.found.get(hole)
+    if pred is not None and seen is not None and math.dist(pred, seen) > tol_px:
+        return f"hole {hole} seen {math.dist(pred, seen):.1f} px from where the numbering puts it"
+    if holes.mark is not None:
+        mark = geometry.apply_homography(h, [holes.layout.mark])[0]
+        if math.dist(mark, holes.mark) > 2 * tol_px + max(holes.layout.mark_size) * 10.0:
+            off = math.dist(mark, holes.mark)
+            return f"the registration mark is seen {off:.1f} px from where the numbering puts it"
+    return None
 
 __all__ = ["InsertToDetent"]
 
@@ -36,6 +69,8 @@ class InsertToDetent(CellSkill):
     }
     INPUT_PORTS = {
         "reference": port(Reference, "the taught reference"),
+        "holes": port(vision.HoleAnalysis, "hole images (checked: still the hole the job names)", required=False),
+        "hole": port(int, "the hole the job names", required=False),
     }
     OUTPUT_PORTS = {
         "peak_force": port(float, "peak insertion force, N"),
@@ -52,6 +87,12 @@ class InsertToDetent(CellSkill):
     def start(self) -> None:
         """Tare the sensors and start the approach."""
         ref: Reference = self.get_input("reference")
+        holes, hole = self.optional_input("holes"), self.optional_input("hole")
+        if holes is not None and hole is not None:
+            problem = hole_identity_problem(holes, hole)
+            if problem is not None:
+                self.failure_reason = f"not inserting into hole {hole}: {problem}"
+                return
         limit = float(self.options("force_limit_n", 10.0))
         if self.params["stop_force_n"] >= limit:
             self.failure_reason = (

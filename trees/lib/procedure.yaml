@@ -163,7 +163,8 @@ subtrees:
       sequence:
         - {skill: advance_to_strip, autoremap: true}
         - {skill: sidestep_to_hole, autoremap: true}
-        - {skill: insert_to_detent, autoremap: true}
+        # checks first that the hole is still the one the job names (hole_identity_problem)
+        - {skill: insert_to_detent, autoremap: true, ports: {holes: "{holes}", hole: "{hole}"}}
 
   wire:
     ports:

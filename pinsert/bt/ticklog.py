@@ -24,13 +24,10 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import enum
-import itertools
 import json
 import logging
 import math
 import os
-import reprlib
 import stat
 import uuid
 from collections.abc import Mapping
@@ -42,6 +39,7 @@ from py_trees.common import Status
 
 from pinsert.base.errors import ConfigError, Location
 from pinsert.bt.nodes import ForEach, Guard, Timeout
+from pinsert.bt.values import NON_FINITE, finite, message, summarise, text
 
 if TYPE_CHECKING:
     from pinsert.bt.nodes import NodeInfo
@@ -53,110 +51,6 @@ FORMAT = 1
 """The tick log format version (``pinsert_ticklog`` in the header)."""
 
 _MISSING = object()
-_MAX_ITEMS = 16
-_MAX_TEXT = 200
-
-
-_MAX_INT_BITS = 64
-_MAX_BYTES_SHOWN = 48
-_MAX_MESSAGE = 2000
-_REPR = reprlib.Repr()
-_REPR.maxlevel, _REPR.maxstring, _REPR.maxlong, _REPR.maxother = 2, _MAX_TEXT, 60, _MAX_TEXT
-_REPR.maxtuple = _REPR.maxlist = _REPR.maxarray = _REPR.maxdict = _REPR.maxset = _REPR.maxfrozenset = 8
-_REPR.maxdeque = 8
-NON_FINITE = ("nan", "inf", "-inf")
-"""How the writer spells a float that JSON cannot hold (the reader takes them back for ``t``)."""
-
-
-def summarise(value: Any, depth: int = 0) -> Any:
-    """A JSON-able, bounded rendering of a blackboard value (strict JSON: no NaN, no infinity).
-
-    numpy arrays become ``{"array": [shape], "dtype", "min", "max"}`` (small ones are kept
-    whole), long sequences and mappings are cut after 16 items and nesting after 3 levels,
-    dataclasses become mappings, enums their value, NaN and the infinities the strings of
-    :data:`NON_FINITE`, integers past 64 bits and bytes a short text, anything else a bounded
-    ``repr`` (:mod:`reprlib`) cut to 200 characters. The cost is bounded whatever the value:
-    a value built from aliases of aliases is never expanded.
-    """
-    if value is None or isinstance(value, bool):
-        return value
-    if isinstance(value, int):
-        return value if value.bit_length() <= _MAX_INT_BITS else _big_int(value)
-    if isinstance(value, str):
-        return value if len(value) <= _MAX_TEXT else value[:_MAX_TEXT] + "..."
-    if isinstance(value, float):
-        return value if math.isfinite(value) else str(value)
-    if isinstance(value, bytes | bytearray | memoryview):
-        raw = bytes(value[:_MAX_BYTES_SHOWN])
-        more = len(value) - len(raw) if not isinstance(value, memoryview) else value.nbytes - len(raw)
-        return repr(raw) + (f"... {more} more bytes" if more > 0 else "")
-    if isinstance(value, enum.Enum):
-        return summarise(value.value, depth + 1) if depth < 3 else _text(value.value)
-    shape = getattr(value, "shape", None)
-    if shape is not None and hasattr(value, "dtype"):
-        return _array(value, depth)
-    if depth >= 3:
-        return _text(value)
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        fields = [f.name for f in dataclasses.fields(value)][:_MAX_ITEMS]
-        return {"type": type(value).__name__, **{k: summarise(getattr(value, k, None), depth + 1) for k in fields}}
-    if isinstance(value, Mapping):
-        out: dict[str, Any] = {}
-        for k, v in itertools.islice(value.items(), _MAX_ITEMS):
-            out[k if isinstance(k, str) and len(k) <= _MAX_TEXT else _text(k)] = summarise(v, depth + 1)
-        if len(value) > _MAX_ITEMS:
-            out["..."] = f"{len(value) - _MAX_ITEMS} more"
-        return out
-    if isinstance(value, list | tuple | set | frozenset):
-        rendered = [summarise(v, depth + 1) for v in itertools.islice(value, _MAX_ITEMS)]
-        if len(value) > _MAX_ITEMS:
-            rendered.append(f"... {len(value) - _MAX_ITEMS} more")
-        return rendered
-    return _text(value)
-
-
-def _array(value: Any, depth: int) -> Any:
-    size = int(getattr(value, "size", 0))
-    if size <= _MAX_ITEMS and depth < 3:
-        return summarise(value.tolist(), depth + 1)
-    out: dict[str, Any] = {"array": [summarise(n) for n in value.shape], "dtype": str(value.dtype)[:_MAX_TEXT]}
-    if size:
-        try:
-            out["min"] = summarise(value.min().item())
-            out["max"] = summarise(value.max().item())
-        except (TypeError, ValueError, AttributeError):
-            pass
-    return out
-
-
-def _big_int(value: int) -> str:
-    if value.bit_length() <= 600:  # str() of an int is refused past 4300 digits, and costs its square
-        return _text(value)
-    return f"{'-' if value < 0 else ''}<an integer of {value.bit_length()} bits>"
-
-
-def _text(value: Any) -> str:
-    """A bounded ``repr``: containers are cut while rendering, never expanded first."""
-    try:
-        text = _REPR.repr(value)
-    except Exception as exc:  # a value whose repr fails must not stop the run
-        text = f"<{type(value).__name__}: repr failed: {type(exc).__name__}>"
-    return text if len(text) <= _MAX_TEXT else text[:_MAX_TEXT] + "..."
-
-
-def _message(text: str) -> str:
-    return text if len(text) <= _MAX_MESSAGE else text[:_MAX_MESSAGE] + f"... ({len(text) - _MAX_MESSAGE} more)"
-
-
-def _finite(value: Any) -> Any:
-    """``value`` with every non-finite float spelled as text (strict JSON)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
 
 
 class _Capture(logging.Handler):
@@ -166,9 +60,9 @@ class _Capture(logging.Handler):
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
-            self.records.append([record.levelname, record.name, _message(record.getMessage())])
+            self.records.append([record.levelname, record.name, message(record.getMessage())])
         except Exception:  # a malformed message must not break the run
-            self.records.append([record.levelname, record.name, _message(_text(record.msg))])
+            self.records.append([record.levelname, record.name, message(text(record.msg))])
 
 
 def _kind_of(node: py_trees.behaviour.Behaviour) -> str:
@@ -316,7 +210,7 @@ class TickLog:
             fb = node.feedback_message
             if fb != last_feedback[i]:
                 last_feedback[i] = fb
-                feedback[i] = _message(fb) if isinstance(fb, str) else _text(fb)
+                feedback[i] = message(fb) if isinstance(fb, str) else text(fb)
         writes = self._written()
         root_status = self._order[0].status.value
         assert self._fh is not None
@@ -374,9 +268,9 @@ class TickLog:
     def _write(self, rec: dict[str, Any]) -> None:
         assert self._fh is not None
         try:
-            line = json.dumps(rec, default=_text, separators=(",", ":"), allow_nan=False)
+            line = json.dumps(rec, default=text, separators=(",", ":"), allow_nan=False)
         except ValueError:  # a NaN or an infinity outside the summarised values (a time, a meta value)
-            line = json.dumps(_finite(rec), default=_text, separators=(",", ":"), allow_nan=False)
+            line = json.dumps(finite(rec), default=text, separators=(",", ":"), allow_nan=False)
         self._fh.write(line + "\n")
 
 

@@ -123,7 +123,12 @@ class WorldHandling(WorldContact):
         for f in self.faults:
             if f.kind == "connector_swap" and f.active(self.t):
                 other = f.params["connector"]
-                layout = _mirrored(layout) if other == "mirror" else self.layout(other)
+                if other == "mirror":
+                    layout = _mirrored(layout)
+                elif other != "same":
+                    layout = self.layout(other)
+                if f.params["pitch_scale"] != 1.0:
+                    layout = _scaled(layout, f.params["pitch_scale"])
                 log.debug("connector_swap fault: %s placed instead of %s", layout.name, connector)
         offset = [0.0, 0.0]
         for f in self.faults:
@@ -180,4 +185,14 @@ def _mirrored(layout: ConnectorLayout) -> ConnectorLayout:
         holes=tuple(dataclasses.replace(h, u=-h.u) for h in layout.holes),
         mark=(-layout.mark[0], layout.mark[1]),
         reference_touch=(-layout.reference_touch[0], layout.reference_touch[1]),
+    )
+
+
+def _scaled(layout: ConnectorLayout, k: float) -> ConnectorLayout:
+    """The layout with its holes and mark ``k`` times as far from the face centre (another pitch)."""
+    return dataclasses.replace(
+        layout,
+        name=f"{layout.name} (pitch x{k:g})",
+        holes=tuple(dataclasses.replace(h, u=k * h.u, v=k * h.v) for h in layout.holes),
+        mark=(k * layout.mark[0], k * layout.mark[1]),
     )

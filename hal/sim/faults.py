@@ -76,8 +76,10 @@ FAULT = Tagged(
         "connector_missing": _fault("load_connector does nothing: the fixture stays EMPTY"),
         "connector_swap": _fault(
             "load_connector places another connector than the one asked for",
-            connector=String(REQUIRED, doc="a connector type or layout file, or 'mirror': the asked layout mirrored "
-                                           "left to right (u -> -u)"),
+            connector=String("same", doc="a connector type or layout file; 'same': the asked one; 'mirror': the asked "
+                                         "layout mirrored left to right (u -> -u)"),
+            pitch_scale=Number(1.0, gt=0.1, max=10.0, doc="the placed layout's hole and mark positions scaled by this "
+                                                          "(a wrong pitch)"),
         ),
         "fixture_offset": _fault(
             "the connector is placed this far from where the fixture's pose says (on top of its uncertainty)",

@@ -327,10 +327,7 @@ def run_job(
                             pre_tick=[health, watchdog, guard], post_tick=[count, *(post_tick or [])],
                             max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
-            tripped = health.tripped or guard.tripped
-            if tripped is not None and journal.current is not None:
-                journal.finish_wire(False, tripped, None)  # the wire's reason is the dead device or the contact
-            journal.close_open(result.reason)
+            reason = _close_journal(journal, result.reason, health.tripped or guard.tripped)
         finally:
             bar.close()
             if log_ctx is not None:
@@ -338,11 +335,25 @@ def run_job(
         cell_time = cell.clock.now()
         peak_truth = oracle.max_force() if oracle is not None else None
     wall = time.perf_counter() - wall0
-    results = _results(job, cell_file, seed, journal, wall, cell_time, str(result.status.value), result.reason)
+    results = _results(job, cell_file, seed, journal, wall, cell_time, str(result.status.value), reason)
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+def _close_journal(journal: Journal, reason: str, tripped: str | None) -> str:
+    """Close the wire left open when the run ended; the run's reason as the job records it.
+
+    A safety handler's trip (a dead device, an unexpected contact) is the open wire's reason;
+    a tree that gave up says on what (its last failure).
+    """
+    if tripped is not None and journal.current is not None:
+        journal.finish_wire(False, tripped, None)
+    journal.close_open(reason)
+    if reason == "failure" and journal.failures:
+        return f"failure: {journal.last_failure()}"
+    return reason
 
 
 def _journal(cell: Any, out: Path, wires: int, progress: bool, ticks: dict[str, int]) -> tuple[Journal, _Progress, Any]:

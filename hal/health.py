@@ -11,8 +11,9 @@ What ends the job (see ``docs/procedure.md``, "Device faults"):
 * a fingertip force sensor that is **stale** (its ``latest()`` times out: a silent gauge),
   **faulted** (its ``latest()`` raises any other device error: a fault flag), **frozen** (its
   readings vary far less than the noise it declares, or not at all: a stuck gauge),
-  **noisy** (far more than its declared noise) or **implausible** (a reading that is not a
-  number, or beyond the sensors' range ``safety.sensor_range_n``);
+  **noisy** (far more than its declared noise, by an estimate that ramps and steps do not
+  move; or reading force while the other gauge reads nothing) or **implausible** (a reading
+  that is not a number, or beyond the sensors' range ``safety.sensor_range_n``);
 * a camera that is **gone**: no new frame, or nothing but black frames, for
   ``camera_gone_s`` (a dropped frame, or a gap shorter than that, is the tree's to recover
   from: the skills wait for the next frame or retry);
@@ -84,7 +85,7 @@ class HealthLimits:
     window_s: float = 0.02
     min_samples: int = 10
     check_period_s: float = 0.005
-    frozen_fraction: float = 0.2
+    frozen_fraction: float = 0.1
     noisy_factor: float = 8.0
     split_sigma: float = 10.0
     camera_gone_s: float = 0.5
@@ -274,10 +275,13 @@ class DeviceHealthGuard:
                 if float(np.ptp(readings)) == 0.0:
                     return sensor.name, "frozen", f"{span} all read {readings[-1]:.3f} N"
                 continue
-            sigma = robust_noise(readings)
-            if sigma < lim.frozen_fraction * declared:
-                return sensor.name, "frozen", (f"{span} vary by {sigma:.4f} N; its declared noise is "
+            # frozen: the plain spread of successive differences (a ramp or a step only adds to it,
+            # so motion cannot make a live gauge look frozen; a robust estimate of 20 samples could)
+            spread = float(np.std(np.diff(readings))) / math.sqrt(2.0)
+            if spread < lim.frozen_fraction * declared:
+                return sensor.name, "frozen", (f"{span} vary by {spread:.4f} N; its declared noise is "
                                                f"{declared:g} N")
+            sigma = robust_noise(readings)
             if sigma > lim.noisy_factor * declared:
                 return sensor.name, "noisy", f"{span} vary by {sigma:.3f} N; its declared noise is {declared:g} N"
         return None

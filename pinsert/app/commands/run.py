@@ -92,7 +92,8 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
     if not args.no_log:
         files.append(f"tick log: {out / 'ticks.jsonl'} (pinsert show {out / 'ticks.jsonl'} [--tick N])")
     print(f"wrote {out}: " + "; ".join(files))
-    return EXIT_OK if summary["inserted"] == summary["total"] else EXIT_FAILED
+    done = summary["inserted"] == summary["total"] and summary["outcome"] != "FAILURE"  # a safety stop fails it
+    return EXIT_OK if done else EXIT_FAILED
 
 
 def _run_tree(target: Path, args: argparse.Namespace) -> int:

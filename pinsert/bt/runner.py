@@ -6,7 +6,9 @@ in its listeners), so a run goes as fast as the CPU allows. On the wall clock it
 
 Whatever ends the run -- the tree succeeding or failing, a tick or time limit, a pre-tick
 handler asking to stop (a watchdog, an e-stop check), an error from a device, or Ctrl-C --
-the tree is halted so that every RUNNING behaviour's ``terminate(INVALID)`` runs (that is
+the tree is halted (after an error -- a device fault, a safety stop raised by a handler such
+as the device-health guard -- every motion of the cell is stopped first, ``cell.stop_all()``,
+and the tree is not ticked again) so that every RUNNING behaviour's ``terminate(INVALID)`` runs (that is
 where a skill stops its motion), every behaviour's ``shutdown()`` runs, the tick log is
 closed, and then the cell is closed if the runner owns it.
 """
@@ -175,6 +177,7 @@ class Runner:
                 except (PinsertError, NoDataAvailable) as exc:
                     log.error("run stopped at tick %d: %s", self.ticks, exc)
                     self.request_stop(str(exc))
+                    self._stop_motion()  # before the tree is halted: a safety stop or a device fault
                 finally:
                     if self.ticklog is not None and ticked:
                         self.ticklog.record(self.ticks, self.clock.now())
@@ -204,6 +207,15 @@ class Runner:
                     log.exception("closing the cell")
         assert result is not None
         return result
+
+    def _stop_motion(self) -> None:
+        """Stop every motion of the cell at once (``cell.stop_all()``, when the cell has one)."""
+        stop = getattr(self.cell, "stop_all", None)
+        if callable(stop):
+            try:
+                stop()
+            except Exception:
+                log.exception("stopping the cell's motion")
 
     def _result(self, status: Status, reason: str) -> RunResult:
         return RunResult(status=status, ticks=self.ticks, time=self.clock.now() - self.started, reason=reason)

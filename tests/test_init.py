@@ -26,8 +26,7 @@ def test_init_writes_a_project_whose_job_and_tree_are_valid(
         ".gitignore", "README.md", "configs/cells/sim.yaml", "configs/connectors/my_connector.yaml",
         "configs/jobs/demo.yaml", "pyproject.toml", "tests/test_skills.py", "trees/my_harness.yaml",
     ]
-    library = resources.installed("tree", "lib/procedure")
-    assert f'include: ["{library}"]' in (project / "trees" / "my_harness.yaml").read_text()
+    assert "include: [lib/procedure.yaml]" in (project / "trees" / "my_harness.yaml").read_text()
     monkeypatch.chdir(project)
     assert resources.find("cell", "sim") == project / "configs" / "cells" / "sim.yaml"  # the project's own first
     assert resources.find("job", "demo") == project / "configs" / "jobs" / "demo.yaml"

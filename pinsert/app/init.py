@@ -11,7 +11,6 @@ works straight away.
 from __future__ import annotations
 
 import logging
-import string
 from pathlib import Path
 
 from pinsert.base import resources
@@ -23,9 +22,6 @@ STARTER = Path(__file__).resolve().parent / "starter-project"
 """The starter project's own files (``gitignore`` is written as ``.gitignore``)."""
 
 RENAMED = {"gitignore": ".gitignore"}
-
-LIBRARY = "lib/procedure"
-"""The library of subtrees the starter tree includes (``trees/lib/procedure.yaml``)."""
 
 
 class ProjectExists(PinsertError):
@@ -49,12 +45,6 @@ def _cell_text() -> str:
             + text)
 
 
-def _tree_text(template: str) -> str:
-    # The loader resolves an include relative to the including file, so the starter names the
-    # installed library by its absolute path.
-    return string.Template(template).substitute(library=str(resources.installed("tree", LIBRARY)))
-
-
 def files() -> dict[str, str]:
     """The starter project: relative path -> text."""
     out: dict[str, str] = {}
@@ -64,7 +54,7 @@ def files() -> dict[str, str]:
         rel = src.relative_to(STARTER)
         rel = rel.with_name(RENAMED.get(rel.name, rel.name))
         text = src.read_text()
-        out[rel.as_posix()] = _tree_text(text) if rel.parts[0] == "trees" else text
+        out[rel.as_posix()] = text
     out["configs/connectors/my_connector.yaml"] = _connector_text()
     out["configs/cells/sim.yaml"] = _cell_text()
     return dict(sorted(out.items()))

@@ -57,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
         err(f"results: {dest / 'summary.json'}")
         return EXIT_OK
     only = _parse_only(args.only)
+    trials.trial_indices(args.n, only, args.keep)  # bad arguments: refused before a directory is made
+    trials.parse_vary(args.vary)
     default = Path("runs") / (f"trials-seed{args.seed}" + (f"-only{args.only}" if only is not None else ""))
     out = fresh_dir(Path(args.out) if args.out else None, default)
     report = trials.run_trials(

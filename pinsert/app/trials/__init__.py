@@ -38,6 +38,7 @@ from pinsert.app.trials.variations import (
     parse_vary,
     rerun_command,
     spec_dict,
+    trial_indices,
     trial_overrides,
     trial_seed,
 )
@@ -62,6 +63,7 @@ __all__ = [
     "spec_dict",
     "summarise",
     "summarise_csv",
+    "trial_indices",
     "trial_overrides",
     "trial_seed",
     "wilson",

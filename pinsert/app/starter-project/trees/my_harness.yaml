@@ -2,9 +2,9 @@
 # The subtrees (teach_reference, wire, ...) come from pinsert's library, installed with pinsert.
 pinsert_tree: 1
 description: Teach once, then insert every wire of the job.
-# pinsert init wrote the library's absolute path: an include is found relative to the file that
-# includes it, and the library is installed with pinsert (trees/lib/procedure.yaml).
-include: ["${library}"]
+# An include is found beside this file, else in trees/ of the search path: this project has no
+# trees/lib/, so lib/procedure.yaml is the library installed with pinsert.
+include: [lib/procedure.yaml]
 inputs:
   connector: {type: str, default: my_connector}
   wires: {type: list, default: [1]}

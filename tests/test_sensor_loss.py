@@ -244,7 +244,8 @@ def test_a_lost_serial_port_in_the_led_touch_is_not_retried(tmp_path):
         running = [n.name for n in runner.root.iterate() if n.status == Status.RUNNING]
         if "onset" not in seen and "led_touch" in running:
             seen["onset"] = runner.cell.clock.now()
-            runner.cell.robot.x.ctl.pump.__self__.emulator.disconnect()  # the USB cable pulled out
+            # the effector's USB cable pulled out (before: "Touch again" ran on the dead port for 5 s)
+            runner.cell.wrist.x.ctl.pump.__self__.emulator.disconnect()
         elif "onset" in seen:
             seen["recovery"] += [n for n in running if n == "Touch again"]
 
@@ -252,7 +253,7 @@ def test_a_lost_serial_port_in_the_led_touch_is_not_retried(tmp_path):
     results = run_job(DEMO, cell, 3, tmp_path, progress=False, ticklog=False, post_tick=[pull_the_plug])
     s = results["summary"]
     assert "onset" in seen
-    assert s["outcome"] == "FAILURE" and "robot lost (serial port" in s["reason"], s
-    assert all("robot lost" in w["reason"] for w in results["wires"]), results["wires"]
+    assert s["outcome"] == "FAILURE" and "wrist lost (serial port" in s["reason"], s
+    assert all("wrist lost" in w["reason"] for w in results["wires"]), results["wires"]
     assert not seen["recovery"]
     assert s["cell_time_s"] - seen["onset"] < 0.1, (s["cell_time_s"], seen["onset"])

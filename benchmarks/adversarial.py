@@ -2,8 +2,8 @@
 
     python -m benchmarks.adversarial [--seed N] [--only NAME,...] [--json]
 
-Each case runs the demo job (three wires into ``circular13``) on the simulated cell with one
-thing wrong: the job's pin length range, the connector in the fixture (mirrored, another type,
+Each case runs the demo job (three wires into ``circular13``; ``mirrored_rect`` the rect2x6 job) with
+one thing wrong: the job's pin length range, the connector in the fixture (mirrored, another type,
 another pitch, 5 mm from where the cell expects it, none at all), the pin (tip off the axis
 the beams measured: a bent pin; a pin that slips in the grasp during the descent). For each it
 prints the wires inserted, the wires in a wrong hole, the true peak force (the simulator's
@@ -19,7 +19,7 @@ import logging
 import sys
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,7 @@ class Case:
     inject: tuple[tuple[str, dict[str, Any]], ...] = ()
     protrusion: tuple[float, float] | None = None
     bypass_load_check: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
+    job: str = "demo"
 
 
 CASES = (
@@ -47,6 +47,8 @@ CASES = (
          bypass_load_check=True),
     Case("mirrored", "the connector in the fixture is the layout mirrored (u -> -u)",
          faults=({"kind": "connector_swap", "connector": "mirror"},)),
+    Case("mirrored_rect", "the rect2x6 connector in the fixture mirrored (its key slot on the other side)",
+         faults=({"kind": "connector_swap", "connector": "mirror"},), job="rect2x6"),
     Case("other_type", "a circular7 in the fixture, the job names circular13",
          faults=({"kind": "connector_swap", "connector": "circular7"},)),
     Case("wrong_pitch", "the connector's pitch is 10 % larger than the layout's",
@@ -62,7 +64,7 @@ CASES = (
 
 
 def _job_file(tmp: Path, case: Case) -> Path:
-    text = DEMO.read_text()
+    text = (DEMO.parent / f"{case.job}.yaml").read_text()
     if case.protrusion is not None:
         lo, hi = case.protrusion
         text = text.replace("protrusion_mm: [10, 40]", f"protrusion_mm: [{lo:g}, {hi:g}]")
@@ -107,7 +109,8 @@ def run_case(case: Case, seed: int) -> dict[str, Any]:
                                overrides={"sim": {"faults": list(case.faults)}},
                                post_tick=[_injector(case)] if case.inject else None)
         except ConfigError as exc:
-            row.update(inserted=0, total=3, wrong_hole=0, true_peak_n=0.0, exit=2, reason=f"refused: {exc}")
+            row.update(inserted=0, total=len(jobs.load_job(DEMO).wires), wrong_hole=0, true_peak_n=0.0, exit=2,
+                       reason=f"refused: {exc}")
             return row
         finally:
             jobs.check_job_against_cell = saved

@@ -157,30 +157,8 @@ class Runner:
                 if self.max_time is not None and self.clock.now() - self.started >= self.max_time - 1e-12:
                     result = self._result(status, "time limit")
                     break
-                ticked = False
-                try:
-                    for handler in self.pre_tick:
-                        handler(self)
-                    if self._stop_reason is not None:
-                        continue
-                    self.ticks += 1
-                    ticked = True
-                    if self.ticklog is not None:
-                        visit = self.ticklog.visit
-                        for node in self.root.tick():
-                            visit(node)
-                    else:
-                        for _ in self.root.tick():
-                            pass
-                    for handler in self.post_tick:
-                        handler(self)
-                except (PinsertError, NoDataAvailable) as exc:
-                    log.error("run stopped at tick %d: %s", self.ticks, exc)
-                    self.request_stop(str(exc))
-                    self._stop_motion()  # before the tree is halted: a safety stop or a device fault
-                finally:
-                    if self.ticklog is not None and ticked:
-                        self.ticklog.record(self.ticks, self.clock.now())
+                if not self._tick_once():
+                    continue
                 status = self.root.status
                 if status in (Status.SUCCESS, Status.FAILURE) and self._stop_reason is None:
                     result = self._result(status, "success" if status == Status.SUCCESS else "failure")
@@ -207,6 +185,38 @@ class Runner:
                     log.exception("closing the cell")
         assert result is not None
         return result
+
+    def _tick_once(self) -> bool:
+        """The pre-tick handlers, one tick of the tree, the post-tick handlers; False when a handler stopped it first.
+
+        A PinsertError (or an unwritten input) ends the run: every motion of the cell is stopped
+        before the tree is halted.
+        """
+        ticked = False
+        try:
+            for handler in self.pre_tick:
+                handler(self)
+            if self._stop_reason is not None:
+                return False
+            self.ticks += 1
+            ticked = True
+            if self.ticklog is not None:
+                visit = self.ticklog.visit
+                for node in self.root.tick():
+                    visit(node)
+            else:
+                for _ in self.root.tick():
+                    pass
+            for handler in self.post_tick:
+                handler(self)
+        except (PinsertError, NoDataAvailable) as exc:
+            log.error("run stopped at tick %d: %s", self.ticks, exc)
+            self.request_stop(str(exc))
+            self._stop_motion()  # before the tree is halted: a safety stop or a device fault
+        finally:
+            if self.ticklog is not None and ticked:
+                self.ticklog.record(self.ticks, self.clock.now())
+        return True
 
     def _stop_motion(self) -> None:
         """Stop every motion of the cell at once (``cell.stop_all()``, when the cell has one)."""

@@ -23,8 +23,9 @@ What ends the job (see ``docs/procedure.md``, "Device faults"):
 The HAL core imports no backend, so links are found by duck typing: a device, or one of its
 axes (``x``, ``y``, ``z``, ``axis``), whose driver talks over a link exposes its controller
 as ``ctl`` with ``connected`` (bool), ``port`` and ``fault`` (``GrblController`` does). A
-force sensor declares its noise in ``describe()["noise_n"]`` (N, one standard deviation);
-without it a frozen gauge is one that repeats one reading exactly, and noise is not judged.
+force sensor declares its noise in ``describe()["noise_n"]`` (N, one standard deviation,
+the least a live gauge shows); without it a frozen gauge is one that repeats one reading
+exactly for the whole window, and noise is not judged; a declared noise of 0 turns both off.
 """
 
 from __future__ import annotations
@@ -175,7 +176,7 @@ class DeviceHealthGuard:
             noise = sensor.describe().get("noise_n")
         except Exception:
             return None
-        return float(noise) if isinstance(noise, int | float) and 0 < noise < math.inf else None
+        return float(noise) if isinstance(noise, int | float) and 0 <= noise < math.inf else None
 
     def __call__(self, *_: Any) -> None:
         """Check the devices once (before every tick).
@@ -246,7 +247,7 @@ class DeviceHealthGuard:
         from it (a contact loads both fingertips; the contact guard would blame a contact).
         """
         lim = self.limits
-        if len(readings) != 2 or self.noise[0] is None or self.noise[1] is None:
+        if len(readings) != 2 or not self.noise[0] or not self.noise[1]:
             return None
         noise = (self.noise[0], self.noise[1])
         combined = math.hypot(*noise)
@@ -271,6 +272,8 @@ class DeviceHealthGuard:
             readings = h[:, 1]
             declared = self.noise[i]
             span = f"{h.shape[0]} readings in {lim.window_s * 1000:.0f} ms"
+            if declared == 0.0:
+                continue  # a gauge that declares no noise cannot be told from a frozen one
             if declared is None:
                 if float(np.ptp(readings)) == 0.0:
                     return sensor.name, "frozen", f"{span} all read {readings[-1]:.3f} N"

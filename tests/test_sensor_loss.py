@@ -107,6 +107,25 @@ def test_a_healthy_cell_in_contact_and_at_rest_never_trips():
         assert _tick_until_trip(cell, guard, 1.0) is None
 
 
+def test_a_gauge_that_declares_no_noise_is_not_called_frozen_at_rest():
+    with open_sim(seed=5, force={"noise": 0.0}) as cell:
+        guard = DeviceHealthGuard(cell)
+        assert guard.noise == [0.0, 0.0]
+        assert _tick_until_trip(cell, guard, 0.5) is None
+
+
+def test_without_a_declared_noise_a_gauge_repeating_one_reading_is_frozen():
+    with open_sim(seed=5) as cell:
+        for sensor in cell.forces:
+            sensor.describe = lambda: {"backend": "undeclared"}  # type: ignore[method-assign]
+        guard = DeviceHealthGuard(cell)
+        assert guard.noise == [None, None]
+        assert _tick_until_trip(cell, guard, 0.3) is None
+        oracle_for(cell).inject({"kind": "force_stuck", "sensor": 1})
+        assert _tick_until_trip(cell, guard, 0.1) is not None
+        assert guard.tripped is not None and "force1 frozen (20 readings in 20 ms all read" in guard.tripped
+
+
 @pytest.mark.parametrize(("fault", "trips"), [
     ({"kind": "dropped_frames", "duration": 0.05}, False),   # a dropped frame: the tree's to handle
     ({"kind": "dropped_frames", "duration": 0.4}, False),    # a gap: latest() times out for 0.3 s, then frames again

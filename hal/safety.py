@@ -71,12 +71,13 @@ class ForceWatchdog:
         except HalError as exc:
             if not self.seen_sample:
                 return  # nothing sampled yet (the run has just started): nothing moves either
-            # a stale or faulted sensor cannot vouch for the force: stop the vertical motion
+            # a stale or faulted sensor cannot vouch for the force: stop every motion (the
+            # device-health guard, run before the watchdog in a job, also ends the run)
             self.errors += 1
             if self.errors == 1 or self.errors % 1000 == 0:
-                log.error("force watchdog: %s; stopping the robot's vertical axis", exc)
+                log.error("force watchdog: %s; stopping all motion", exc)
             with contextlib.suppress(HalError):
-                self.cell.robot.y.stop()
+                self.cell.stop_all()
             return
         self.errors = 0
         self.seen_sample = True

@@ -9,6 +9,7 @@ import numpy as np
 
 from pinsert.bt.skill import Param, Status
 from pinsert.hal.interfaces import MotionState
+from pinsert.hal.safety import CONTACT_THRESHOLD_N
 from pinsert.perception import geometry, vision
 from pinsert.skills.base import CellSkill, port
 from pinsert.skills.types import Reference
@@ -109,9 +110,12 @@ class InsertToDetent(CellSkill):
         self._peak = 0.0
         self._peak_y = math.nan
         self._last_t = self.now()
-        # the approach may meet the face early (a pin that slipped lower): no faster than the cell can stop
+        # The approach expects no contact: it stops at the contact threshold, so it may go as fast as that
+        # lets the cell stop (a pin that slipped lower meets the face early); the insertion stops at
+        # stop_force_n with the force watchdog behind it, and goes no faster than the watchdog's trip allows.
         self._speed_cap = self.contact_speed_limit()
-        self.motion.move_to(self.c.robot.y, self._slow_y, min(self.params["approach_speed"], self._speed_cap))
+        approach_cap = self.contact_speed_limit(trip_n=CONTACT_THRESHOLD_N)
+        self.motion.move_to(self.c.robot.y, self._slow_y, min(self.params["approach_speed"], approach_cap))
         self.set_phase(self.Phase.APPROACHING, 10.0)
 
     def _forces_since(self) -> float:
@@ -136,6 +140,11 @@ class InsertToDetent(CellSkill):
         if force > self._peak:
             self._peak = force
             self._peak_y = robot_y.position()
+        if self.phase is self.Phase.APPROACHING and force >= CONTACT_THRESHOLD_N:
+            robot_y.stop()
+            return self.fail(f"contact ({force:.2f} N) {robot_y.position() - self._face_y:.2f} mm above where "
+                             "strip 1 puts the face, during the approach: the tip is lower than strip 1 said "
+                             "(did the pin slip in the grasp?)")
         if force >= self.params["stop_force_n"]:
             robot_y.stop()
             self.set_output("peak_force", self._peak)

@@ -384,8 +384,8 @@ class MoveAboveReference(CellSkill):
                               min=0.0),
         "watch_mm": Param(float, 1.5, "a tip seen lower than this above strip 1 during the descent stops it, mm",
                           min=0.0),
-        "near_speed": Param(float, 15.0, "descent speed in the last surface zone (capped by the cell), mm/s",
-                            min=0.1),
+        "near_speed": Param(float, 30.0, "descent speed in the last surface zone (capped by the cell's contact "
+                            "speed limit: 27.8 mm/s on the default cell), mm/s", min=0.1),
         "rise_speed": Param(float, 10.0, "speed of the rise when the tip was seen too low, mm/s", min=0.1),
         "max_rise_mm": Param(float, 40.0, "fail when the tip is still too low after rising this far, mm", min=0.5),
         "window_px": Param(float, 14.0, "half width of the column band searched for the tip, px", min=4.0),

@@ -12,10 +12,11 @@ a contact at most one tick (``t_tick``) after it begins, and the axis starts bra
 contact of stiffness ``k`` (N/mm), so the force reaches
 ``F_trip + k (v (t_stop + t_tick) + v^2 / (2 a))``. It stays at or below the limit ``F_max``
 when ``v <= (F_max - F_trip) / (k (t_stop + t_tick))`` (ignoring the braking distance), and
-exactly when ``v`` is at most the positive root of the quadratic with it. The default cell
-(``F_max`` 10 N, ``k`` 20 N/mm face, ``t_stop`` 4 ms, ``t_tick`` 1 ms, ``a`` 2000 mm/s^2):
-with the contact guard (``F_trip`` 1 N) 90 mm/s without braking and 32 mm/s with it; with
-the watchdog (8.5 N) 15 and 9.1 mm/s.
+exactly when ``v`` is at most the positive root of the quadratic with it. The default cell's
+true numbers (``F_max`` 10 N, ``k`` 20 N/mm at the face, ``t_stop`` 4 ms, ``t_tick`` 1 ms,
+``a`` 2000 mm/s^2): with the contact guard (``F_trip`` 1 N) 90 mm/s without braking and
+33.6 mm/s with it; with the watchdog (8.5 N) 15 and 10.0 mm/s. The skills use conservative
+bounds of the cell (``CellSkill.contact_speed_limit``: 25 N/mm, 5 ms): 27.8 and 7.6 mm/s.
 """
 
 from __future__ import annotations

@@ -315,3 +315,9 @@ def test_a_short_stall_does_not_starve_the_planner() -> None:
             wait_for(idle(ax))
         finally:
             c.close()
+
+
+def test_alarm_10_is_the_firmwares_dual_axis_homing_failure() -> None:
+    from pinsert.hal.drivers.grbl_codes import alarm_meaning
+
+    assert "second dual axis limit switch" in alarm_meaning(10)  # system.h EXEC_ALARM_HOMING_FAIL_DUAL_APPROACH

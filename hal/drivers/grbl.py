@@ -5,10 +5,10 @@ backend is instantiated once per cell). Device strings::
 
     robot:       grbl:///dev/ttyUSB0?map=x:X,y:Y,z:Z
     wrist:       grbl:///dev/ttyUSB1?map=x:X,z:-Z
-    platform:    grbl:///dev/ttyUSB1?axis=Y&beams=P,D&radius=6
+    platform:    grbl:///dev/ttyUSB1?axis=Y&beams=P,Z&radius=6  # probe, Z limit ($21=0, $22=0)
     gripper:     grbl:///dev/ttyUSB1?output=flood          # M8 closes, M9 opens
     front_light: grbl:///dev/ttyUSB1?output=spindle        # M3 S<level * smax>, M5
-    back_light:  grbl:///dev/ttyUSB1?output=mist           # M7 / M9
+    back_light:  grbl:///dev/ttyUSB0?output=flood          # mist (M7) only with [OPT:M]
 
 The port part is anything :func:`serial.serial_for_url` opens (``/dev/ttyUSB0``,
 ``loop://``, ``socket://host:port``, ``spy:///dev/ttyUSB0?file=log.txt``); write ``grbl://``
@@ -24,10 +24,12 @@ fault), ``poll_hz`` (status reports per second, 50), ``home`` (run ``$H`` at ope
           robot.y: {max_speed: 50, limits: [-10, 120], offset: 100}
 
 ``hal = sign * (machine position) + offset``; ``max_speed`` (units/s) defaults to the
-controller's ``$11x`` rate, ``limits`` to ``+-$13x`` (shifted by the offset).
+controller's ``$11x`` rate, ``limits`` to GRBL's machine space ``[-$13x, 0]`` mapped through
+sign and offset (``[0, $13x]`` for a ``$23`` axis of a ``HOMING_FORCE_SET_ORIGIN`` build).
 
 Every motion is a jog (``$J=G53 G21 ... F...``), so every stop is the real-time jog cancel
-0x85, which GRBL executes at once and which flushes queued jogs. HAL calls never wait for the
+0x85, which GRBL executes at once and which flushes its planner (not its RX buffer: the
+driver accounts for the jogs still in it, see ``docs/drivers.md``). HAL calls never wait for the
 controller: lines go to a send queue that an I/O thread streams with GRBL's character-counting
 protocol (128-byte RX buffer), the same thread polls ``?`` and parses every response. Axes of
 one controller share its one motion stream: a move of one axis queues behind another's.

@@ -8,7 +8,7 @@ blue, mark white square.
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 
 import cv2
@@ -64,6 +64,22 @@ def draw(
         A BGR picture ``scale`` times the frame's size.
     """
     img = np.asarray(image)
+    bgr, q = _canvas(img, scale)
+    h, w = img.shape[:2]
+    s = max(int(scale), 1)
+    _draw_regions(bgr, q, w, strips, window, predicted)
+    _draw_points(bgr, q, h, s, holes, mark, reference, centroid, tip)
+    if text:
+        for i, line in enumerate(text.splitlines()):
+            cv2.putText(bgr, line, (4, 14 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1, cv2.LINE_AA)
+    return np.asarray(bgr, dtype=np.uint8)
+
+
+_Map = Callable[[float, float], tuple[int, int]]
+
+
+def _canvas(img: npt.NDArray[np.uint8], scale: int) -> tuple[BGR, _Map]:
+    """A BGR copy of the frame, enlarged ``scale`` times, and the map from pixel centres onto it."""
     if img.ndim == 2:
         bgr = cv2.cvtColor(img.astype(np.uint8), cv2.COLOR_GRAY2BGR)
     elif img.ndim == 3 and img.shape[2] == 3:
@@ -78,7 +94,13 @@ def draw(
         # pixel centre (x, y) -> centre of the enlarged pixel
         return _p((x + 0.5) * s - 0.5, (y + 0.5) * s - 0.5)
 
-    h, w = img.shape[:2]
+    return bgr, q
+
+
+def _draw_regions(
+    bgr: BGR, q: _Map, w: int, strips: Iterable[Strip], window: Window | None, predicted: Mapping[int, Point] | None
+) -> None:
+    """Outline the strips and the connector window; cross the predicted holes."""
     for st in strips:
         x1 = min(st.x1, w - 1)
         cv2.rectangle(bgr, q(st.x0, st.y - 0.5), q(x1, st.bottom - 0.5), (0, 220, 255), 1, cv2.LINE_AA, _SHIFT)
@@ -90,6 +112,20 @@ def draw(
             d = 3 * _ONE
             cv2.line(bgr, (c[0] - d, c[1]), (c[0] + d, c[1]), (255, 255, 0), 1, cv2.LINE_AA, _SHIFT)
             cv2.line(bgr, (c[0], c[1] - d), (c[0], c[1] + d), (255, 255, 0), 1, cv2.LINE_AA, _SHIFT)
+
+
+def _draw_points(
+    bgr: BGR,
+    q: _Map,
+    h: int,
+    s: int,
+    holes: Mapping[int, Point] | None,
+    mark: Point | None,
+    reference: Point | None,
+    centroid: float | Point | None,
+    tip: Point | None,
+) -> None:
+    """Mark the found holes, the registration mark, the reference, the centroid and the tip."""
     if holes:
         for n, (x, y) in holes.items():
             cv2.circle(bgr, q(x, y), 4 * s * _ONE // 2, (0, 200, 0), 1, cv2.LINE_AA, _SHIFT)
@@ -113,10 +149,6 @@ def draw(
         d = 4 * _ONE
         cv2.line(bgr, (c[0] - d, c[1] - d), (c[0] + d, c[1] + d), (0, 0, 255), 1, cv2.LINE_AA, _SHIFT)
         cv2.line(bgr, (c[0] - d, c[1] + d), (c[0] + d, c[1] - d), (0, 0, 255), 1, cv2.LINE_AA, _SHIFT)
-    if text:
-        for i, line in enumerate(text.splitlines()):
-            cv2.putText(bgr, line, (4, 14 + 14 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 255, 255), 1, cv2.LINE_AA)
-    return np.asarray(bgr, dtype=np.uint8)
 
 
 def save_png(path: str | Path, bgr: npt.NDArray[np.uint8]) -> Path:

@@ -18,7 +18,6 @@ tick log, shows progress, and writes ``results.json`` and the annotated frames.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import sys
@@ -27,7 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pinsert.app import runstore
 from pinsert.app.journal import Journal, WireEntry
+from pinsert.app.signals import stop_on_signals
 from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, PinsertError
 from pinsert.base.schema import OPTIONAL, REQUIRED, Integer, ListOf, Number, Schema, Section, String, Values, Vector
@@ -307,10 +308,13 @@ def run_job(
     out.mkdir(parents=True, exist_ok=True)
     tree = load_tree(job.tree, inputs=job.tree_inputs())
     wall0 = time.perf_counter()
-    with open_cell(cell_file, seed=seed, overrides=overrides) as cell:
+    with stop_on_signals() as latch, open_cell(cell_file, seed=seed, overrides=overrides) as cell:
         check_job_against_cell(job, cell)  # before anything moves
         ticks = {"n": 0}
         journal, bar, oracle = _journal(cell, out, len(job.wires), progress, ticks)
+        store = runstore.attach(out, journal, cell, oracle, lambda: ticks["n"])
+        store.set_meta(job=job.name, job_file=str(Path(job_path).resolve()), cell=str(cell_file), seed=seed,
+                       state="running")
         watchdog = ForceWatchdog(cell)
         guard, health = ContactGuard(cell), DeviceHealthGuard(cell)  # health first: it vouches for the force
 
@@ -327,18 +331,22 @@ def run_job(
                             pre_tick=[health, watchdog, guard], post_tick=[count, *(post_tick or [])],
                             max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
+            latch.armed = False  # a stop signal from here on is noted: the records are being written
             reason = _close_journal(journal, result.reason, health.tripped or guard.tripped)
         finally:
+            latch.armed = False
             bar.close()
             if log_ctx is not None:
                 log_ctx.close()
         cell_time = cell.clock.now()
         peak_truth = oracle.max_force() if oracle is not None else None
     wall = time.perf_counter() - wall0
-    results = _results(job, cell_file, seed, journal, wall, cell_time, str(result.status.value), reason)
+    results = _results(job, cell_file, seed, _entries(store), wall, cell_time, str(result.status.value), reason)
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
-    (out / "results.json").write_text(json.dumps(results, indent=2))
+    store.set_meta(state="ended", outcome=str(result.status.value), reason=reason, cell_time_s=cell_time)
+    store.close()
+    runstore.write_json_atomically(out / "results.json", results)
     return results
 
 
@@ -348,9 +356,14 @@ def _close_journal(journal: Journal, reason: str, tripped: str | None) -> str:
     A safety handler's trip (a dead device, an unexpected contact) is the open wire's reason;
     a tree that gave up says on what (its last failure).
     """
-    if tripped is not None and journal.current is not None:
-        journal.finish_wire(False, tripped, None)
+    if tripped is not None:
+        journal.note_event("trip", {"reason": tripped})
+        if journal.current is not None:
+            journal.finish_wire(False, tripped, None)
+    if reason.startswith("interrupted") and journal.current is not None:
+        journal.finish_wire(False, reason, None)  # the wire in progress was stopped, whatever it met before
     journal.close_open(reason)
+    journal.note_event("run_end", {"reason": reason})
     if reason == "failure" and journal.failures:
         return f"failure: {journal.last_failure()}"
     return reason
@@ -402,18 +415,25 @@ def _oracle(cell: Any) -> Any:
         return None
 
 
+def _entries(store: runstore.RunStore) -> list[WireEntry]:
+    """The wires' records as the run's store holds them (what ``results.json`` is written from)."""
+    return [WireEntry(hole=r["hole"], started_at=r["started_at"], start_tick=r["start_tick"], inserted=r["inserted"],
+                      reason=r["reason"], peak_force_n=r["peak_force_n"], finished_at=r["finished_at"],
+                      end_tick=r["end_tick"], failures=r["failures"], truth=r["truth"]) for r in store.wires()]
+
+
 def _results(
     job: Job,
     cell_file: Path,
     seed: int,
-    journal: Journal,
+    entries: list[WireEntry],
     wall: float,
     cell_time: float,
     status: str,
     reason: str,
 ) -> dict[str, Any]:
     by_hole = {}
-    for entry in journal.wires:
+    for entry in entries:
         by_hole[entry.hole] = entry  # the last record of a hole wins
     wires = []
     for w in job.wires:

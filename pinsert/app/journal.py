@@ -54,6 +54,9 @@ class Journal:
         self.frames_written: list[Path] = []
         self.on_wire_begin: list[Any] = []
         self.on_wire_end: list[Any] = []
+        self.on_event: list[Any] = []
+        """Called with ``(kind, detail)`` for a skill's failure (``failure``), a phase's picture
+        (``phase``) and a peak force (``peak``): the run's durable records."""
 
     @property
     def current(self) -> WireEntry | None:
@@ -99,12 +102,14 @@ class Journal:
         cur = self.current
         if cur is not None:
             cur.failures.append(f"{skill}: {reason}")
+        self.note_event("failure", {"skill": skill, "reason": reason})
 
     def note_peak(self, force: float) -> None:
         """Remember an insertion's peak force."""
         cur = self.current
         if cur is not None:
             cur.peak_force_n = max(cur.peak_force_n, force)
+        self.note_event("peak", {"force_n": float(force)})
 
     def last_failure(self) -> str | None:
         """The most recent failure of the current wire (or of the run)."""
@@ -113,8 +118,17 @@ class Journal:
             return cur.failures[-1]
         return f"{self.failures[-1][1]}: {self.failures[-1][2]}" if self.failures else None
 
+    def note_event(self, kind: str, detail: dict[str, Any]) -> None:
+        """Tell the records of an event (``failure``, ``phase``, ``peak``, ``trip``, ...)."""
+        for cb in self.on_event:
+            try:
+                cb(kind, detail)
+            except Exception:
+                log.exception("recording the %s event", kind)
+
     def debug_frame(self, phase: str, image: npt.NDArray[np.uint8], **overlays: Any) -> None:
-        """Save an annotated frame of a phase (one per phase per wire)."""
+        """Save an annotated frame of a phase (one per phase per wire); the phase is an event of the records."""
+        self.note_event("phase", {"phase": phase})
         if self.out_dir is None:
             return
         from pinsert.perception import debugview

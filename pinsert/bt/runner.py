@@ -47,7 +47,8 @@ class RunResult:
         ticks: How many ticks ran.
         time: Clock seconds from the first tick to the end.
         reason: ``"success"``, ``"failure"``, ``"tick limit"``, ``"time limit"``,
-            ``"interrupted"``, or the message of what stopped it.
+            ``"interrupted"`` (or the message of a KeyboardInterrupt raised for a stop signal,
+            e.g. ``"interrupted by SIGTERM"``), or the message of what stopped it.
     """
 
     status: Status
@@ -171,9 +172,9 @@ class Runner:
                 if not self.clock.simulated and now > next_t + period:
                     next_t = now  # overran: do not try to catch up with a burst of ticks
                 self.clock.wait_until(next_t)
-        except KeyboardInterrupt:
-            log.warning("interrupted at tick %d", self.ticks)
-            result = self._result(Status.INVALID, "interrupted")
+        except KeyboardInterrupt as exc:  # Ctrl-C, or a stop signal raised as one (its message names it)
+            log.warning("interrupted at tick %d%s", self.ticks, f" ({exc})" if str(exc) else "")
+            result = self._result(Status.INVALID, str(exc) or "interrupted")
         finally:
             self._halt(nodes)
             if self.ticklog is not None:

@@ -146,6 +146,15 @@ class _Loader(yaml.SafeLoader):
         self._count(1, mark)
         return node
 
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        """Construct one value; a scalar Python cannot hold (an int of 5000 digits, 2001-13-45) is located."""
+        try:
+            return super().construct_object(node, deep)
+        except ConfigError:
+            raise
+        except (ValueError, OverflowError) as exc:
+            raise ConfigError(f"cannot read this value: {shown(str(exc), 120)}", _loc(self.source, node)) from None
+
     def _count(self, size: int, mark: Any) -> None:
         self._expanded += size
         if self._expanded > MAX_NODES:
@@ -191,7 +200,13 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_SEQUENCE_TAG, _constr
 
 def loads(text: str, source: str = "<string>") -> Any:
     """Parse YAML text; raise :class:`ConfigError` with the location on any syntax error."""
-    loader = _Loader(text)
+    try:
+        loader = _Loader(text)  # the reader refuses non-printable characters here already
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, exc.position) + 1
+        col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        what = f"malformed YAML: character {_char(exc.character)} is not allowed in a YAML file"
+        raise ConfigError(what, Location(source, line, col)) from None
     loader.source = source
     try:
         return loader.get_single_data()
@@ -209,6 +224,11 @@ def loads(text: str, source: str = "<string>") -> Any:
         raise ConfigError(f"nested too deeply (more than {MAX_DEPTH} levels)", Location(source)) from None
     finally:
         loader.dispose()
+
+
+def _char(c: Any) -> str:
+    code = c if isinstance(c, int) else ord(c) if isinstance(c, str) and len(c) == 1 else None
+    return f"U+{code:04X}" if code is not None else repr(c)
 
 
 def read_text(path: str | Path, max_bytes: int = MAX_FILE_BYTES) -> str:
@@ -341,7 +361,7 @@ def get_vector(d: LocDict, key: str, n: int, default: Any = ...) -> tuple[float,
         return tuple(default)
     value = get(d, key, list, default)
     if len(value) != n or not all(isinstance(v, _NUMBER) and not isinstance(v, bool) for v in value):
-        raise ConfigError(f"'{key}' must be a list of {n} numbers, got {value!r}", d.where(key))
+        raise ConfigError(f"'{key}' must be a list of {n} numbers, got {shown(repr(value), 200)}", d.where(key))
     return tuple(float(v) for v in value)
 
 

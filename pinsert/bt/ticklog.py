@@ -406,17 +406,21 @@ def _check_tick(rec: dict[str, Any]) -> None:
     """A tick record: tick, t, status, visited, nodes, feedback, bb, log."""
     _int(rec["tick"], "tick")
     _number(rec.get("t", 0.0), "t")
-    if rec.get("status", Status.INVALID.value) not in _STATUSES:
+    if not _is_status(rec.get("status", Status.INVALID.value)):
         raise _Bad("'status' must be one of " + ", ".join(sorted(_STATUSES)))
     visited = rec.get("visited", [])
     if not isinstance(visited, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in visited):
         raise _Bad("'visited' must be a list of node ids")
     _mapping(rec, "nodes", str, id_keys=True)
-    if not all(v in _STATUSES for v in rec.get("nodes", {}).values()):
+    if not all(_is_status(v) for v in rec.get("nodes", {}).values()):
         raise _Bad("'nodes' must map node ids to statuses")
     _mapping(rec, "feedback", str, id_keys=True)
     _mapping(rec, "bb", object)
     _check_log(rec)
+
+
+def _is_status(value: Any) -> bool:
+    return isinstance(value, str) and value in _STATUSES
 
 
 def _check_log(rec: dict[str, Any]) -> None:

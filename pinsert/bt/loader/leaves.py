@@ -59,7 +59,11 @@ class LeafBuilder(Context):
                 loc,
             )
             return False, None
-        key = resolve_key_remapping(value, scope.table)
+        try:
+            key = resolve_key_remapping("{" + ref + "}", scope.table)  # ref as key_name read it (stripped)
+        except (ValueError, RuntimeError) as exc:
+            self.error(f"{what} refers to '{{{ref}}}', which cannot be resolved: {exc}", loc)
+            return False, None
         if key not in self.constants:
             self.error(
                 f"{what} refers to '{{{ref}}}' (blackboard key {key}), whose value is only known while the tree "

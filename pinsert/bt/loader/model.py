@@ -41,6 +41,8 @@ KINDS = COMPOSITES + DECORATORS + LEAVES
 TOP_KEYS = ("pinsert_tree", "description", "inputs", "include", "main", "root", "subtrees")
 INCLUDED_KEYS = ("pinsert_tree", "description", "include", "subtrees")
 KEY_RE = re.compile(r"^\{([^{}]+)\}$")
+MAX_MESSAGE = 1000
+"""The longest message the loader reports (a message never echoes a huge value whole)."""
 NODE_KEYS = ("name", "child", "params", "ports", "remap", "memory", "policy", "synchronise", "autoremap")
 """The keys a node may have besides its kind."""
 
@@ -174,7 +176,9 @@ class Context:
         self.skill_classes: dict[str, Any] = {}
 
     def error(self, message: str, location: Location) -> None:
-        """Record a problem; loading goes on, to find the others."""
+        """Record a problem (cut to :data:`MAX_MESSAGE` characters); loading goes on, to find the others."""
+        if len(message) > MAX_MESSAGE:  # a value echoed whole: a name of 20000 characters, an alias bomb
+            message = f"{message[:MAX_MESSAGE]}... ({len(message) - MAX_MESSAGE} more characters)"
         self.errors.append(ConfigError(message, location))
 
     def write(

@@ -390,3 +390,51 @@ def test_summarise_is_bounded_for_any_shared_structure() -> None:
     start = time.monotonic()
     out = json.dumps(summarise(_shared(40)))
     assert time.monotonic() - start < 0.5 and len(out) < 5_000
+
+
+# -- found by the fuzzer (benchmarks/fuzz.py) -----------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "where", "message"),
+    [
+        ("a: 1\nb: x\x1ay\n", "f.yaml:2:5", "malformed YAML: character U+001A is not allowed in a YAML file"),
+        ("a: " + "1" * 5000 + "\n", "f.yaml:1:4", "cannot read this value: Exceeds the limit (4300 digits)"),
+        ("a: 2001-13-45\n", "f.yaml:1:4", "cannot read this value: month must be in 1..12"),
+    ],
+)
+def test_yaml_values_python_cannot_hold_are_located(text: str, where: str, message: str) -> None:
+    # before: ReaderError raised outside the loader's try, ValueError from int() and date(): exit 3
+    with pytest.raises(ConfigError) as info:
+        yamlio.loads(text, "f.yaml")
+    assert str(info.value).startswith(f"{where}: {message}")
+
+
+def test_a_load_time_key_with_a_carriage_return_inside(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # before: ValueError "Key 'cycles ' not found in remapping table" from py_trees: exit 3
+    text = DEMO.read_text().replace('repeat: "{cycles}"', 'repeat: "{cycles\r}"')
+    assert '"{cycles\r}"' in text
+    f = tree(tmp_path, "demo.yaml", text)
+    status, _ = cli(capsys, "validate", str(f))
+    assert status == 0
+
+
+@pytest.mark.parametrize("status_value", [{"a": 1}, ["RUNNING"], 3])
+def test_show_a_tick_log_whose_status_is_not_a_string(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], good_log: list[bytes], status_value: object
+) -> None:
+    # before: TypeError: unhashable type: 'dict' (exit 3)
+    rec = json.loads(good_log[3])
+    rec["status"] = status_value
+    f = tmp_path / "ticks.jsonl"
+    f.write_bytes(b"".join(good_log[:3]) + json.dumps(rec).encode() + b"\n" + b"".join(good_log[4:]))
+    status, err = cli(capsys, "show", str(f))
+    assert status == 2
+    assert err.startswith(f"{f}:4:1: not a tick log line: 'status' must be one of")
+
+
+def test_a_huge_name_is_not_echoed_whole(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tree(tmp_path, "t.yaml", "pinsert_tree: 1\nroot: {skill: " + "x" * 20000 + "}\n")
+    status, err = cli(capsys, "validate", str(f))
+    assert status == 2
+    assert len(err) < 1200 and "more characters)" in err

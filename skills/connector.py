@@ -94,7 +94,9 @@ class LocateHoles(CellSkill):
     def _begin_pair(self) -> None:
         if self.params["difference"]:
             self.c.back_light.set(False)
-            self.want_frame_after()
+            # a frame exposed right after a switch may still show the light as it was (a repeat pair
+            # after a failed analysis compared two back-lit frames: 'dark or flat'): one a period later
+            self.want_frame_after(self.now() + 1.0 / self.c.camera.frame_rate)
             self.set_phase(self.Phase.FRONT_LIT, 2.0)
         else:
             self.c.back_light.set(True)
@@ -108,7 +110,7 @@ class LocateHoles(CellSkill):
             return Status.RUNNING
         self._dark = frame.image
         self.c.back_light.set(True)
-        self.want_frame_after()
+        self.want_frame_after(self.now() + 1.0 / self.c.camera.frame_rate)  # as after switching it off
         self.set_phase(self.Phase.BACK_LIT, 2.0)
         return Status.RUNNING
 

@@ -20,7 +20,7 @@ EXPECTED = {
     "length_load": "refused: ",
     "length_run": None,  # the runtime defence: the tip seen too low, the pin rises, the job goes on
     "mirrored": "wrong_hole: the pin entered hole 7, not hole 12",  # the first wire's
-    "mirrored_rect": "locate_holes: holes not located",
+    "mirrored_rect": "locate_holes: holes not located: numbering not proven: the registration mark is not seen",
     "other_type": "locate_holes: holes not located",
     "wrong_pitch": None,
     "offset_5mm": "led_touch: the LED pin never touched the face",

@@ -29,6 +29,7 @@ from typing import Any
 from pinsert.app import runstore
 from pinsert.app.journal import Journal, WireEntry
 from pinsert.app.signals import stop_on_signals
+from pinsert.app.witness import FaultWitness
 from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, PinsertError
 from pinsert.base.schema import OPTIONAL, REQUIRED, Integer, ListOf, Number, Schema, Section, String, Values, Vector
@@ -317,6 +318,7 @@ def run_job(
                        state="running")
         watchdog = ForceWatchdog(cell)
         guard, health = ContactGuard(cell), DeviceHealthGuard(cell)  # health first: it vouches for the force
+        witness = FaultWitness(cell, journal)
 
         def count(_: Any) -> None:
             ticks["n"] += 1
@@ -328,11 +330,12 @@ def run_job(
         try:
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
-                            pre_tick=[health, watchdog, guard], post_tick=[count, *(post_tick or [])],
+                            pre_tick=[health, watchdog, guard, witness],
+                            post_tick=[witness, count, *(post_tick or [])],
                             max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
             latch.armed = False  # a stop signal from here on is noted: the records are being written
-            reason = _close_journal(journal, result.reason, health.tripped or guard.tripped)
+            reason = _close_journal(journal, result.reason, health.tripped or guard.tripped, witness.first)
         finally:
             latch.armed = False
             bar.close()
@@ -350,11 +353,12 @@ def run_job(
     return results
 
 
-def _close_journal(journal: Journal, reason: str, tripped: str | None) -> str:
+def _close_journal(journal: Journal, reason: str, tripped: str | None, fault: str | None = None) -> str:
     """Close the wire left open when the run ended; the run's reason as the job records it.
 
     A safety handler's trip (a dead device, an unexpected contact) is the open wire's reason;
-    a tree that gave up says on what (its last failure).
+    a tree that gave up says on what: the run's first device fault (``fault``), else its
+    last failure.
     """
     if tripped is not None:
         journal.note_event("trip", {"reason": tripped})
@@ -364,6 +368,8 @@ def _close_journal(journal: Journal, reason: str, tripped: str | None) -> str:
         journal.finish_wire(False, reason, None)  # the wire in progress was stopped, whatever it met before
     journal.close_open(reason)
     journal.note_event("run_end", {"reason": reason})
+    if reason == "failure" and fault is not None:
+        return f"failure: {fault}"
     if reason == "failure" and journal.failures:
         return f"failure: {journal.last_failure()}"
     return reason

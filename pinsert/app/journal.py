@@ -55,6 +55,8 @@ class Journal:
         self.on_wire_begin: list[Any] = []
         self.on_wire_end: list[Any] = []
         self.on_event: list[Any] = []
+        self.cause: tuple[float, str] | None = None
+        """The latest device fault (cell time, what): the cause of the wire it stopped."""
         """Called with ``(kind, detail)`` for a skill's failure (``failure``), a phase's picture
         (``phase``) and a peak force (``peak``): the run's durable records."""
 
@@ -83,6 +85,9 @@ class Journal:
             log.warning("finish_wire with no wire open")
             return
         cur.inserted = inserted
+        if not inserted and self.cause is not None and self.cause[0] >= cur.started_at and (
+                self.cause[1] not in (reason or "")):
+            reason = f"{self.cause[1]}; then {reason}" if reason else self.cause[1]  # the first fault leads
         cur.reason = reason
         if peak_force is not None:
             cur.peak_force_n = max(cur.peak_force_n, peak_force)
@@ -90,6 +95,10 @@ class Journal:
         cur.end_tick = self._tick()
         for cb in self.on_wire_end:
             cb(cur)
+
+    def note_cause(self, t: float, what: str) -> None:
+        """A device fault seen at cell time ``t``: the cause of the wire in progress (see :meth:`finish_wire`)."""
+        self.cause = (t, what)
 
     def close_open(self, reason: str) -> None:
         """Close a wire left open when the run ended (its branch never recorded an outcome)."""

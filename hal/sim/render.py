@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -235,6 +236,7 @@ DEFAULTS: dict[str, Any] = {
     "led_gain": 1.0,
     "led_halo": 0.15,
     "cache_size": 16,
+    "blur": 0.0,
 }
 """Rendering options and their defaults (the ``render`` section of the simulated camera).
 
@@ -251,6 +253,8 @@ DEFAULTS: dict[str, Any] = {
   light), ``hole_dark``, ``panel`` (the back light panel around the connector),
   ``background`` (surroundings under the front light), ``wire_reflectance``,
   ``wire_diameter`` and ``wire_height`` (mm), ``led_gain``, ``led_halo``.
+- ``blur``: defocus, the standard deviation of a Gaussian blur of the image on the sensor
+  (px; 0: in focus), applied before the sensor noise.
 """
 
 
@@ -442,6 +446,8 @@ class Renderer:
     def _sensor(self, img: npt.NDArray[np.float32], scene: Scene) -> npt.NDArray[np.uint8]:
         o = self.options
         h, w = self.camera.height, self.camera.width
+        if o["blur"] > 0.0:
+            img = cv2.GaussianBlur(img, (0, 0), float(o["blur"]), borderType=cv2.BORDER_REPLICATE)
         if o["noise"]:
             if scene.noise_seed is not None:
                 gen = np.random.default_rng((int(scene.noise_seed), int(scene.frame_number)))

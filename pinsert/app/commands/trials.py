@@ -35,8 +35,14 @@ def _print_report(report: dict[str, Any], seed: int, out: Path) -> None:
     print(f"lateral error mm: p50 {_f(lat['p50'])}  p95 {_f(lat['p95'])}  p99 {_f(lat['p99'])}  max {_f(lat['max'])}")
     print(f"cycle time s: p50 {_f(cyc['p50'], '.2f')}  p95 {_f(cyc['p95'], '.2f')};  "
           f"peak force max {_f(report['peak_force_n']['max'], '.2f')} N;  wall {report['wall_time_s']:.0f} s")
+    print(f"wrong hole: {report.get('wrong_hole', 0)};  true peak over the limit: "
+          f"{report['peak_force_n'].get('over_limit', 0)} trials")
     for cause, count in report["failures"].items():
         print(f"  failed {count}x: {cause}")
+    if report.get("by_variation"):
+        from pinsert.app.trials.stats import split_table
+
+        print(split_table(report))
     for t in report["failed_trials"][:20]:
         print(f"  trial {t['index']}: {t['cause']}  (rerun: {t['rerun']})")
     if len(report["failed_trials"]) > 20:
@@ -81,8 +87,8 @@ def _arguments(t: argparse.ArgumentParser) -> None:
     t.add_argument("--n", type=int, default=100, metavar="N", help="number of trials (default 100)")
     t.add_argument("--seed", type=int, default=0, metavar="S", help="the run's seed (default 0)")
     t.add_argument("--vary", metavar="NAMES",
-                   help="comma-separated: light_level, light_direction, finish, pin_length, frame_rate, "
-                   "or all (default), none")
+                   help="comma-separated: light_level, light_direction, finish, pin_length, frame_rate, noise, "
+                   "defocus, light_ratio, panel, opening_depth, chamfer, bent_pin, or all (default), none")
     t.add_argument("--workers", type=int, default=1, metavar="K", help="worker processes (default 1)")
     t.add_argument("--out", metavar="DIR",
                    help="output directory, new or empty (default runs/trials-seedS, or a fresh name beside it)")

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pinsert.app.trials.variations import CSV_COLUMNS, TrialSpec, trial_overrides
+from pinsert.app.trials.variations import CSV_COLUMNS, TrialSpec, trial_connector, trial_overrides, trial_post_tick
 from pinsert.base.errors import ConfigError, PinsertError
 
 log = logging.getLogger(__name__)
@@ -23,7 +23,7 @@ def _job_text(spec: TrialSpec, pin_type: str) -> str:
     return (
         "pinsert_job: 1\n"
         f"job: trial{spec.index}\n"
-        "connector: circular13\n"
+        f"connector: {trial_connector(spec)}\n"
         f"tree: {json.dumps(spec.tree)}\n"
         "order: as_given\n"
         f"pin: {{type: {pin_type}, protrusion_mm: [10, 40]}}\n"
@@ -90,7 +90,7 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
     py_trees.blackboard.Blackboard.clear()
     try:
         res = run_job(job_file, spec.cell, spec.seed, job_file.parent, progress=False, overrides={"sim": sim},
-                      ticklog=ticklog)
+                      ticklog=ticklog, post_tick=trial_post_tick(spec))
     except ConfigError:
         raise  # a broken tree or cell is not an outcome of the trial: the run stops
     except PinsertError as exc:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -11,6 +13,7 @@ import numpy as np
 
 from pinsert.base import resources
 from pinsert.base.errors import ConfigError
+from pinsert.perception.connector import find_connector
 
 
 @dataclass(frozen=True)
@@ -23,6 +26,8 @@ class Variation:
         sample: Draws a value from a numpy Generator.
         apply: Writes a value into ``(sim_overrides, job)``; ``job`` holds ``pin_type``.
         numeric: Whether the value is a number (plots bin it) or a category.
+        edges: The bin edges of the summary's split of a numeric value (a bin ``[a, a]`` holds
+            the value ``a`` alone); empty: by category.
     """
 
     name: str
@@ -30,6 +35,7 @@ class Variation:
     sample: Callable[[np.random.Generator], Any]
     apply: Callable[[Any, dict[str, Any], dict[str, Any]], None]
     numeric: bool = True
+    edges: tuple[float, ...] = ()
 
 
 def _set(d: dict[str, Any], path: Sequence[str], value: Any) -> None:
@@ -47,22 +53,71 @@ def _apply_length(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
     job["pin_length_mm"] = float(value)
 
 
+def _apply_ratio(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
+    job["light_ratio"] = float(value)  # needs the front level: resolved in trial_overrides
+
+
+def _apply_layout(key: str) -> Callable[[Any, dict[str, Any], dict[str, Any]], None]:
+    def apply(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
+        job.setdefault("layout", {})[key] = float(value)  # the connector's drawing: world and job alike
+    return apply
+
+
+def _apply_bend(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
+    job["bend_mm"] = float(value)
+
+
+def _sample_chamfer(r: np.random.Generator) -> float:
+    none, width = r.uniform(), r.uniform(0.0, 0.3)  # two draws always: the streams stay aligned
+    return 0.0 if none < 0.2 else float(width)
+
+
+def _log_uniform(lo: float, hi: float) -> Callable[[np.random.Generator], float]:
+    return lambda r: float(math.exp(r.uniform(math.log(lo), math.log(hi))))
+
+
 VARIATIONS: dict[str, Variation] = {
     v.name: v
     for v in (
         Variation("light_level", "front light level, fraction 0.25-1.0",
                   lambda r: float(r.uniform(0.25, 1.0)),
-                  lambda v, s, j: _set(s, ("lights", "front", "level"), float(v))),
+                  lambda v, s, j: _set(s, ("lights", "front", "level"), float(v)),
+                  edges=(0.25, 0.5, 0.75, 1.0)),
         Variation("light_direction", "front light azimuth about yw, deg -30..+30 (0 = camera side)",
                   lambda r: float(r.uniform(-30.0, 30.0)),
-                  lambda v, s, j: _set(s, ("lights", "front", "azimuth"), float(v))),
+                  lambda v, s, j: _set(s, ("lights", "front", "azimuth"), float(v)),
+                  edges=(-30.0, -10.0, 10.0, 30.0)),
         Variation("finish", "pin finish, silver or gold", lambda r: str(r.choice(["silver", "gold"])),
                   _apply_finish, numeric=False),
         Variation("pin_length", "pin protrusion from the fingertips, mm 10-40",
-                  lambda r: float(r.uniform(10.0, 40.0)), _apply_length),
+                  lambda r: float(r.uniform(10.0, 40.0)), _apply_length, edges=(10.0, 20.0, 30.0, 40.0)),
         Variation("frame_rate", "camera frame rate, frames/s 30-120",
                   lambda r: float(r.uniform(30.0, 120.0)),
-                  lambda v, s, j: _set(s, ("camera", "frame_rate"), float(v))),
+                  lambda v, s, j: _set(s, ("camera", "frame_rate"), float(v)),
+                  edges=(30.0, 60.0, 90.0, 120.0)),
+        # issue 17, section 4: a wider world (appended: the draws of the variations above are unchanged)
+        Variation("noise", "camera read noise, sigma in grey levels 0-4",
+                  lambda r: float(r.uniform(0.0, 4.0)),
+                  lambda v, s, j: _set(s, ("render", "read_noise"), float(v)),
+                  edges=(0.0, 1.0, 2.0, 3.0, 4.0)),
+        Variation("defocus", "defocus, Gaussian blur sigma px 0-1.5",
+                  lambda r: float(r.uniform(0.0, 1.5)),
+                  lambda v, s, j: _set(s, ("render", "blur"), float(v)),
+                  edges=(0.0, 0.5, 1.0, 1.5)),
+        Variation("light_ratio", "front/back light level ratio 0.25-4 (log-uniform)",
+                  _log_uniform(0.25, 4.0), _apply_ratio, edges=(0.25, 0.5, 1.0, 2.0, 4.0)),
+        Variation("panel", "back-light panel behind the connector, radiance 0.1 (dim) - 1.0 (bright)",
+                  lambda r: float(r.uniform(0.1, 1.0)),
+                  lambda v, s, j: _set(s, ("render", "panel"), float(v)),
+                  edges=(0.1, 0.4, 0.7, 1.0)),
+        Variation("opening_depth", "depth of the hole's lit opening below the face, mm 0-1 (at least the chamfer)",
+                  lambda r: float(r.uniform(0.0, 1.0)), _apply_layout("opening_depth"),
+                  edges=(0.0, 0.25, 0.5, 0.75, 1.0)),
+        Variation("chamfer", "hole lead-in chamfer (45 deg), mm 0-0.3 (none in 1 of 5)",
+                  _sample_chamfer, _apply_layout("chamfer"), edges=(0.0, 0.0, 0.1, 0.2, 0.3)),
+        Variation("bent_pin", "bent pin: tip off the axis the beams measure, mm -0.5..+0.5 (toward the camera "
+                  "when vertical)", lambda r: float(r.uniform(-0.5, 0.5)), _apply_bend,
+                  edges=(-0.5, -0.25, -0.1, 0.1, 0.25, 0.5)),
     )
 }
 """Every quantity a trial can vary, by name (all of them by default)."""
@@ -190,8 +245,8 @@ def rerun_command(seed: int, index: int, vary: Sequence[str]) -> str:
     return f"pinsert trials --seed {seed} --only {index}{extra}"
 
 
-def trial_overrides(spec: TrialSpec) -> tuple[dict[str, Any], str]:
-    """The simulator overrides and the job's pin type for a trial's varied values."""
+def _applied(spec: TrialSpec) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The simulator overrides and the job's values of a trial's varied values."""
     sim: dict[str, Any] = {}
     job: dict[str, Any] = {"pin_type": "silver_064"}
     for name, value in spec.values.items():
@@ -199,7 +254,80 @@ def trial_overrides(spec: TrialSpec) -> tuple[dict[str, Any], str]:
     if "pin_length_mm" in job:
         length = job["pin_length_mm"]
         _set(sim, ("pin_types", job["pin_type"], "protrusion"), [length, length])
+    if "light_ratio" in job:
+        _set_ratio(sim, job["light_ratio"])
+    return sim, job
+
+
+def _set_ratio(sim: dict[str, Any], ratio: float) -> None:
+    """Back level = front level / ratio; a back level that would pass 1 is 1, and the front is dimmed to keep the ratio.
+
+    The front level is the one ``light_level`` set, else the default cell's 1.0.
+    """
+    front = float(sim.get("lights", {}).get("front", {}).get("level", 1.0))
+    back = front / ratio
+    if back > 1.0:
+        back, front = 1.0, ratio
+    _set(sim, ("lights", "front", "level"), front)
+    _set(sim, ("lights", "back", "level"), back)
+
+
+def trial_overrides(spec: TrialSpec) -> tuple[dict[str, Any], str]:
+    """The simulator overrides and the job's pin type for a trial's varied values."""
+    sim, job = _applied(spec)
     return sim, str(job["pin_type"])
+
+
+CONNECTOR = "circular13"
+"""The connector of every trial (its holes are :data:`HOLES`)."""
+
+
+def trial_connector(spec: TrialSpec) -> str:
+    """The job's ``connector:`` of a trial: ``circular13``, or a layout file written into the trial's folder.
+
+    When ``chamfer`` or ``opening_depth`` are varied, the trial's connector is ``circular13``
+    with that chamfer and opening depth, written as ``connector.yaml`` beside the job: the
+    layout is the connector's drawing, so the world and the skills both read it. The opening
+    is at least the chamfer's depth (the light comes through the chamfer's bottom or below).
+    """
+    layout = _applied(spec)[1].get("layout")
+    if not layout:
+        return CONNECTOR
+    text = resources.find("connector", CONNECTOR).read_text()
+    chamfer = float(layout.get("chamfer", find_connector(CONNECTOR).chamfer))
+    depth = max(float(layout.get("opening_depth", chamfer)), chamfer)
+    text = re.sub(r"^chamfer:.*$", f"chamfer: {chamfer:.6g}\nopening_depth: {depth:.6g}", text, count=1, flags=re.M)
+    out = Path(spec.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "connector.yaml").write_text(text)
+    return "connector.yaml"
+
+
+def trial_post_tick(spec: TrialSpec) -> list[Callable[[Any], None]] | None:
+    """The trial's post-tick handlers: a bent pin (``bent_pin``), else None.
+
+    A bent pin's tip lies off the axis the beams measure: when ``move_above_reference``
+    starts (the beams are read, the pin is vertical) the world's pin moves by the bend
+    across its axis (a ``pin_slip`` fault of that ``offset``, as the bent pin of
+    ``benchmarks/adversarial.py``), unseen by the beams.
+    """
+    bend = _applied(spec)[1].get("bend_mm")
+    if not bend:
+        return None
+    fault = {"kind": "pin_slip", "offset": float(bend)}
+    state = {"done": False}
+
+    def bent_pin(runner: Any) -> None:
+        from pinsert.hal.safety import ContactGuard
+        from pinsert.hal.sim.oracle import oracle_for
+
+        if state["done"]:
+            return
+        if any(n.name == "move_above_reference" for n in ContactGuard.running_skills(runner)):
+            oracle_for(runner.cell).inject(dict(fault))
+            state["done"] = True
+
+    return [bent_pin]
 
 
 def spec_dict(spec: TrialSpec) -> dict[str, Any]:

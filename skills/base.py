@@ -244,7 +244,7 @@ class CellSkill(Skill):
         """A value of the cell config's ``options:`` section."""
         return self.c.options.get(key, default)
 
-    def contact_speed_limit(self, trip_n: float | None = None) -> float:
+    def contact_speed_limit(self, trip_n: float | None = None, ref: Any = None) -> float:
         """The fastest this skill may move toward a surface it may touch, mm/s (a property of the cell).
 
         From the cell's force limit (``safety.force_limit_n``), the force at which motion is
@@ -253,14 +253,20 @@ class CellSkill(Skill):
         the stop latency and the braking deceleration (``options.contact_stiffness_n_per_mm``,
         ``options.stop_latency_s``, ``options.stop_decel_mm_s2``: conservative bounds of the
         cell, default 25 N/mm, 5 ms and 2000 mm/s^2) and the tick period: see
-        :func:`pinsert.hal.safety.approach_speed_limit`.
+        :func:`pinsert.hal.safety.approach_speed_limit`. With a taught reference (``ref``), the
+        stiffness and stop time the LED touch measured count too: the larger of declared and measured.
         """
         safety = self.c.options.get("safety") or {}
         limit = float(safety.get("force_limit_n", self.options("force_limit_n", 10.0)))
         if trip_n is None:
             trip_n = (float(safety.get("trip_fraction", 0.85)) * limit if self.EXPECTS_CONTACT
                       else CONTACT_THRESHOLD_N)
-        return approach_speed_limit(
-            limit, trip_n, float(self.options("contact_stiffness_n_per_mm", 25.0)),
-            float(self.options("stop_latency_s", 0.005)), 1.0 / float(self.options("tick_hz", 1000.0)),
-            float(self.options("stop_decel_mm_s2", 2000.0)))
+        stiffness = float(self.options("contact_stiffness_n_per_mm", 25.0))
+        latency = float(self.options("stop_latency_s", 0.005))
+        if ref is not None:
+            k_measured = float(getattr(ref, "stiffness_n_per_mm", math.nan))
+            t_measured = float(getattr(ref, "stop_time_s", math.nan))
+            stiffness = max(stiffness, k_measured) if math.isfinite(k_measured) else stiffness
+            latency = max(latency, t_measured) if math.isfinite(t_measured) else latency
+        return approach_speed_limit(limit, trip_n, stiffness, latency, 1.0 / float(self.options("tick_hz", 1000.0)),
+                                    float(self.options("stop_decel_mm_s2", 2000.0)))

@@ -113,8 +113,8 @@ class InsertToDetent(CellSkill):
         # The approach expects no contact: it stops at the contact threshold, so it may go as fast as that
         # lets the cell stop (a pin that slipped lower meets the face early); the insertion stops at
         # stop_force_n with the force watchdog behind it, and goes no faster than the watchdog's trip allows.
-        self._speed_cap = self.contact_speed_limit()
-        approach_cap = self.contact_speed_limit(trip_n=CONTACT_THRESHOLD_N)
+        self._speed_cap = self.contact_speed_limit(ref=ref)
+        approach_cap = self.contact_speed_limit(trip_n=CONTACT_THRESHOLD_N, ref=ref)
         self.motion.move_to(self.c.robot.y, self._slow_y, min(self.params["approach_speed"], approach_cap))
         self.set_phase(self.Phase.APPROACHING, 10.0)
 

@@ -158,6 +158,8 @@ class LedTouch(CellSkill):
         force = self._mean_force()
         if force >= self.params["contact_force"]:
             self.c.robot.y.stop()
+            speed = self.params["touch_speed" if self.phase is self.Phase.TOUCHING else "approach_speed"]
+            self._stop_from = (self.c.robot.y.position(), speed)
             self.set_phase(self.Phase.STOPPING, 2.0)
             return True
         frame = self.fresh_frame()
@@ -193,6 +195,9 @@ class LedTouch(CellSkill):
         if robot_y.state() is not MotionState.IDLE:
             return Status.RUNNING
         # the contact force deflects the fingertips and the face: back off until it is just touching
+        y0, speed = self._stop_from
+        self._stop_time = (y0 - robot_y.position()) / speed if speed > 0 else math.nan
+        self._backoff: list[tuple[float, float]] = []
         self.motion.move_to(robot_y, robot_y.position() + self.params["backoff_mm"], self.params["backoff_speed"])
         self.set_phase(self.Phase.BACKING_OFF, 10.0)
         return Status.RUNNING
@@ -200,6 +205,7 @@ class LedTouch(CellSkill):
     def on_backing_off(self) -> Status:
         """Back off until the force is released."""
         robot_y = self.c.robot.y
+        self._backoff.append((robot_y.position(), sum(f.latest().force for f in self.c.forces)))
         released = self._mean_force(0.003) <= self.params["release_force"]
         if robot_y.state() is MotionState.IDLE:
             if not released:
@@ -288,6 +294,14 @@ class LedTouch(CellSkill):
         slope = float(np.polyfit(ys, rows, 1)[0])
         return -slope
 
+    def _stiffness(self) -> float:
+        """Force fall per mm of the back-off (the contact's stiffness), N/mm; NaN with too few samples."""
+        pts = [(y, f) for y, f in self._backoff if f > self.params["release_force"]]
+        if len(pts) < 10 or max(p[0] for p in pts) - min(p[0] for p in pts) < 0.005:
+            return math.nan
+        slope = float(np.polyfit([p[0] for p in pts], [p[1] for p in pts], 1)[0])
+        return -slope if slope < 0 else math.nan
+
     def _finish_probe(self) -> Status:
         pts = {label: (x, y) for label, x, y in self._probe}
         d = self.params["probe_mm"]
@@ -313,6 +327,8 @@ class LedTouch(CellSkill):
             strip_offset_px=self.params["strip_offset_px"],
             gains=gains,
             taught_at=self.now(),
+            stiffness_n_per_mm=self._stiffness(),
+            stop_time_s=self._stop_time,
         )
         self.feedback_message = (
             f"reference at ({ref_image[0]:.2f}, {ref_image[1]:.2f}) px; gains "
@@ -478,7 +494,7 @@ class MoveAboveReference(CellSkill):
                 for ax in (robot.x, robot.y, robot.z):
                     self.motion.started(ax)
             return Status.RUNNING
-        speed = min(self.params["near_speed"], self.contact_speed_limit())
+        speed = min(self.params["near_speed"], self.contact_speed_limit(ref=self.get_input("reference")))
         self.motion.move_to(self.c.robot.y, self._start_y, speed)
         self.set_phase(self.Phase.APPROACHING, 10.0 + 20.0 / speed)
         return Status.RUNNING

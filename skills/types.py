@@ -43,6 +43,10 @@ class Reference:
         strip_offset_px: Strip 1 sits this many pixels above reference point 1.
         gains: The image gains measured during the teach.
         taught_at: Cell time of the teach (s).
+        stiffness_n_per_mm: The face's contact stiffness the touch measured (force rise per mm while
+            backing off), N/mm; NaN when not measured.
+        stop_time_s: The robot's vertical stop, measured at the touch: the distance it went on after
+            the stop command over the touch speed, s (latency plus braking); NaN when not measured.
     """
 
     image: tuple[float, float]
@@ -52,6 +56,8 @@ class Reference:
     strip_offset_px: float
     gains: ImageGains
     taught_at: float
+    stiffness_n_per_mm: float = math.nan
+    stop_time_s: float = math.nan
 
     @property
     def strip1_row(self) -> float:

@@ -148,3 +148,22 @@ def test_a_hole_off_the_face_or_overlapping_is_refused_at_the_wire(tmp_path, edi
     with pytest.raises(ConfigError, match=message) as exc:
         load_job(p)
     assert "job.yaml:6:" in str(exc.value)
+
+
+def test_a_stiffer_face_measured_at_the_led_touch_slows_the_approach(mock_cell):
+    from dataclasses import replace
+
+    from pinsert.hal.mock import setup_skill
+    from pinsert.skills import MoveAboveReference
+    from pinsert.skills.types import ImageGains, Reference
+
+    ref = Reference(image=(160.0, 150.0), axis_x=0.0, axis_z=0.0, contact_y=32.0, strip_offset_px=30.0,
+                    gains=ImageGains(9.6, 4.0, 11.0), taught_at=0.0)
+    skill = setup_skill(MoveAboveReference(), mock_cell, inputs={"reference": ref})
+    declared = skill.contact_speed_limit(ref=ref)  # nothing measured: the declared bounds (25 N/mm, 5 ms)
+    assert declared == pytest.approx(approach_speed_limit(10.0, 1.0, 25.0, 0.005, 0.001, 2000.0))
+    softer = skill.contact_speed_limit(ref=replace(ref, stiffness_n_per_mm=20.3, stop_time_s=0.0046))
+    assert softer == pytest.approx(declared)  # never faster than the declared bound
+    stiffer = skill.contact_speed_limit(ref=replace(ref, stiffness_n_per_mm=100.0, stop_time_s=0.012))
+    assert stiffer == pytest.approx(approach_speed_limit(10.0, 1.0, 100.0, 0.012, 0.001, 2000.0))
+    assert stiffer < declared / 3

@@ -298,8 +298,6 @@ def run_job(
     from pinsert.bt.runner import Runner
     from pinsert.bt.ticklog import TickLog
     from pinsert.hal.cellconfig import open_cell
-    from pinsert.hal.health import DeviceHealthGuard
-    from pinsert.hal.safety import ContactGuard, ForceWatchdog
 
     job = load_job(job_path)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
@@ -311,14 +309,10 @@ def run_job(
     wall0 = time.perf_counter()
     with stop_on_signals() as latch, open_cell(cell_file, seed=seed, overrides=overrides) as cell:
         check_job_against_cell(job, cell)  # before anything moves
-        ticks = {"n": 0}
-        journal, bar, oracle = _journal(cell, out, len(job.wires), progress, ticks)
-        store = runstore.attach(out, journal, cell, oracle, lambda: ticks["n"])
+        journal, bar, oracle, store = _journal(cell, out, len(job.wires), progress, ticks := {"n": 0})
         store.set_meta(job=job.name, job_file=str(Path(job_path).resolve()), cell=str(cell_file), seed=seed,
                        state="running")
-        watchdog = ForceWatchdog(cell)
-        guard, health = ContactGuard(cell), DeviceHealthGuard(cell)  # health first: it vouches for the force
-        witness = FaultWitness(cell, journal)
+        (health, watchdog, guard), witness = _handlers(cell), FaultWitness(cell, journal)
 
         def count(_: Any) -> None:
             ticks["n"] += 1
@@ -343,8 +337,8 @@ def run_job(
                 log_ctx.close()
         cell_time = cell.clock.now()
         peak_truth = oracle.max_force() if oracle is not None else None
-    wall = time.perf_counter() - wall0
-    results = _results(job, cell_file, seed, _entries(store), wall, cell_time, str(result.status.value), reason)
+    results = _results(job, cell_file, seed, _entries(store), time.perf_counter() - wall0, cell_time,
+                       str(result.status.value), reason)
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
     store.set_meta(state="ended", outcome=str(result.status.value), reason=reason, cell_time_s=cell_time)
@@ -375,17 +369,32 @@ def _close_journal(journal: Journal, reason: str, tripped: str | None, fault: st
     return reason
 
 
-def _journal(cell: Any, out: Path, wires: int, progress: bool, ticks: dict[str, int]) -> tuple[Journal, _Progress, Any]:
-    """The run's journal, with the progress display and, on a simulated cell, each wire's truth (and the oracle)."""
+def _handlers(cell: Any) -> tuple[Any, Any, Any]:
+    """The safety handlers before each tick: the device-health guard first (it vouches for the force)."""
+    from pinsert.hal.health import DeviceHealthGuard
+    from pinsert.hal.safety import ContactGuard, ForceWatchdog
+
+    return DeviceHealthGuard(cell), ForceWatchdog(cell), ContactGuard(cell)
+
+
+def _journal(
+    cell: Any, out: Path, wires: int, progress: bool, ticks: dict[str, int]
+) -> tuple[Journal, _Progress, Any, runstore.RunStore]:
+    """The run's journal and its durable store, the progress display and, on a simulated cell, each wire's truth.
+
+    A wire's end reaches the truth first, then the store (committed), then the display: what
+    the display says has ended is on disk.
+    """
     oracle = _oracle(cell)
     journal = Journal(cell.clock, out, tick=lambda: ticks["n"])
     bar = _Progress(wires, progress)
-    journal.on_wire_end.append(bar.wire_end)
     if oracle is not None:
         truth = _WireTruth(oracle)
         journal.on_wire_begin.append(truth.begin)
         journal.on_wire_end.append(truth.end)
-    return journal, bar, oracle
+    store = runstore.attach(out, journal, cell, oracle, lambda: ticks["n"])
+    journal.on_wire_end.append(bar.wire_end)
+    return journal, bar, oracle, store
 
 
 class _WireTruth:

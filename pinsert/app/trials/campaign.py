@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import concurrent.futures
-import concurrent.futures.process
 import csv
 import json
 import logging
+import math
 import shutil
 import sys
 import time
@@ -18,6 +17,7 @@ from typing import Any
 from pinsert.app.about import git_state
 from pinsert.app.trials.records import _fmt, write_csv
 from pinsert.app.trials.stats import SUMMARY_KEYS, summarise
+from pinsert.app.trials.supervise import WALL_LIMIT_S, classify, run_supervised
 from pinsert.app.trials.trial import run_trial
 from pinsert.app.trials.variations import (
     CSV_COLUMNS,
@@ -69,22 +69,6 @@ class _Progress:
         sys.stderr.flush()
 
 
-def _run_local(specs: Sequence[TrialSpec], workers: int, on_row: Callable[[dict[str, Any]], None]) -> None:
-    if workers <= 1:
-        for s in specs:
-            on_row(run_trial(s))
-        return
-    pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers)
-    try:
-        futures = [pool.submit(run_trial, s) for s in specs]
-        for fut in concurrent.futures.as_completed(futures):
-            on_row(fut.result())
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
-
-
 def _run_dask(specs: Sequence[TrialSpec], address: str, on_row: Callable[[dict[str, Any]], None]) -> None:
     try:
         from dask.distributed import Client, as_completed
@@ -116,6 +100,7 @@ def run_trials(
     keep: str = "failures",
     cell: Path | None = None,
     tree: Path | None = None,
+    wall_limit_s: float = WALL_LIMIT_S,
 ) -> dict[str, Any]:
     """Run trials; write ``trials.csv``, ``summary.json`` and plots to ``out_dir``; return the summary.
 
@@ -133,6 +118,10 @@ def run_trials(
         cell: The cell config (default: the cell ``sim`` on the search path).
         tree: The harness tree (default: the tree ``harness`` on the search path); its folder is copied to
             ``out_dir/trees`` first, and every trial reads the copy.
+        wall_limit_s: Each trial's limit in wall time (s): a worker with no result by then
+            (stopped, hung) is killed and its trial recorded ``timed_out``; a worker that dies is
+            recorded ``lost``; the campaign goes on (:mod:`pinsert.app.trials.supervise`). The
+            limit in cell time is the job's (:data:`~pinsert.app.trials.supervise.CELL_LIMIT_S`).
 
     Returns:
         The summary (:func:`summarise`) plus ``"seed"``, ``"vary"``, ``"wall_time_s"``,
@@ -145,6 +134,8 @@ def run_trials(
     names = parse_vary(vary if vary is None or isinstance(vary, str) else list(vary))
     if workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
+    if not 0 < wall_limit_s < math.inf:
+        raise ConfigError(f"a trial's wall-time limit must be a finite number > 0 s, got {wall_limit_s!r}")
     trial_indices(n, only, keep)  # bad arguments leave no files behind
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -153,7 +144,7 @@ def run_trials(
     commit = git_state()  # the code the trials run: taken before they start, not after
     wall0 = time.perf_counter()
     rows, interrupted = _run_all(specs, out, lambda i: rerun_command(seed, i, names), progress,
-                                 scheduler=scheduler, workers=workers)
+                                 scheduler=scheduler, workers=workers, wall_limit_s=wall_limit_s)
     wall = time.perf_counter() - wall0
     run = {"seed": seed, "vary": list(names), "workers": workers, "scheduler": scheduler, "wall_time_s": wall}
     return _write_results(rows, out, names, plots, run, rerun=lambda i: rerun_command(seed, i, names),
@@ -168,6 +159,7 @@ def _run_all(
     *,
     scheduler: str | None,
     workers: int,
+    wall_limit_s: float = WALL_LIMIT_S,
 ) -> tuple[list[dict[str, Any]], bool]:
     """Run the trials, each row written to ``trials.partial.csv`` as it ends; the rows, and whether interrupted.
 
@@ -181,6 +173,7 @@ def _run_all(
     writer.writeheader()
 
     def on_row(row: dict[str, Any]) -> None:
+        row = classify(row)
         rows.append(row)
         writer.writerow({k: _fmt(row.get(k, "")) for k in CSV_COLUMNS})
         partial.flush()
@@ -193,8 +186,8 @@ def _run_all(
         if scheduler:
             _run_dask(specs, scheduler, on_row)
         else:
-            _run_local(specs, workers, on_row)
-    except (KeyboardInterrupt, concurrent.futures.process.BrokenProcessPool):
+            run_supervised(specs, workers, on_row, wall_limit_s=wall_limit_s)
+    except KeyboardInterrupt:
         interrupted = True
         log.warning("interrupted after %d of %d trials: summarising those", len(rows), len(specs))
     finally:

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     report = trials.run_trials(
         args.n, args.seed, vary=args.vary, workers=args.workers, out_dir=out, scheduler=args.scheduler,
         only=only, progress=not args.quiet and not args.json, plots=not args.no_plots, keep=args.keep,
-        cell=resources.find("cell", args.cell) if args.cell else None,
+        cell=resources.find("cell", args.cell) if args.cell else None, wall_limit_s=args.trial_wall_limit,
     )
     if args.json:
         print(json.dumps({k: report[k] for k in trials.SUMMARY_KEYS}, indent=2))
@@ -99,6 +99,9 @@ def _arguments(t: argparse.ArgumentParser) -> None:
     t.add_argument("--keep", choices=["failures", "all", "none"], default="failures",
                    help="which trials keep their tick log and frames (default failures)")
     t.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    t.add_argument("--trial-wall-limit", type=float, default=600.0, metavar="S",
+                   help="a trial with no result after S s of wall time (a stopped or hung worker) is killed and "
+                   "recorded timed_out (default 600)")
     t.add_argument("--from-csv", metavar="CSV",
                    help="run nothing: summarise and plot the trials of CSV again (e.g. a stopped run's "
                    "trials.partial.csv) into --out (default: beside the CSV)")

@@ -447,7 +447,8 @@ class Renderer:
         o = self.options
         h, w = self.camera.height, self.camera.width
         if o["blur"] > 0.0:
-            img = cv2.GaussianBlur(img, (0, 0), float(o["blur"]), borderType=cv2.BORDER_REPLICATE)
+            img = np.asarray(cv2.GaussianBlur(img, (0, 0), float(o["blur"]), borderType=cv2.BORDER_REPLICATE),
+                             dtype=np.float32)
         if o["noise"]:
             if scene.noise_seed is not None:
                 gen = np.random.default_rng((int(scene.noise_seed), int(scene.frame_number)))

@@ -42,13 +42,21 @@ class _StationMove(CellSkill):
         return poses.led_rest if which == "led" else poses.feeder
 
     def _plan(self, target: Vec3, gripper_action: str) -> None:
+        """Up, across, down to the zone above the station at travel speed, the zone itself slowly.
+
+        The station is a surface the cell knows of: its last ``safety.surface_zone_mm`` go no faster
+        than the cell can stop before its force limit (:meth:`CellSkill.contact_speed_limit`).
+        """
         poses = self.c.stations.poses()
         pos = self.c.robot.position()
         safe = max(poses.safe_height, target.y)
-        self._moves = [
-            Vec3(pos.x, safe, pos.z),
-            Vec3(target.x, safe, target.z),
-            target,
+        zone = float((self.c.options.get("safety") or {}).get("surface_zone_mm", 5.0))
+        above = Vec3(target.x, min(safe, target.y + zone), target.z)
+        self._moves: list[tuple[Vec3, float | None]] = [
+            (Vec3(pos.x, safe, pos.z), None),
+            (Vec3(target.x, safe, target.z), None),
+            (above, None),
+            (target, self.contact_speed_limit()),
         ]
         self._after = [gripper_action, "settle", "up"]
         self._safe = safe
@@ -64,9 +72,12 @@ class _StationMove(CellSkill):
         if self.c.gripper.state() is GripperState.MOVING:
             return None
         if self._moves:
-            nxt = self._moves.pop(0)
+            nxt, speed = self._moves.pop(0)
             here = robot.position()
-            if max(abs(here.x - nxt.x), abs(here.y - nxt.y), abs(here.z - nxt.z)) > 1e-3:
+            if speed is not None and max(abs(here.x - nxt.x), abs(here.z - nxt.z)) <= 1e-3:
+                if abs(here.y - nxt.y) > 1e-3:
+                    self.motion.move_to(robot.y, nxt.y, speed)  # the zone above the station, slowly
+            elif max(abs(here.x - nxt.x), abs(here.y - nxt.y), abs(here.z - nxt.z)) > 1e-3:
                 robot.move_to(nxt)
                 for ax in (robot.x, robot.y, robot.z):
                     self.motion.started(ax)

@@ -56,6 +56,7 @@ def test_acquire_pin_goes_to_the_feeder_closes_and_lifts(mock_cell):
     mock_cell.gripper.assert_called("close_fingers")
     # it went down to the feeder's height before closing
     ys = [c.args[0].y for c in mock_cell.robot.calls if c.method == "move_to"]
+    ys += [c.args[0] for c in mock_cell.robot.y.calls if c.method == "move_to"]  # its last zone, slowly
     assert pytest.approx(poses.feeder.y) in ys
 
 

@@ -87,3 +87,19 @@ def test_mutated_files_exit_0_1_or_2_with_a_message(
     case = fuzz.mutate(rng, seeds[which % len(seeds)])
     out = worker.run(case, tick=rng.randint(0, 700))
     assert out.ok, f"{out.problem}: {case.label()}\n{out.message[-500:]}"
+
+
+FINDINGS = ROOT / "tests" / "fixtures" / "fuzz"
+
+
+@pytest.mark.xfail(reason="found by the fuzzer in files outside the loader (issue 12 report): "
+                   "connector.py max() of no holes; schema.py echoes a value whole", strict=False)
+@pytest.mark.parametrize(("kind", "name"), [
+    ("connector", "connector_without_holes.yaml"),  # exit 3: ValueError: max() arg is an empty sequence
+    ("connector", "connector_alias_bomb_in_a_hole.yaml"),  # a message of 216022 characters
+    ("job", "job_alias_bomb_in_protrusion.yaml"),  # a message of 24110 characters
+])
+def test_findings_outside_the_loader(kind: str, name: str) -> None:
+    status, message = fuzz.read_case(kind, FINDINGS / name, 0)
+    out = fuzz.judge(status, message, 0.0, 10.0)
+    assert out.ok, out.problem

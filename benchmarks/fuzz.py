@@ -518,8 +518,9 @@ def run(n: int, seed: int, timeout: float, memory_mb: int, save: Path | None) ->
     slowest = (0.0, "")
     start = time.perf_counter()
     try:
+        by_kind = {k: [s for s in seeds if s.kind == k] for k in KINDS}
         for i in range(n):
-            case = mutate(rng, rng.choice(seeds))
+            case = mutate(rng, rng.choice(by_kind[rng.choice(KINDS)]))  # each kind as often, whatever its files
             out = w.run(case, tick=rng.randint(0, 700))
             kinds[case.seed.kind] += 1
             statuses[str(out.status)] += 1

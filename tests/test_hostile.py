@@ -438,3 +438,15 @@ def test_a_huge_name_is_not_echoed_whole(tmp_path: Path, capsys: pytest.CaptureF
     status, err = cli(capsys, "validate", str(f))
     assert status == 2
     assert len(err) < 1200 and "more characters)" in err
+
+
+def test_show_a_tick_log_whose_node_ids_are_not_digits(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], good_log: list[bytes]
+) -> None:
+    rec = json.loads(good_log[1])
+    rec["nodes"] = {"\u00b2": "RUNNING"}  # str.isdigit() is true for a superscript two; int() refuses it
+    f = tmp_path / "ticks.jsonl"
+    f.write_bytes(good_log[0] + json.dumps(rec).encode() + b"\n" + b"".join(good_log[2:]))
+    status, err = cli(capsys, "show", str(f))
+    assert status == 2
+    assert err.startswith(f"{f}:2:1: not a tick log line: 'nodes' must map node ids to values")

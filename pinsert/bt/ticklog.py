@@ -28,6 +28,7 @@ import json
 import logging
 import math
 import os
+import re
 import stat
 import uuid
 from collections.abc import Mapping
@@ -349,6 +350,7 @@ MAX_LINE = 64 << 20
 """The longest line the reader takes (64 MiB; the writer's records are bounded far below)."""
 
 _STATUSES = frozenset(st.value for st in Status)
+_ID = re.compile(r"[0-9]{1,9}")
 
 
 class _Bad(Exception):
@@ -374,7 +376,7 @@ def _mapping(rec: dict[str, Any], key: str, value_type: type | tuple[type, ...],
     if not isinstance(table, dict):
         raise _Bad(f"'{key}' must be a mapping")
     for k, v in table.items():
-        if id_keys and not k.lstrip("-").isdigit():
+        if id_keys and not _ID.fullmatch(k):
             raise _Bad(f"'{key}' must map node ids to values")
         if not isinstance(v, value_type):
             raise _Bad(f"'{key}' holds a value of the wrong type")

@@ -100,7 +100,8 @@ def test_overrides_put_each_value_where_the_simulator_reads_it(tmp_path: Path) -
     sim, pin_type = trials.trial_overrides(spec)
     v = spec.values
     assert pin_type == f"{v['finish']}_064"
-    assert sim["lights"]["front"] == {"level": v["light_level"], "azimuth": v["light_direction"]}
+    # the front level is light_level's, unless light_ratio dims it (the back light then at full level)
+    assert sim["lights"]["front"] == {"level": min(v["light_level"], v["light_ratio"]), "azimuth": v["light_direction"]}
     assert sim["camera"]["frame_rate"] == v["frame_rate"]
     assert sim["pin_types"][pin_type]["protrusion"] == [v["pin_length"], v["pin_length"]]
 

@@ -137,7 +137,7 @@ def test_the_summary_splits_by_each_variation_with_ci_p99_peak_and_wrong_holes()
     rows += [_row(20, "failed", chamfer=0.15, noise=3.9, peak=11.0), _row(21, "wrong_hole", chamfer=0.3, noise=3.0)]
     s = stats.summarise(rows)
     assert tuple(s) == trials.SUMMARY_KEYS
-    assert s["wrong_hole"] == 1 and s["peak_force_n"]["over_limit"] == 1
+    assert s["wrong_hole"] == 1 and s["force_over_limit"] == 1
     assert s["failures"] == {"missed by # mm": 2}
     by = s["by_variation"]
     assert list(by) == ["noise", "chamfer"]  # the variations the rows hold, in declaration order

@@ -36,7 +36,7 @@ def _print_report(report: dict[str, Any], seed: int, out: Path) -> None:
     print(f"cycle time s: p50 {_f(cyc['p50'], '.2f')}  p95 {_f(cyc['p95'], '.2f')};  "
           f"peak force max {_f(report['peak_force_n']['max'], '.2f')} N;  wall {report['wall_time_s']:.0f} s")
     print(f"wrong hole: {report.get('wrong_hole', 0)};  true peak over the limit: "
-          f"{report['peak_force_n'].get('over_limit', 0)} trials")
+          f"{report.get('force_over_limit', 0)} trials")
     for cause, count in report["failures"].items():
         print(f"  failed {count}x: {cause}")
     if report.get("by_variation"):

@@ -12,8 +12,9 @@ from pinsert.app.trials.trial import FORCE_LIMIT_N
 from pinsert.app.trials.variations import VARIATIONS
 
 SUMMARY_KEYS = ("n", "success_rate", "ci95", "lateral_error_mm", "failures", "cycle_time_s", "peak_force_n",
-                "wrong_hole", "by_variation")
-"""The keys of the JSON summary (issue 7; ``wrong_hole`` and ``by_variation``: issue 17), in order."""
+                "force_over_limit", "wrong_hole", "by_variation")
+"""The keys of the JSON summary (issue 7; ``force_over_limit``, ``wrong_hole`` and ``by_variation``: issue 17),
+in order."""
 
 
 def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -78,8 +79,9 @@ def summarise(rows: Sequence[dict[str, Any]], by: Sequence[str] | None = None) -
 
     Returns:
         ``{"n", "success_rate", "ci95": [lo, hi], "lateral_error_mm": {"p50", "p95", "p99", "max"},
-        "failures": {cause: count}, "cycle_time_s": {"p50", "p95"}, "peak_force_n": {"max", "over_limit"},
-        "wrong_hole": count, "by_variation": {name: [group, ...]}}`` (a group: :func:`split`);
+        "failures": {cause: count}, "cycle_time_s": {"p50", "p95"}, "peak_force_n": {"max"},
+        "force_over_limit": count, "wrong_hole": count, "by_variation": {name: [group, ...]}}``
+        (``force_over_limit``: trials whose true peak passed the limit; a group: :func:`split`);
         a statistic of no value (no insertion) is None.
     """
     out = _figures(rows)
@@ -107,8 +109,8 @@ def _figures(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         },
         "failures": dict(fails.most_common()),
         "cycle_time_s": {"p50": percentile(cyc, 50), "p95": percentile(cyc, 95)},
-        "peak_force_n": {"max": max(peaks) if peaks else None,
-                         "over_limit": sum(p > FORCE_LIMIT_N for p in peaks)},
+        "peak_force_n": {"max": max(peaks) if peaks else None},
+        "force_over_limit": sum(p > FORCE_LIMIT_N for p in peaks),
         "wrong_hole": sum(r["outcome"] == "wrong_hole" for r in rows),
     }
 
@@ -157,7 +159,7 @@ def split(rows: Sequence[dict[str, Any]], name: str) -> list[dict[str, Any]]:
         f = _figures(groups[label])
         out.append({"value": label, "n": f["n"], "success_rate": f["success_rate"], "ci95": f["ci95"],
                     "lateral_p99_mm": f["lateral_error_mm"]["p99"], "peak_max_n": f["peak_force_n"]["max"],
-                    "over_limit": f["peak_force_n"]["over_limit"], "wrong_hole": f["wrong_hole"],
+                    "over_limit": f["force_over_limit"], "wrong_hole": f["wrong_hole"],
                     "failures": f["failures"]})
     return out
 

@@ -1,0 +1,97 @@
+"""kill -9 in the middle of the 13-wire job: what the run's records (``run.db``) kept.
+
+    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR]
+
+Each run starts ``pinsert run full13`` in a subprocess, waits a random time (10-90 s of wall
+time, drawn from ``--seed``), sends SIGKILL, and then reads what is on disk:
+
+- ``said ended``: the wires the progress lines on stderr reported ended before the kill
+  (a wire's end is committed to ``run.db`` before its progress line is written);
+- ``db done`` / ``db in progress``: the wires' rows in ``run.db`` (committed transactions only);
+- ``pins (world)``: the pins in holes in the last recorded state of the simulated world,
+  against the wires recorded inserted;
+- ``integrity``: SQLite's ``PRAGMA integrity_check``.
+
+The claim under test: a kill loses at most the wire in progress (``db done >= said ended``,
+at most one row ``in_progress``, the world's pins agree with the wires recorded inserted).
+``--resume`` (continuing the job from these records) is not implemented yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import re
+import signal
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _read(db: Path) -> dict[str, Any]:
+    with sqlite3.connect(db) as c:
+        rows = c.execute("SELECT hole, state, inserted FROM wires ORDER BY seq").fetchall()
+        world = c.execute("SELECT state FROM world ORDER BY id DESC LIMIT 1").fetchone()
+        ok = c.execute("PRAGMA integrity_check").fetchone()[0]
+    pins = sorted(p["hole"] for p in json.loads(world[0])["pins"]) if world else []
+    return {
+        "done": [h for h, s, _ in rows if s == "done"],
+        "in_progress": [h for h, s, _ in rows if s == "in_progress"],
+        "inserted": sorted(h for h, s, i in rows if s == "done" and i),
+        "pins": pins,
+        "integrity": ok,
+    }
+
+
+def kill_once(out: Path, after_s: float) -> dict[str, Any]:
+    """Run full13 into ``out``, SIGKILL it after ``after_s`` s of wall time; what the records kept."""
+    cmd = [sys.executable, "-m", "pinsert.app.cli", "run", "full13", "--out", str(out), "--no-log"]
+    with (out.parent / f"{out.name}.stderr").open("w+") as err:
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
+        time.sleep(after_s)
+        finished = proc.poll() is not None
+        if not finished:
+            proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        err.seek(0)
+        said = len(re.findall(r"^wire \d+/\d+: hole \d+", err.read(), flags=re.M))
+    rec = _read(out / "run.db")
+    rec.update(after_s=after_s, said=said, finished=finished, rc=proc.returncode)
+    rec["ok"] = (len(rec["done"]) >= said and len(rec["in_progress"]) <= 1 and rec["integrity"] == "ok"
+                 and set(rec["inserted"]) <= set(rec["pins"]) and len(rec["pins"]) <= len(rec["inserted"]) + 1)
+    return rec
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the table; exit 1 if a kill lost more than the wire in progress."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    rng = random.Random(args.seed)
+    base = args.out or Path(tempfile.mkdtemp(prefix="kill_resume-"))
+    base.mkdir(parents=True, exist_ok=True)
+    print(f"{'kill at s':>9}  {'said ended':>10}  {'db done':>7}  {'db in progress':>14}  {'inserted':>8}  "
+          f"{'pins (world)':>12}  integrity  kept all")
+    bad = 0
+    for i in range(args.runs):
+        r = kill_once(base / f"run{i}", round(rng.uniform(10.0, 90.0), 1))
+        bad += not r["ok"]
+        note = " (ended before the kill)" if r["finished"] else ""
+        print(f"{r['after_s']:>9.1f}  {r['said']:>10}  {len(r['done']):>7}  {r['in_progress'] or '-'!s:>14}  "
+              f"{len(r['inserted']):>8}  {len(r['pins']):>12}  {r['integrity']:>9}  {'yes' if r['ok'] else 'NO'}"
+              f"{note}")
+    print(f"runs in {base}")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

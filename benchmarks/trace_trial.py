@@ -27,6 +27,7 @@ import py_trees
 
 from pinsert.app import trials
 from pinsert.app.jobs import run_job
+from pinsert.app.trials.variations import trial_post_tick
 from pinsert.hal.sim.oracle import oracle_for
 
 SERVOS = ("DescendToStrip", "AdvanceToStrip", "SidestepToHole")
@@ -73,7 +74,7 @@ def trace(spec: trials.TrialSpec) -> dict[str, Any]:
 
     py_trees.blackboard.Blackboard.clear()
     res = run_job(job, spec.cell, spec.seed, job.parent, progress=False, overrides={"sim": sim}, ticklog=False,
-                  post_tick=[probe])
+                  post_tick=[probe, *(trial_post_tick(spec) or [])])  # a bent pin, as the trial runs it
     wire = res["wires"][0]
     return {"index": spec.index, "hole": spec.hole, "values": spec.values, "inserted": wire["inserted"],
             "lateral_error_mm": wire["lateral_error_mm"], "servos": ends, **taught}

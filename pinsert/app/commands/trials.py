@@ -112,8 +112,10 @@ COMMAND = Command(
     name="trials",
     help="Monte Carlo robustness trials on the simulated cell",
     description="Run N randomised insertions (one wire each, a random hole) on the simulated cell, "
-    "varying the brief's uncertainties plus lighting, pin finish, pin length and frame rate; write "
-    "trials.csv, summary.json and plots. Each trial has its own seed: rerun one with --only INDEX.",
+    "varying the brief's uncertainties plus lighting, pin finish, pin length, frame rate, camera noise, "
+    "defocus, light ratio, back panel, hole opening depth and chamfer, and bent pins; write "
+    "trials.csv, summary.json (with the figures split by each variation) and plots. Each trial has its own "
+    "seed: rerun one with --only INDEX.",
     arguments=_arguments,
     run=run,
 )

@@ -4,7 +4,9 @@ A *trial* is one harness job with a single wire into a random hole of the 13-hol
 connector (the cell teaches its reference, then inserts that wire). The simulated world
 already draws the fixture pose, the grasp and the pin's protrusion from its seed; a trial
 also varies the quantities of :data:`VARIATIONS` (lighting, pin finish, pin length, frame
-rate), through ``open_cell(..., overrides={"sim": ...})`` and the job's pin type.
+rate; camera noise, defocus, the front/back light ratio, the panel behind the connector, the
+holes' opening depth and chamfer, bent pins), through ``open_cell(..., overrides={"sim": ...})``,
+the job's pin type and connector layout, and a post-tick handler (a bent pin).
 
 Every trial has its own seed, derived from the run's seed and the trial's index
 (:func:`trial_seed`), so any one trial can be rerun alone::

@@ -325,7 +325,7 @@ def run_job(
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
                             pre_tick=[health, watchdog, guard, witness],
-                            post_tick=[witness, count, *(post_tick or [])],
+                            post_tick=[witness, count, store.watch, *(post_tick or [])],
                             max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
             latch.armed = False  # a stop signal from here on is noted: the records are being written

@@ -102,6 +102,10 @@ class RunStore:
         self._cell_state = cell_state
         self._world_state = world_state
         self.seq: int | None = None
+        self._world_key: Any = None
+        self.world_key: Any = None
+        """Called after every tick (:meth:`watch`): a cheap summary of the world's physical state
+        (pins in holes, connector, grasp); a change is recorded with the whole state at once."""
 
     def close(self) -> None:
         """Close the database (safe twice)."""
@@ -152,6 +156,23 @@ class RunStore:
             if state is not None:
                 self.db.execute("INSERT INTO world(t, event, state) VALUES (?, ?, ?)",
                                 (float(t), cur.lastrowid, _json(state)))
+
+    def watch(self, runner: Any = None) -> None:
+        """A post-tick handler: record the world's physical state in the tick it changes.
+
+        A pin left in a hole, a connector placed, a pin grasped or let go is on disk one tick
+        after it happens, not only at the next wire's end.
+        """
+        if self.world_key is None:
+            return
+        key = self.world_key()
+        if key != self._world_key:
+            first = self._world_key is None
+            self._world_key = key
+            if not first:
+                clock = getattr(runner, "clock", None)
+                self.event("world", clock.now() if clock is not None else 0.0, getattr(runner, "ticks", 0),
+                           {"pins": key[0], "connector": key[1] is not None, "holding": key[2]}, world=True)
 
     def wires(self) -> list[dict[str, Any]]:
         """Every wire's record, in the order they began."""
@@ -223,6 +244,10 @@ def attach(directory: str | Path, journal: Any, cell: Any, oracle: Any, tick: An
     """
     store = RunStore(directory, cell_state=lambda: cell_state(cell),
                      world_state=(lambda: world_state(oracle)) if oracle is not None else None)
+    world = getattr(oracle, "world", None)
+    if world is not None:
+        store.world_key = lambda: (len(world.inserted), id(world.connector) if world.connector else None,
+                                   world.grasp is not None)
     journal.on_wire_begin.append(lambda e: store.wire_begin(e, tick()))
     journal.on_wire_end.append(lambda e: store.wire_end(e, tick()))
     journal.on_event.append(lambda kind, detail: store.event(kind, journal.clock.now(), tick(), detail))

@@ -114,8 +114,11 @@ def _run_tree(target: Path, args: argparse.Namespace) -> int:
         meta = {"tree": str(target), "cell": str(cell_path) if cell_path else "", "seed": args.seed,
                 "inputs": tree.inputs}
         ticklog = TickLog(out / "ticks.jsonl", nodes=tree.nodes, meta=meta)
+    from pinsert.app.signals import stop_on_signals
+
     try:
-        result = _tick(tree, cell_path, args, ticklog)
+        with stop_on_signals():  # SIGTERM / SIGHUP: a controlled stop, as Ctrl-C
+            result = _tick(tree, cell_path, args, ticklog)
     finally:
         if ticklog is not None:
             ticklog.close()

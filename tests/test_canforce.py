@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 import uuid
 from collections.abc import Callable
@@ -182,12 +183,16 @@ def test_frames_that_do_not_decode_are_counted_not_fatal(channel: str) -> None:
         ("canforce://virtual/x?signal=Fy", "message 'FingertipForce1' has no signal 'Fy'; it has: Counter, Force"),
         ("canforce://virtual/x?dbc=/nope.dbc", "no such DBC file: /nope.dbc"),
         ("canforce://virtual/x?timeout=soon", "option 'timeout' must be float, got 'soon'"),
+        ("canforce://virtual/x?timeout=2", "option 'timeout' must be in (0, 1], got 2"),  # safety.max_device_timeout_s
+        ("canforce://virtual/x?rate=0", "option 'rate' must be in (0, 100000], got 0"),
+        ("canforce://virtual/x?history=nan", "option 'history' must be a finite number, got 'nan'"),
+        ("canforce://virtual/x?sensor=0", "option 'sensor' must be in [1, 255], got 0"),
     ],
 )
 def test_config_mistakes_name_the_line_and_the_expected_form(text: str, message: str) -> None:
     be = backend(SimClock())
     try:
-        with pytest.raises(ConfigError, match="^cell.yaml:7:11: " + message.replace("(", r"\(").replace(")", r"\)")):
+        with pytest.raises(ConfigError, match="^cell.yaml:7:11: " + re.escape(message)):
             be.open("force1", url(text))
     finally:
         be.close()

@@ -116,3 +116,11 @@ def test_backend_opens_relative_files_and_checks_options(tmp_path: Path) -> None
         backend.open("camera", parse_device_url("cv://run.avi?backend=nope", Location(str(cfg), 3, 11)))
     with pytest.raises(ConfigError, match="only opens the camera"):
         backend.open("robot", parse_device_url("cv://0", Location(str(cfg), 4, 1)))
+    for option, message in (
+        ("black_level=300", r"option 'black_level' must be in \[0, 255\], got 300"),
+        ("timeout=5", r"option 'timeout' must be in \(0, 1\], got 5"),  # safety.max_device_timeout_s
+        ("fps=inf", "option 'fps' must be a finite number, got 'inf'"),
+        ("width=0", r"option 'width' must be in \[1, 16384\], got 0"),
+    ):
+        with pytest.raises(ConfigError, match=rf"cell.yaml:3:11: {message}"):
+            backend.open("camera", parse_device_url(f"cv://run.avi?{option}", Location(str(cfg), 3, 11)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -9,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from pinsert.base.errors import DeviceFault
+from pinsert.base.errors import ConfigError, DeviceFault
 from pinsert.hal.cellconfig import open_cell
 from pinsert.hal.interfaces import Cell, GripperState, MotionState, Vec3
 
@@ -100,3 +101,25 @@ def test_full_three_wire_job_through_the_drivers(tmp_path: Path) -> None:
     assert [w["inserted"] for w in wires] == [True, True, True], [w["reason"] for w in wires]
     assert all(w["peak_force_n"] < 10.0 for w in wires)  # the force the cell must never exceed
     assert all(w["lateral_error_mm"] is not None and w["lateral_error_mm"] < 0.4 for w in wires)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("pins: {P: beam1, Z: beam2}", "pins: {P: beam1, Z: beam3}",
+         "'backends.grbl.emulators.effector.pins.Z' must be 'beam1' or 'beam2', got 'beam3'"),
+        ("Y: platform}", "Y: platfrom}", "'backends.grbl.emulators.effector.axes.Y' must be one of robot.x"),
+        ("emulator: {world: true}", "emulator: {world: true, nose: 0.1}",
+         "unknown key 'nose' in backends.canforce.emulator (did you mean 'noise'?)"),
+        ("radius=8", "radius=inf", "option 'radius' must be a finite number, got 'inf'"),
+        ("settle=0.06", "settle=20", "option 'settle' must be in [0, 10], got 20"),
+    ],
+)
+def test_emulator_sections_and_device_options_are_declared(tmp_path: Path, old: str, new: str, message: str) -> None:
+    text = CELL.read_text()
+    assert old in text
+    p = tmp_path / "cell.yaml"
+    p.write_text(text.replace(old, new).replace("../connectors", str(ROOT / "configs" / "connectors")))
+    with pytest.raises(ConfigError, match=re.escape(message)) as err:
+        open_cell(p, seed=0)
+    assert re.match(rf"{re.escape(str(p))}:\d+:\d+: ", str(err.value))

@@ -6,12 +6,10 @@ Device strings name the python-can interface and channel, then options::
     force2: canforce://virtual/pinsert?sensor=2&timeout=0.02
     force1: canforce://pcan/PCAN_USBBUS1?sensor=1&bitrate=500000&dbc=/etc/cell/gauge.dbc&message=Gauge&signal=Fy
 
-Options: ``sensor`` (1), ``dbc`` (the shipped ``fingertip_force.dbc``), ``message``
-(``FingertipForce<sensor>``), ``signal`` (``Force``), ``scale`` (1.0) and ``sign`` (1) applied
-after the DBC's own scaling, ``timeout`` (s, 0.05: older data is stale), ``rate`` (Hz, 1000:
-the sensor's sample rate), ``history`` (s kept, 2.0), ``bitrate``; ``fault_signal``
-(``SensorFault``) and ``overload_signal`` (``Overload``) when the message has them, and
-``counter_signal`` (``Counter``) for lost-frame counting.
+The options (``sensor``, ``dbc``, ``message``, ``signal``, ``scale``, ``sign``, ``timeout``,
+``rate``, ``history``, ``bitrate``, ``fault_signal``, ``overload_signal``, ``counter_signal``)
+are declared once in :data:`DEVICE_OPTIONS`: their defaults, bounds and meanings are there
+and in ``docs/formats.md``.
 
 One python-can bus per interface/channel, shared by the sensors on it. With the wall clock a
 python-can :class:`can.Notifier` thread keeps the latest sample and a short history; with a
@@ -36,8 +34,9 @@ import numpy.typing as npt
 
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError, DeviceFault, DeviceNotFound, DeviceTimeout
-from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
-from pinsert.hal.drivers.links import link_factory
+from pinsert.base.schema import OPTIONAL, Integer, Number, Raw, Schema, Section, String
+from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext, cell_safety
+from pinsert.hal.drivers.links import link_factory, url_option
 from pinsert.hal.interfaces import Device, ForceSample, ForceSensor
 
 log = logging.getLogger(__name__)
@@ -57,6 +56,42 @@ def load_dbc(path: str | Path, where: DeviceUrl | None = None) -> Any:
     except Exception as exc:
         msg = f"cannot read DBC file {path}: {exc}"
     raise (where.error(msg) if where is not None else ConfigError(msg))
+
+
+DEVICE_OPTIONS = Section(
+    {
+        "sensor": Integer(1, min=1, max=255, doc="the sensor's number (its default message FingertipForce<sensor>)"),
+        "dbc": String(OPTIONAL, doc="the DBC file (default: the shipped fingertip_force.dbc)"),
+        "message": String(OPTIONAL, doc="the DBC message (default FingertipForce<sensor>)"),
+        "signal": String("Force", doc="the message's force signal"),
+        "scale": Number(1.0, min=-1e6, max=1e6, doc="multiplies the force after the DBC's own scaling"),
+        "sign": Number(1.0, min=-1, max=1, doc="multiplies the force too (-1 flips the gauge)"),
+        "timeout": Number(0.05, gt=0, max=60, unit="s",
+                          doc="older data is stale (at most the cell's safety.max_device_timeout_s)"),
+        "rate": Number(1000.0, gt=0, max=100000, unit="Hz", doc="the sensor's sample rate"),
+        "history": Number(2.0, gt=0, max=3600, unit="s", doc="how much of the past is kept"),
+        "bitrate": Integer(0, min=0, max=10_000_000, unit="bit/s", doc="the bus's bitrate (0: the interface's own)"),
+        "fault_signal": String("SensorFault", doc="the sensor-fault flag, when the message has it"),
+        "overload_signal": String("Overload", doc="the overload flag, when the message has it"),
+        "counter_signal": String("Counter", doc="the rolling counter (lost-frame counting), when the message has it"),
+    },
+    doc="the options of a canforce:// device string",
+)
+"""Every option of a ``canforce://INTERFACE/CHANNEL?OPTION=VALUE&...`` device string."""
+
+BACKEND = Section(
+    {"emulator": Raw(OPTIONAL, kinds=(yamlio.LocDict,), type_name="a mapping",
+                     doc="start a force emulator on every channel a sensor names (read by the emulator link)")},
+    title="backends.canforce",
+)
+"""The ``canforce`` section of a cell's ``backends:``."""
+
+CANFORCE_DEVICE = Schema(
+    "canforce:// device options", DEVICE_OPTIONS,
+    doc="The options after ``?`` of a ``canforce://INTERFACE/CHANNEL`` device string "
+        "(``canforce://socketcan/can0?sensor=1&timeout=0.02``).",
+)
+"""The device string's options, for the docs."""
 
 
 class _BusHandle:
@@ -292,8 +327,7 @@ class CanForceBackend(Backend):
     def __init__(self, ctx: OpenContext) -> None:
         super().__init__(ctx)
         self.buses: dict[tuple[str, str], _BusHandle] = {}
-        yamlio.check_keys(ctx.options, ["emulator"], "backends.canforce")
-        self._emu_cfg = yamlio.get(ctx.options, "emulator", yamlio.LocDict, None)
+        self._emu_cfg = BACKEND.read(ctx.options, ctx.options.where(), "backends.canforce").emulator
         self.emulators: dict[tuple[str, str], Any] = {}
         self._links: list[Any] = []
 
@@ -312,47 +346,50 @@ class CanForceBackend(Backend):
         if interface not in can.VALID_INTERFACES:
             known = ", ".join(sorted(can.VALID_INTERFACES))
             raise url.error(f"unknown python-can interface '{interface}'; known: {known}")
-        sensor = url.option("sensor", int, 1)
-        db = load_dbc(url.option("dbc", str, str(default_dbc())), url)
-        msg_name = url.option("message", str, f"FingertipForce{sensor}")
+        def opt(name: str) -> Any:
+            return url_option(url, DEVICE_OPTIONS, name)
+
+        sensor = opt("sensor")
+        db = load_dbc(opt("dbc") or str(default_dbc()), url)
+        msg_name = opt("message") or f"FingertipForce{sensor}"
         try:
             message = db.get_message_by_name(msg_name)
         except KeyError:
             names = ", ".join(m.name for m in db.messages)
             raise url.error(f"the DBC has no message '{msg_name}'; it has: {names}") from None
         signals = {s.name for s in message.signals}
-        signal = url.option("signal", str, "Force")
+        signal = opt("signal")
         if signal not in signals:
             raise url.error(f"message '{msg_name}' has no signal '{signal}'; it has: {', '.join(sorted(signals))}")
 
-        def optional(opt: str, default: str) -> str | None:
-            name = url.option(opt, str, default)
+        def optional(option: str) -> str | None:
+            name = opt(option)
             if name in signals:
-                return name
-            if opt in url.query:
-                raise url.error(f"message '{msg_name}' has no signal '{name}' (option '{opt}')")
+                return str(name)
+            if option in url.query:
+                raise url.error(f"message '{msg_name}' has no signal '{name}' (option '{option}')")
             return None
 
-        timeout = url.option("timeout", float, 0.05)
-        rate = url.option("rate", float, 1000.0)
-        if timeout <= 0 or rate <= 0:
-            raise url.error("options 'timeout' and 'rate' must be > 0")
+        limit = cell_safety(self.ctx.config).max_device_timeout_s
+        timeout = url_option(url, DEVICE_OPTIONS, "timeout", Number(
+            DEVICE_OPTIONS.fields["timeout"].default, gt=0, max=limit, unit="s"))
+        rate = opt("rate")
         key = (interface, channel)
         if self._emu_cfg is not None and key not in self.emulators:
             self._start_emulator(interface, channel)
         if key not in self.buses:
-            bitrate = url.option("bitrate", int, 0) or None
+            bitrate = opt("bitrate") or None
             self.buses[key] = _BusHandle(interface, channel, bitrate, threaded=not self.ctx.clock.simulated)
         handle = self.buses[key]
         if message.frame_id in handle.sensors:
             raise url.error(f"message 0x{message.frame_id:X} on {interface}/{channel} is already another sensor's")
         dev = CanForceSensor(
             role, handle, message, signal, self.ctx.clock,
-            scale=url.option("scale", float, 1.0) * url.option("sign", float, 1.0),
-            timeout=timeout, rate=rate, history=url.option("history", float, 2.0),
-            fault_signal=optional("fault_signal", "SensorFault"),
-            overload_signal=optional("overload_signal", "Overload"),
-            counter_signal=optional("counter_signal", "Counter"),
+            scale=opt("scale") * opt("sign"),
+            timeout=timeout, rate=rate, history=opt("history"),
+            fault_signal=optional("fault_signal"),
+            overload_signal=optional("overload_signal"),
+            counter_signal=optional("counter_signal"),
         )
         handle.sensors[message.frame_id] = dev
         return dev

@@ -6,12 +6,9 @@ Device strings::
     camera: cv:///data/run1.avi?loop=true          # a replay camera
     camera: cv://rtsp://cam.local/stream1
 
-Options: ``width``, ``height``, ``fps`` (asked of the device; what it delivers is read back),
-``exposure`` and ``gain`` (raw device values for ``CAP_PROP_EXPOSURE``/``CAP_PROP_GAIN``,
-where the device offers them), ``timeout`` (s, default 3 frame periods: an older newest
-frame is a :class:`~pinsert.base.errors.DeviceTimeout`), ``black_level`` (8: a frame whose
-brightest pixel is at or below it is refused as black), ``loop`` (files: start over at the
-end), ``backend`` (an OpenCV API name such as ``V4L2`` or ``FFMPEG``).
+The options (``width``, ``height``, ``fps``, ``exposure``, ``gain``, ``timeout``,
+``black_level``, ``loop``, ``backend``) are declared once in :data:`DEVICE_OPTIONS`: their
+defaults, bounds and meanings are there and in ``docs/formats.md``.
 
 Frames are converted to 8-bit grey and stamped with the cell clock. A live device is read by
 a thread that keeps the newest frame; a video file is a replay camera whose frame ``k`` is
@@ -33,10 +30,38 @@ import numpy as np
 import numpy.typing as npt
 
 from pinsert.base.errors import DeviceFault, DeviceNotFound, DeviceTimeout
-from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
+from pinsert.base.schema import OPTIONAL, Boolean, Integer, Number, Schema, Section, String
+from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext, cell_safety
+from pinsert.hal.drivers.links import url_option
 from pinsert.hal.interfaces import Camera, Device, Frame
 
 log = logging.getLogger(__name__)
+
+DEVICE_OPTIONS = Section(
+    {
+        "width": Integer(OPTIONAL, min=1, max=16384, unit="px",
+                         doc="asked of the device (what it delivers is read back)"),
+        "height": Integer(OPTIONAL, min=1, max=16384, unit="px", doc="asked of the device"),
+        "fps": Number(OPTIONAL, gt=0, max=10000, unit="Hz", doc="asked of the device; a file's own rate otherwise"),
+        "exposure": Number(OPTIONAL, min=-1e6, max=1e6, doc="raw CAP_PROP_EXPOSURE, where the device offers it"),
+        "gain": Number(OPTIONAL, min=-1e6, max=1e6, doc="raw CAP_PROP_GAIN, where the device offers it"),
+        "timeout": Number(OPTIONAL, gt=0, max=60, unit="s",
+                          doc="an older newest frame is a DeviceTimeout (default 3 frame periods; at most the "
+                              "cell's safety.max_device_timeout_s)"),
+        "black_level": Integer(8, min=0, max=255, doc="a frame whose brightest pixel is at or below it is black"),
+        "loop": Boolean(False, doc="files: start over at the end"),
+        "backend": String("", doc="an OpenCV capture API (V4L2, FFMPEG, GSTREAMER, ...); any when empty"),
+    },
+    doc="the options of a cv:// device string",
+)
+"""Every option of a ``cv://SOURCE?OPTION=VALUE&...`` device string."""
+
+CV_DEVICE = Schema(
+    "cv:// device options", DEVICE_OPTIONS,
+    doc="The options after ``?`` of a ``cv://INDEX``, ``cv://FILE`` or ``cv://URL`` camera "
+        "(``cv://0?width=320&height=244&fps=30``).",
+)
+"""The device string's options, for the docs."""
 
 
 def to_grey(image: npt.NDArray[Any]) -> npt.NDArray[np.uint8]:
@@ -287,17 +312,19 @@ class CvCameraBackend(Backend):
         if isinstance(source, str) and "://" not in source and not Path(source).is_absolute():
             source = str(((url.location and Path(url.location.file).parent) or Path()) / source)
         api: int = cv2.CAP_ANY
-        api_name = url.option("backend", str, "")
+        def opt(name: str) -> Any:
+            return url_option(url, DEVICE_OPTIONS, name)
+
+        api_name = opt("backend")
         if api_name:
             found = getattr(cv2, f"CAP_{api_name.upper()}", None)
             if not isinstance(found, int):
                 raise url.error(f"unknown OpenCV capture backend '{api_name}' (e.g. V4L2, FFMPEG, GSTREAMER)")
             api = found
-        black = url.option("black_level", int, 8)
+        limit = cell_safety(self.ctx.config).max_device_timeout_s
+        timeout = url_option(url, DEVICE_OPTIONS, "timeout", Number(OPTIONAL, gt=0, max=limit, unit="s"))
         return CvCamera(
             role, source, self.ctx.clock,
-            width=url.option("width", int, None), height=url.option("height", int, None),
-            fps=url.option("fps", float, None), exposure=url.option("exposure", float, None),
-            gain=url.option("gain", float, None), timeout=url.option("timeout", float, None),
-            black_level=black, loop=url.option("loop", bool, False), api=api,
+            width=opt("width"), height=opt("height"), fps=opt("fps"), exposure=opt("exposure"),
+            gain=opt("gain"), timeout=timeout, black_level=opt("black_level"), loop=opt("loop"), api=api,
         )

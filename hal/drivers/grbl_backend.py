@@ -8,13 +8,10 @@ from typing import Any, Protocol
 
 import serial
 
-from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
-from pinsert.base.schema import Number
 from pinsert.hal.cellconfig import Backend, DeviceUrl, OpenContext
 from pinsert.hal.drivers.grbl_controller import GrblController
 from pinsert.hal.drivers.grbl_devices import (
-    _OUTPUTS,
     AxisSpec,
     GrblAxis,
     GrblGripper,
@@ -24,12 +21,18 @@ from pinsert.hal.drivers.grbl_devices import (
     GrblWrist,
     _Output,
 )
+from pinsert.hal.drivers.grbl_options import BACKEND, DEFAULT_BEAMS, DEVICE_OPTIONS
 from pinsert.hal.drivers.grbl_protocol import LETTERS, _Owner
-from pinsert.hal.drivers.links import link_factory
+from pinsert.hal.drivers.links import link_factory, url_option
 from pinsert.hal.interfaces import Device
 
 log = logging.getLogger("pinsert.hal.drivers.grbl")
 
+__all__ = ["DEFAULT_BEAMS", "GrblBackend", "GrblLink", "beam_pin_problem"]
+
+
+def _opt(url: DeviceUrl, name: str) -> Any:
+    return url_option(url, DEVICE_OPTIONS, name)
 
 
 def _parse_map(url: DeviceUrl, text: str, wanted: tuple[str, ...]) -> dict[str, tuple[str, float]]:
@@ -47,10 +50,6 @@ def _parse_map(url: DeviceUrl, text: str, wanted: tuple[str, ...]) -> dict[str, 
     if missing:
         raise url.error(f"option 'map' lacks axis {', '.join(missing)}")
     return out
-
-
-DEFAULT_BEAMS = "P,Z"
-"""The probe input and the Z limit input (the latter only on a controller that neither homes nor has hard limits)."""
 
 
 def beam_pin_problem(pin: str, ctl: GrblController) -> str | None:
@@ -115,8 +114,8 @@ class GrblBackend(Backend):
         super().__init__(ctx)
         self.controllers: dict[str, GrblController] = {}
         self._outputs: dict[str, list[_Output]] = {}
-        yamlio.check_keys(ctx.options, ["axes", "emulators"], "backends.grbl")
-        self._axes_cfg = yamlio.get(ctx.options, "axes", yamlio.LocDict, None)
+        self._cfg = BACKEND.read(ctx.options, ctx.options.where(), "backends.grbl")
+        self._axes_cfg: dict[str, Any] = self._cfg.axes
         self.opener: Callable[[str, int], serial.SerialBase] | None = ctx.overrides.get("opener")
         self.emulators: dict[str, Any] = {}
         self._links: dict[str, GrblLink] = {}  # port -> link
@@ -126,14 +125,15 @@ class GrblBackend(Backend):
         link: GrblLink = factory(self.ctx, name, url)
         self._links[url.target] = link
         self.emulators[name] = link.emulator
-        timeout = url.option("timeout", float, 2.0)
-        poll = url.number("poll_hz", Number(250.0 if link.simulated else 50.0, gt=0.0, max=1000.0, unit="Hz"))
+        timeout = _opt(url, "timeout")
+        poll = _opt(url, "poll_hz") or (250.0 if link.simulated else 50.0)
         clock = self.ctx.clock.now if link.simulated else None
         pump = (lambda: None) if link.simulated else None
         ctl = GrblController(link.port, timeout=timeout, poll_hz=poll, name=f"grbl emulator/{name}",
                              clock=clock, pump=pump)
         link.bind(ctl)
-        ctl.open(home=url.option("home", bool, False), unlock=url.option("unlock", bool, True))
+        unlock = _opt(url, "unlock")
+        ctl.open(home=_opt(url, "home"), unlock=True if unlock is None else unlock)
         link.start()
         return ctl
 
@@ -147,18 +147,18 @@ class GrblBackend(Backend):
             else:
                 ctl = GrblController(
                     port,
-                    baud=url.option("baud", int, 115200),
-                    timeout=url.option("timeout", float, 2.0),
-                    poll_hz=url.number("poll_hz", Number(50.0, gt=0.0, max=1000.0, unit="Hz")),
+                    baud=_opt(url, "baud"),
+                    timeout=_opt(url, "timeout"),
+                    poll_hz=_opt(url, "poll_hz") or 50.0,
                     opener=self.opener,
                 )
-                ctl.open(home=url.option("home", bool, False), unlock=url.option("unlock", bool, False))
+                ctl.open(home=_opt(url, "home"), unlock=bool(_opt(url, "unlock")))
             self.controllers[port] = ctl
             self._outputs[port] = []
         return self.controllers[port]
 
     def _spec(self, role_axis: str, letter: str, sign: float, url: DeviceUrl, units: str) -> AxisSpec:
-        cfg = self._axes_cfg.get(role_axis) if self._axes_cfg is not None else None
+        cfg = self._axes_cfg.get(role_axis)
         link = self._links.get(url.target)
         if cfg is None and link is not None and letter in link.machine_limits:
             # a link's machine (an emulator on the simulated world): its travel and origin
@@ -167,16 +167,13 @@ class GrblBackend(Backend):
             return AxisSpec(letter, sign, offset=offset, limits=(lo, hi), units=units)
         if cfg is None:
             return AxisSpec(letter, sign, units=units)
-        if not isinstance(cfg, yamlio.LocDict):
-            raise ConfigError(f"'backends.grbl.axes.{role_axis}' must be a mapping", self._axes_cfg.where(role_axis))
-        yamlio.check_keys(cfg, ["max_speed", "limits", "offset"], f"backends.grbl.axes.{role_axis}")
-        limits = yamlio.get_vector(cfg, "limits", 2, None) if "limits" in cfg else None
+        limits = cfg.limits
         if limits is not None and limits[0] >= limits[1]:
             raise ConfigError(f"'limits' of {role_axis} must be [min, max] with min < max", cfg.where("limits"))
         return AxisSpec(
             letter, sign,
-            offset=yamlio.get(cfg, "offset", float, 0.0),
-            max_speed=yamlio.get(cfg, "max_speed", float, None),
+            offset=cfg.offset,
+            max_speed=cfg.max_speed,
             limits=(limits[0], limits[1]) if limits is not None else None,
             units=units,
         )
@@ -185,7 +182,7 @@ class GrblBackend(Backend):
         """Open ``robot``, ``wrist``, ``platform``, ``gripper`` or a light on a GRBL controller."""
         if role in ("robot", "wrist"):
             wanted = ("x", "y", "z") if role == "robot" else ("x", "z")
-            mapping = _parse_map(url, url.option("map", str, ",".join(f"{k}:{k.upper()}" for k in wanted)), wanted)
+            mapping = _parse_map(url, _opt(url, "map") or ",".join(f"{k}:{k.upper()}" for k in wanted), wanted)
             ctl = self._controller(url)
             axes = {k: GrblAxis(ctl, f"{role}.{k}", self._spec(f"{role}.{k}", ltr, sg, url, "mm"))
                     for k, (ltr, sg) in mapping.items()}
@@ -197,16 +194,16 @@ class GrblBackend(Backend):
                 device._world = link.truth  # type: ignore[attr-defined]
             return device
         if role == "platform":
-            letter = url.option("axis", str, "Y").upper()
+            letter = _opt(url, "axis").upper()
             sign = -1.0 if letter.startswith("-") else 1.0
             letter = letter.lstrip("+-")
             if letter not in LETTERS or len(letter) != 1:
                 raise url.error(f"option 'axis' must be a GRBL axis letter {LETTERS}, got '{letter}'")
-            beams = url.option("beams", str, DEFAULT_BEAMS).upper().split(",")
+            beams = _opt(url, "beams").upper().split(",")
             if len(beams) != 2 or beams[0] == beams[1] or any(len(b) != 1 or b not in "XYZPDHRS" for b in beams):
                 raise url.error("option 'beams' must be two different input-pin letters of the status report, "
                                 f"e.g. {DEFAULT_BEAMS}")
-            radius = url.option("radius", float, 6.0)
+            radius = _opt(url, "radius")
             ctl = self._controller(url)
             for pin in beams:
                 why = beam_pin_problem(pin, ctl)
@@ -215,9 +212,7 @@ class GrblBackend(Backend):
             axis = GrblAxis(ctl, "platform.axis", self._spec("platform", letter, sign, url, "deg"))
             return GrblPlatform(role, axis, (beams[0], beams[1]), radius)
         if role in ("gripper", "front_light", "back_light"):
-            kind = url.option("output", str, "flood" if role == "gripper" else "spindle")
-            if kind not in _OUTPUTS:
-                raise url.error(f"option 'output' must be one of {', '.join(_OUTPUTS)}, got '{kind}'")
+            kind = _opt(url, "output") or ("flood" if role == "gripper" else "spindle")
             ctl = self._controller(url)
             if kind == "mist" and "M" not in ctl.build_options:
                 raise url.error(f"output mist (M7) is not in this controller's build: [OPT:{ctl.options}] has no 'M' "
@@ -230,8 +225,7 @@ class GrblBackend(Backend):
             out = _Output(ctl, kind, owner)
             peers.append(out)
             if role == "gripper":
-                settle = url.option("settle", float, 0.2)
-                return GrblGripper(role, out, peers, settle, url.option("invert", bool, False))
+                return GrblGripper(role, out, peers, _opt(url, "settle"), _opt(url, "invert"))
             return GrblLight(role, out, peers)
         raise url.error(f"the grbl backend has no '{role}' device (it drives robot, wrist, platform, gripper, lights)")
 

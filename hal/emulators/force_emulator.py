@@ -24,7 +24,31 @@ from typing import Any, cast
 import can
 import cantools
 
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError
+from pinsert.base.schema import OPTIONAL, Boolean, Number, Schema, Section
+
 log = logging.getLogger(__name__)
+
+EMULATOR = Section(
+    {
+        "world": Boolean(OPTIONAL, doc="publish the simulated world's fingertip samples (clock: sim only; "
+                                       "the default then)"),
+        "force": Number(0.0, min=-1000, max=1000, unit="N", doc="a free-running emulator's force"),
+        "noise": Number(0.05, min=0, max=100, unit="N", doc="a free-running emulator's Gaussian noise (sd)"),
+        "rate": Number(1000.0, gt=0, max=100000, unit="Hz", doc="a free-running emulator's samples per second"),
+    },
+    title="backends.canforce.emulator",
+)
+"""``backends.canforce.emulator``."""
+
+FORCE_EMULATOR = Schema(
+    "CAN force emulator (backends.canforce.emulator)", EMULATOR,
+    doc="A force emulator on every CAN channel a ``canforce://`` device names: the simulated world's "
+        "forces, or a free-running constant force with noise on the wall clock.",
+    example="world: true          # or {force: 0.5, noise: 0.05, rate: 1000}",
+)
+"""The emulator's section, for the docs."""
 
 ForceSource = Callable[[float], float]
 """``force(t)`` in newtons at time ``t`` (s)."""
@@ -198,26 +222,23 @@ def open_link(ctx: Any, interface: str, channel: str) -> ForceEmulatorLink:
     Raises:
         ConfigError: a wrong section, or ``world`` without ``clock: sim``.
     """
-    from pinsert.base import yamlio
-    from pinsert.base.errors import ConfigError
-
-    cfg = yamlio.get(ctx.options, "emulator", yamlio.LocDict, None)
-    assert cfg is not None
-    yamlio.check_keys(cfg, ["world", "force", "noise", "rate"], "backends.canforce.emulator")
+    section = yamlio.get(ctx.options, "emulator", yamlio.LocDict, None)
+    assert section is not None
+    cfg = EMULATOR.read(section, ctx.options.where("emulator"), "backends.canforce.emulator")
     clock = ctx.clock
-    world = yamlio.get(cfg, "world", bool, bool(clock.simulated))
+    world = cfg.world if cfg.world is not None else bool(clock.simulated)
     if world and not clock.simulated:
         raise ConfigError("'backends.canforce.emulator.world' needs 'clock: sim'", cfg.where("world"))
-    rate = yamlio.get(cfg, "rate", float, 1000.0)
+    rate = cfg.rate
     if world:
         from pinsert.hal.emulators.world_link import WorldForceLink, sim_world
 
         w = sim_world(ctx)
         emu = ForceEmulator(channel, interface, noise=0.0, rate=1.0 / w.params.step)
         return ForceEmulatorLink(emu, WorldForceLink(w, emu, clock))
-    emu = ForceEmulator(channel, interface, rate=rate, noise=yamlio.get(cfg, "noise", float, 0.05), seed=ctx.seed)
+    emu = ForceEmulator(channel, interface, rate=rate, noise=cfg.noise, seed=ctx.seed)
     for n in emu.messages:
-        emu.set_force(n, yamlio.get(cfg, "force", float, 0.0))
+        emu.set_force(n, cfg.force)
     if clock.simulated:
         emu.bind(clock)
     else:

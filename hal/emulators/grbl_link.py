@@ -26,6 +26,7 @@ from typing import Any
 
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
+from pinsert.base.schema import OPTIONAL, MapOf, Number, Schema, Section, String, Values
 from pinsert.hal.cellconfig import DeviceUrl, OpenContext
 from pinsert.hal.emulators.grbl_emulator import DEFAULT_OPTIONS, GrblEmulator
 from pinsert.hal.emulators.world_link import Lockstep, WorldDrive, sim_world
@@ -36,7 +37,40 @@ WORLD_AXES = ("robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z", "platform")
 OUTPUT_KINDS = ("spindle", "flood", "mist")
 OUTPUT_ROLES = ("gripper", "front_light", "back_light")
 PIN_LETTERS = "XYZPDHRS"
-KEYS = ["axes", "pins", "outputs", "settings", "options"]
+
+EMULATOR = Section(
+    {
+        "axes": Section(
+            {letter: String(OPTIONAL, choices=WORLD_AXES + tuple(f"-{a}" for a in WORLD_AXES),
+                            doc=f"the world axis GRBL's {letter} drives ('-' flips it)") for letter in "XYZ"},
+            doc="GRBL letter: world axis (binds the emulator to the simulated world)",
+        ),
+        "pins": Section(
+            {pin: String(OPTIONAL, choices=("beam1", "beam2"), doc=f"the beam on input pin {pin}")
+             for pin in PIN_LETTERS},
+            doc="status-report input pin: beam (P probe, X/Y/Z limits, D door, ...)",
+        ),
+        "outputs": Section(
+            {kind: String(OPTIONAL, choices=OUTPUT_ROLES, doc=f"the device on the {kind} output")
+             for kind in OUTPUT_KINDS},
+            doc="controller output: the gripper or a light on it",
+        ),
+        "settings": MapOf(Number(min=0, max=1e6, doc="its value"), key_name="N",
+                          doc="GRBL $-settings of the emulator ($N: value)"),
+        "options": String(DEFAULT_OPTIONS, doc="[OPT:] letters of its build (V: default; M mist, + door, "
+                                               "Z HOMING_FORCE_SET_ORIGIN)"),
+    },
+)
+"""One entry of ``backends.grbl.emulators``."""
+
+GRBL_EMULATORS = Schema(
+    "GRBL emulators (backends.grbl.emulators.NAME)", EMULATOR,
+    doc="A GRBL emulator started by a ``grbl://emulator/NAME`` device string. One with ``axes``, ``pins`` or "
+        "``outputs`` is bound to the simulated world (``clock: sim`` only); without, it moves its own axes.",
+    example="axes: {X: wrist.x, Z: wrist.z, Y: platform}\npins: {P: beam1, Z: beam2}\n"
+            "outputs: {flood: gripper, spindle: front_light}\nsettings: {10: 3}",
+)
+"""The emulator's section, for the docs."""
 
 
 class GrblEmulatorLink:
@@ -85,8 +119,8 @@ class GrblEmulatorLink:
         self.emulator.close()
 
 
-def emulator_config(ctx: OpenContext, name: str, url: DeviceUrl) -> yamlio.LocDict:
-    """The section ``backends.grbl.emulators.NAME`` (checked keys)."""
+def emulator_config(ctx: OpenContext, name: str, url: DeviceUrl) -> Values:
+    """The section ``backends.grbl.emulators.NAME``, read through :data:`EMULATOR`."""
     section = yamlio.get(ctx.options, "emulators", yamlio.LocDict, None)
     if section is None or name not in section:
         known = ", ".join(section or []) or "none"
@@ -96,37 +130,27 @@ def emulator_config(ctx: OpenContext, name: str, url: DeviceUrl) -> yamlio.LocDi
         cfg = yamlio.loads("{}", str(ctx.path))
     if not isinstance(cfg, yamlio.LocDict):
         raise ConfigError(f"'backends.grbl.emulators.{name}' must be a mapping", section.where(name))
-    yamlio.check_keys(cfg, KEYS, f"backends.grbl.emulators.{name}")
-    return cfg
+    return EMULATOR.read(cfg, section.where(name), f"backends.grbl.emulators.{name}")
 
 
-def _axes(cfg: yamlio.LocDict, what: str) -> dict[int, tuple[str, float]]:
-    axes_cfg = yamlio.get(cfg, "axes", yamlio.LocDict, None)
-    axes: dict[int, tuple[str, float]] = {}
-    for letter, world_axis in (axes_cfg or {}).items():
-        if letter not in "XYZ" or len(letter) != 1 or not isinstance(world_axis, str) \
-                or world_axis.lstrip("-") not in WORLD_AXES:
-            raise ConfigError(f"'{what}.axes' maps a GRBL letter X, Y or Z to a world axis "
-                              f"({', '.join(WORLD_AXES)}, '-' to flip), got {letter}: {world_axis}",
-                              axes_cfg.where(letter) if axes_cfg is not None else cfg.where())
-        axes["XYZ".index(letter)] = (world_axis.lstrip("-"), -1.0 if world_axis.startswith("-") else 1.0)
-    return axes
+def _given(section: Values) -> dict[str, str]:
+    """The keys written in a section of optional entries, in the file's order."""
+    return {key: section[key] for key in section.source if section[key] is not None}
 
 
-def _pins_outputs_settings(cfg: yamlio.LocDict, what: str) -> tuple[dict[str, str], dict[str, str], dict[int, float]]:
-    pins = dict(yamlio.get(cfg, "pins", yamlio.LocDict, None) or {})
-    for letter, beam in pins.items():
-        if letter not in PIN_LETTERS or beam not in ("beam1", "beam2"):
-            raise ConfigError(f"'{what}.pins' maps a pin letter (P, D, ...) to beam1 or beam2, got {letter}: "
-                              f"{beam}", cfg.where("pins"))
-    outputs = dict(yamlio.get(cfg, "outputs", yamlio.LocDict, None) or {})
-    for kind, role in outputs.items():
-        if kind not in OUTPUT_KINDS or role not in OUTPUT_ROLES:
-            raise ConfigError(f"'{what}.outputs' maps spindle/flood/mist to {', '.join(OUTPUT_ROLES)}, got "
-                              f"{kind}: {role}", cfg.where("outputs"))
+def _axes(cfg: Values) -> dict[int, tuple[str, float]]:
+    return {
+        "XYZ".index(letter): (world_axis.lstrip("-"), -1.0 if world_axis.startswith("-") else 1.0)
+        for letter, world_axis in _given(cfg.axes).items()
+    }
+
+
+def _pins_outputs_settings(cfg: Values, what: str) -> tuple[dict[str, str], dict[str, str], dict[int, float]]:
+    pins = _given(cfg.pins)
+    outputs = _given(cfg.outputs)
     settings: dict[int, float] = {}
-    for key, value in (yamlio.get(cfg, "settings", yamlio.LocDict, None) or {}).items():
-        if not str(key).isdigit() or not isinstance(value, int | float):
+    for key, value in cfg.settings.items():
+        if not str(key).isdigit():
             raise ConfigError(f"'{what}.settings' maps GRBL setting numbers to numbers, got {key}: {value}",
                               cfg.where("settings"))
         settings[int(key)] = float(value)
@@ -141,7 +165,7 @@ def open_link(ctx: OpenContext, name: str, url: DeviceUrl) -> GrblEmulatorLink:
     """
     cfg = emulator_config(ctx, name, url)
     what = f"backends.grbl.emulators.{name}"
-    axes = _axes(cfg, what)
+    axes = _axes(cfg)
     pins, outputs, extra = _pins_outputs_settings(cfg, what)
     settings: dict[int, float] = {110: 12000.0, 111: 12000.0, 112: 12000.0, 10: 3}
     clock = ctx.clock
@@ -167,7 +191,7 @@ def open_link(ctx: OpenContext, name: str, url: DeviceUrl) -> GrblEmulatorLink:
                            origins={"XYZ".index(k): v for k, v in origins.items()})
     else:
         settings.update(extra)
-    options = yamlio.get(cfg, "options", str, DEFAULT_OPTIONS)
+    options = cfg.options
     emu = GrblEmulator(settings, io=drive, drive=drive if axes else None, start=not clock.simulated,
                        boot=not clock.simulated, options=options)
     return GrblEmulatorLink(emu, clock, world, letters, origins)

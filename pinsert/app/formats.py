@@ -15,6 +15,11 @@ from pathlib import Path
 from pinsert.app.jobs import JOB
 from pinsert.base.schema import Schema, markdown
 from pinsert.hal.cellconfig import CELL
+from pinsert.hal.drivers.canforce import CANFORCE_DEVICE
+from pinsert.hal.drivers.cvcamera import CV_DEVICE
+from pinsert.hal.drivers.grbl_options import GRBL, GRBL_DEVICE
+from pinsert.hal.emulators.force_emulator import FORCE_EMULATOR
+from pinsert.hal.emulators.grbl_link import GRBL_EMULATORS
 from pinsert.hal.sim.params import SIM
 from pinsert.perception.connector import CONNECTOR
 
@@ -39,7 +44,9 @@ The simulated cell's faults (`backends.sim.faults`, or injected at run time with
 starts at `start` (s of cell time) or, for grasp faults, when the true force first reaches
 `on_force`. For example `faults: [{kind: dropped_frames, start: 2.0, duration: 0.5}]`."""
 
-FORMATS: tuple[Schema, ...] = (CELL, SIM, CONNECTOR, JOB)
+FORMATS: tuple[Schema, ...] = (
+    CELL, SIM, GRBL, GRBL_EMULATORS, FORCE_EMULATOR, GRBL_DEVICE, CANFORCE_DEVICE, CV_DEVICE, CONNECTOR, JOB,
+)
 """Every file format, in the order of the page."""
 
 

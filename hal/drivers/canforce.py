@@ -321,7 +321,7 @@ class CanForceBackend(Backend):
     ``pinsert.hal.links`` (:func:`pinsert.hal.emulators.force_emulator.open_link`; the driver
     never imports an emulator): ``{world: true}`` publishes the simulated world's fingertip
     samples (``clock: sim`` only; the default then), otherwise a free-running emulator reads
-    ``force`` (N, 0.0) with ``noise`` (N, 0.05) at ``rate`` (Hz, 1000) on the wall clock.
+    ``force`` with ``noise`` at ``rate`` on the wall clock (see ``docs/formats.md``).
     """
 
     def __init__(self, ctx: OpenContext) -> None:

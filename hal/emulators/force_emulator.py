@@ -24,9 +24,9 @@ from typing import Any, cast
 import can
 import cantools
 
-from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
 from pinsert.base.schema import OPTIONAL, Boolean, Number, Schema, Section
+from pinsert.hal.drivers.canforce import BACKEND
 
 log = logging.getLogger(__name__)
 
@@ -217,12 +217,12 @@ def open_link(ctx: Any, interface: str, channel: str) -> ForceEmulatorLink:
 
     ``backends.canforce.emulator``: ``{world: true}`` publishes the simulated world's fingertip
     samples (``clock: sim`` only; the default then), otherwise a free-running emulator reads
-    ``force`` (N, 0.0) with ``noise`` (N, 0.05) at ``rate`` (Hz, 1000) on the wall clock.
+    ``force`` with ``noise`` at ``rate`` on the wall clock (declared in :data:`EMULATOR`).
 
     Raises:
         ConfigError: a wrong section, or ``world`` without ``clock: sim``.
     """
-    section = yamlio.get(ctx.options, "emulator", yamlio.LocDict, None)
+    section = BACKEND.read(ctx.options, ctx.options.where(), "backends.canforce").emulator
     assert section is not None
     cfg = EMULATOR.read(section, ctx.options.where("emulator"), "backends.canforce.emulator")
     clock = ctx.clock

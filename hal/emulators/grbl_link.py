@@ -28,6 +28,7 @@ from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
 from pinsert.base.schema import OPTIONAL, MapOf, Number, Schema, Section, String, Values
 from pinsert.hal.cellconfig import DeviceUrl, OpenContext
+from pinsert.hal.drivers.grbl_options import BACKEND
 from pinsert.hal.emulators.grbl_emulator import DEFAULT_OPTIONS, GrblEmulator
 from pinsert.hal.emulators.world_link import Lockstep, WorldDrive, sim_world
 
@@ -121,7 +122,7 @@ class GrblEmulatorLink:
 
 def emulator_config(ctx: OpenContext, name: str, url: DeviceUrl) -> Values:
     """The section ``backends.grbl.emulators.NAME``, read through :data:`EMULATOR`."""
-    section = yamlio.get(ctx.options, "emulators", yamlio.LocDict, None)
+    section = BACKEND.read(ctx.options, ctx.options.where(), "backends.grbl").emulators
     if section is None or name not in section:
         known = ", ".join(section or []) or "none"
         raise url.error(f"no emulator '{name}' in backends.grbl.emulators (configured: {known})")

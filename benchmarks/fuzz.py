@@ -44,7 +44,12 @@ from typing import Any
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-KINDS = ("tree", "job", "cell", "connector", "ticklog")
+KINDS = ("tree", "job", "cell", "connector", "ticklog", "results")
+RESULTS = {"job": "demo", "wires": [
+    {"wire": "W1", "hole": 1, "entered_hole": 1, "inserted": True, "outcome": "inserted"},
+    {"wire": "W2", "hole": 5, "entered_hole": None, "inserted": False, "outcome": "not attempted"},
+]}
+"""A job's ``results.json`` as ``pinsert show`` reads it beside a tick log (the fields it shows)."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +113,7 @@ def corpus(folder: Path) -> list[Seed]:
         for path in sorted((ROOT / sub).rglob("*.yaml")):
             seeds.append(Seed(kind, str(path.relative_to(ROOT)), path.read_bytes()))
     seeds.append(Seed("ticklog", "ticks.jsonl", record_ticklog(folder)))
+    seeds.append(Seed("results", "results.json", json.dumps(RESULTS, indent=1).encode()))
     return seeds
 
 
@@ -284,7 +290,7 @@ def mutate(rng: random.Random, seed: Seed) -> Case:
     for step in range(rng.choice([1, 1, 1, 2, 3])):
         result: tuple[Any, str] | None = None
         if step == 0 and rng.random() < 0.6:  # parsing a mutated file here could expand its alias bomb
-            if seed.kind == "ticklog":
+            if seed.kind in ("ticklog", "results"):
                 result = mutate_ticklog_line(rng, data)
             else:
                 with contextlib.suppress(UnicodeDecodeError):
@@ -348,11 +354,19 @@ def read_case(kind: str, path: Path, tick: int) -> tuple[int, str]:
     return status, message
 
 
+_TICKLOG = b""
+"""The intact tick log a ``results`` case is shown with (sent once to the worker)."""
+
+
 def _place(case_dir: Path, kind: str, name: str, data: bytes) -> Path:
     """Write the case where it belongs; the file to read (a library tree is read through a tree that includes it)."""
     target = case_dir / name
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_bytes(data)
+    if kind == "results":  # read by pinsert show beside an intact tick log
+        log = case_dir / "ticks.jsonl"
+        log.write_bytes(_TICKLOG)
+        return log
     if kind == "tree" and name.startswith("trees/lib/"):
         main = case_dir / "trees" / "harness.yaml"
         main.write_bytes((ROOT / "trees" / "harness.yaml").read_bytes())
@@ -376,8 +390,11 @@ def worker(memory_mb: int) -> None:
     sys.stdout.write("ready\n")
     sys.stdout.flush()
     try:
+        global _TICKLOG
         for line in sys.stdin:
             req = json.loads(line)
+            if "ticklog" in req:
+                _TICKLOG = base64.b64decode(req["ticklog"])
             case_dir = base / f"case{req['n']}"
             path = _place(case_dir, req["kind"], req["name"], base64.b64decode(req["data"]))
             start = time.perf_counter()
@@ -405,13 +422,17 @@ class Worker:
     memory_mb: int = 2048
     grace: float = 5.0
     """Seconds allowed beyond ``timeout`` before the worker counts as hung (a module a case imports first)."""
+    ticklog: bytes = b""
+    """The intact tick log ``results`` cases are shown with (sent to each new worker with its first case)."""
     proc: subprocess.Popen[str] | None = None
     count: int = 0
     restarts: int = field(default=0)
+    sent_ticklog: bool = False
 
     def start(self) -> None:
         """Start (or restart) the worker process."""
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        self.sent_ticklog = False
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "benchmarks.fuzz", "--worker", "--memory-mb", str(self.memory_mb)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
@@ -453,6 +474,9 @@ class Worker:
         self.count += 1
         req = {"n": self.count, "kind": case.seed.kind, "name": case.seed.name, "tick": tick,
                "data": base64.b64encode(case.data).decode()}
+        if not self.sent_ticklog:
+            req["ticklog"] = base64.b64encode(self.ticklog).decode()
+            self.sent_ticklog = True
         start = time.perf_counter()
         try:
             self.proc.stdin.write(json.dumps(req) + "\n")
@@ -509,7 +533,7 @@ def run(n: int, seed: int, timeout: float, memory_mb: int, save: Path | None) ->
     rng = random.Random(seed)
     with tempfile.TemporaryDirectory() as tmp:
         seeds = corpus(Path(tmp))
-    w = Worker(timeout=timeout, memory_mb=memory_mb)
+    w = Worker(timeout=timeout, memory_mb=memory_mb, ticklog=next(s.data for s in seeds if s.kind == "ticklog"))
     w.start()
     w.run(Case(seeds[0], seeds[0].data, ()))  # warm up: the worker's imports are no case's cost
     statuses: Counter[str] = Counter()

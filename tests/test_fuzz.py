@@ -36,9 +36,10 @@ def seeds(tmp_path_factory: pytest.TempPathFactory) -> list[fuzz.Seed]:
 
 
 @pytest.fixture(scope="module")
-def worker() -> Iterator[fuzz.Worker]:
+def worker(seeds: list[fuzz.Seed]) -> Iterator[fuzz.Worker]:
     """One worker process for the module (replaced when a case hangs or kills it)."""
-    w = fuzz.Worker(timeout=10.0, memory_mb=2048)
+    log = next(s.data for s in seeds if s.kind == "ticklog")
+    w = fuzz.Worker(timeout=10.0, memory_mb=2048, ticklog=log)
     w.start()
     yield w
     w.close()

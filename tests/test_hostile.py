@@ -450,3 +450,26 @@ def test_show_a_tick_log_whose_node_ids_are_not_digits(
     status, err = cli(capsys, "show", str(f))
     assert status == 2
     assert err.startswith(f"{f}:2:1: not a tick log line: 'nodes' must map node ids to values")
+
+
+@pytest.mark.parametrize("results", ['{"wires": [1, "x", {"wire": "W1"}]}', '{"wires": {"a": 1}}', '{"wires": 3}',
+                                     "[" * 100_000])
+def test_show_beside_a_corrupt_results_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], good_log: list[bytes], results: str
+) -> None:
+    # before: AttributeError: 'int' object has no attribute 'get' (exit 3)
+    f = tmp_path / "ticks.jsonl"
+    f.write_bytes(b"".join(good_log))
+    (tmp_path / "results.json").write_text(results)
+    status, _ = cli(capsys, "show", str(f))
+    assert status == 0
+
+
+def test_show_beside_a_results_json_that_is_a_fifo(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], good_log: list[bytes]
+) -> None:
+    f = tmp_path / "ticks.jsonl"
+    f.write_bytes(b"".join(good_log))
+    os.mkfifo(tmp_path / "results.json")  # before: show waited for a writer for ever
+    status, _ = cli(capsys, "show", str(f))
+    assert status == 0

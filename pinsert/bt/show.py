@@ -128,11 +128,15 @@ def deepest(data: TickLogData, state: TickState, status: str) -> dict[str, Any] 
 def _wires_entered(results: Path) -> list[str]:
     """One line a wire from the job's ``results.json`` beside the tick log: target, hole entered, outcome."""
     try:
+        if not results.is_file():  # a FIFO or a device named results.json is never read
+            return []
         wires = json.loads(results.read_text())["wires"]
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
         return []
     out = []
-    for w in wires:
+    for w in wires if isinstance(wires, list) else []:
+        if not isinstance(w, dict):
+            continue
         entered = w.get("entered_hole")
         seen = "-" if entered is None else str(entered)
         out.append(f"  wire {w.get('wire')}: hole {w.get('hole')}, entered {seen}: "

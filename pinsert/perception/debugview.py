@@ -94,7 +94,7 @@ def _canvas(img: npt.NDArray[np.uint8], scale: int) -> tuple[BGR, _Map]:
         # pixel centre (x, y) -> centre of the enlarged pixel
         return _p((x + 0.5) * s - 0.5, (y + 0.5) * s - 0.5)
 
-    return bgr, q
+    return np.asarray(bgr, dtype=np.uint8), q
 
 
 def _draw_regions(

@@ -154,6 +154,37 @@ def test_every_wire_is_in_run_db_as_it_ends_and_results_json_is_written_from_it(
     assert world is not None and sorted(p["hole"] for p in world["pins"]) == sorted(w["hole"] for w in wires)
     assert all(p["depth_mm"] > 0 for p in world["pins"]) and world["connector"]["layout"]
     kinds = {k for (k,) in store.db.execute("SELECT DISTINCT kind FROM events")}
-    assert {"wire_begin", "wire_end", "phase", "peak", "run_end"} <= kinds, kinds
+    assert {"wire_begin", "wire_end", "phase", "peak", "run_end", "world"} <= kinds, kinds
+    # the world's state is recorded in the tick a pin is left in its hole, not only at the wire's end
+    pins_by_change = [json.loads(d)["pins"] for (d,) in store.db.execute(
+        "SELECT detail FROM events WHERE kind='world' ORDER BY id")]
+    assert sorted(set(pins_by_change)) == [0, 1, 2, 3], pins_by_change
     assert store.meta()["state"] == "ended"
+    store.close()
+
+
+@pytest.mark.slow
+def test_kill_9_loses_at_most_the_wire_in_progress(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "pinsert.app.cli", "run", "demo", "--out", str(out), "-q"],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for_wire_done(out / DB_NAME)
+        time.sleep(2.0)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (out / "results.json").exists()
+    store = RunStore(out)
+    assert store.db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    wires = store.wires()
+    done = [w for w in wires if w["state"] == "done"]
+    assert done and all(w["inserted"] for w in done), wires
+    assert len([w for w in wires if w["state"] == "in_progress"]) <= 1
+    world = store.last_world()
+    assert world is not None
+    in_holes = {p["hole"] for p in world["pins"]}
+    assert {w["hole"] for w in done} <= in_holes and len(in_holes) <= len(done) + 1
+    assert store.meta()["state"] == "running"  # never ended: the records say so
     store.close()

@@ -51,8 +51,9 @@ def test_demo_job_inserts_every_wire_within_tolerance(tmp_path):
     # what a user finds in the output directory
     on_disk = json.loads((tmp_path / "results.json").read_text())
     assert on_disk["job"] == "demo" and on_disk["seed"] == 3
-    assert set(on_disk["wires"][0]) == {"wire", "hole", "inserted", "reason", "lateral_error_mm", "peak_force_n",
-                                        "cycle_time_s", "ticks"}
+    assert set(on_disk["wires"][0]) == {"wire", "hole", "entered_hole", "outcome", "inserted", "reason",
+                                        "lateral_error_mm", "peak_force_n", "cycle_time_s", "ticks"}
+    assert [w["entered_hole"] for w in on_disk["wires"]] == [w["hole"] for w in on_disk["wires"]]
     assert set(on_disk["summary"]) >= {"inserted", "total", "wall_time_s", "cell_time_s"}
     assert (tmp_path / "ticks.jsonl").stat().st_size > 0
     frames = sorted(p.name for p in (tmp_path / "frames").iterdir())

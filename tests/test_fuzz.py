@@ -93,8 +93,6 @@ def test_mutated_files_exit_0_1_or_2_with_a_message(
 FINDINGS = ROOT / "tests" / "fixtures" / "fuzz"
 
 
-@pytest.mark.xfail(reason="found by the fuzzer in files outside the loader (issue 12 report): "
-                   "connector.py max() of no holes; schema.py echoes a value whole", strict=False)
 @pytest.mark.parametrize(("kind", "name"), [
     ("connector", "connector_without_holes.yaml"),  # exit 3: ValueError: max() arg is an empty sequence
     ("connector", "connector_alias_bomb_in_a_hole.yaml"),  # a message of 216022 characters

@@ -23,6 +23,7 @@ from pinsert.base.schema import (
     Tagged,
     Vector,
 )
+from pinsert.base.schema_docs import format_markdown
 
 TEST = Schema(
     "test",
@@ -131,7 +132,7 @@ def test_values_know_where_they_were_written():
 
 
 def test_the_docs_come_from_the_declarations():
-    md = TEST.markdown()
+    md = format_markdown(TEST)
     assert "| `force` | number | 10 | N | in (0, 100] | a force |" in md
     assert "| `sub.level` | number | 1 |  | in [0, 1] | level |" in md
     assert "| `named.NAME.d` | number | 0.5 |  | > 0 | size |" in md

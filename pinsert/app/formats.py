@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 
 from pinsert.app.jobs import JOB
-from pinsert.base.schema import Schema, markdown
+from pinsert.base.schema import Schema
+from pinsert.base.schema_docs import markdown
 from pinsert.hal.cellconfig import CELL
 from pinsert.hal.drivers.canforce import CANFORCE_DEVICE
 from pinsert.hal.drivers.cvcamera import CV_DEVICE

@@ -4,7 +4,7 @@ A file format is a :class:`Schema` over a :class:`Section` of declared fields. R
 :class:`~pinsert.base.yamlio.LocDict` through it checks every key and value and fills in every
 default; every mistake is a :class:`~pinsert.base.errors.ConfigError` at ``FILE:LINE:COL``
 (an unknown key with a did-you-mean, a wrong type, a value out of its declared bounds, a
-missing key). :func:`markdown` writes the same declarations as the format's reference page,
+missing key). :mod:`pinsert.base.schema_docs` writes the same declarations as the format's reference page,
 so the docs cannot drift from the code::
 
     AXIS = Section({
@@ -29,7 +29,7 @@ section) and :class:`Raw` (a value another module checks, passed through).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,7 +39,7 @@ from pinsert.base.errors import ConfigError, Location
 
 __all__ = [
     "OPTIONAL", "REQUIRED", "Boolean", "Field", "Integer", "ListOf", "MapOf", "Number", "Raw",
-    "Schema", "Section", "String", "Tagged", "Values", "Vector", "markdown",
+    "Schema", "Section", "String", "Tagged", "Values", "Vector",
 ]
 
 
@@ -177,7 +177,7 @@ class Number(Field):
     def read(self, value: Any, where: Location, label: str) -> Any:
         """A number written in YAML (not a string, not a boolean)."""
         if isinstance(value, bool) or not isinstance(value, int | float):
-            got = f"a string '{value}'" if isinstance(value, str) else yamlio.kind(value)
+            got = f"a string '{yamlio.shown(value, 200)}'" if isinstance(value, str) else yamlio.kind(value)
             raise ConfigError(f"'{label}' must be a number, got {got}", where)
         return self.check(float(value), where, label)
 
@@ -192,7 +192,7 @@ class Number(Field):
     def check(self, value: float, where: Location, label: str) -> float:
         """Refuse a non-finite value (unless declared) and one outside the bounds."""
         if self.finite and not math.isfinite(value):
-            raise ConfigError(f"'{label}' must be a finite number, got {value}", where)
+            raise ConfigError(f"'{label}' must be a finite number, got {_shown(value)}", where)
         ok = (
             (self.min is None or value >= self.min)
             and (self.gt is None or value > self.gt)
@@ -230,7 +230,7 @@ class Integer(Number):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"'{label}' must be an integer, got {yamlio.kind(value)}", where)
         if self.choices is not None and value not in self.choices:
-            raise ConfigError(f"'{label}' must be {_alternatives(self.choices)}, got {value}", where)
+            raise ConfigError(f"'{label}' must be {_alternatives(self.choices)}, got {_shown(value)}", where)
         self.check(float(value), where, label)
         return value
 
@@ -275,7 +275,7 @@ class String(Field):
             raise ConfigError(f"'{label}' must be a string, got {yamlio.kind(value)}", where)
         if self.choices is not None and value not in self.choices:
             raise ConfigError(
-                f"'{label}' must be {_alternatives(self.choices)}, got '{value}'"
+                f"'{label}' must be {_alternatives(self.choices)}, got '{_shown(value)}'"
                 f"{yamlio.did_you_mean(value, self.choices) if len(self.choices) > 2 else ''}",
                 where,
             )
@@ -307,7 +307,7 @@ class Vector(Field):
             or len(value) != self.n
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
         ):
-            raise ConfigError(f"'{label}' must be a list of {self.n} numbers, got {value!r}", where)
+            raise ConfigError(f"'{label}' must be a list of {self.n} numbers, got {_shown(value)}", where)
         out = []
         for i, v in enumerate(value):
             at = value.where(i) if isinstance(value, yamlio.LocList) else where
@@ -347,7 +347,7 @@ class Raw(Field):
 
 def _finite_inside(value: Any, where: Location, label: str) -> None:
     if isinstance(value, float) and not math.isfinite(value):
-        raise ConfigError(f"'{label}' must be a finite number, got {value}", where)
+        raise ConfigError(f"'{label}' must be a finite number, got {_shown(value)}", where)
     if isinstance(value, yamlio.LocDict):
         for k, v in value.items():
             _finite_inside(v, value.where(k), f"{label}.{k}" if label else k)
@@ -576,24 +576,7 @@ class Schema:
         """Read a file of this format (see :func:`pinsert.base.yamlio.load_mapping`)."""
         return self.read(yamlio.load_mapping(path))
 
-    def markdown(self, level: int = 2) -> str:
-        """The format's reference section: its paragraph, example and table of keys."""
-        lines = [f"{'#' * level} {self.name}", ""]
-        if self.doc:
-            lines += [self.doc, ""]
-        if self.example:
-            lines += ["```yaml", self.example.rstrip(), "```", ""]
-        lines += ["| key | type | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
-        for r in self.section.rows(""):
-            cells = (f"`{r.path}`", r.type, r.default, r.unit, r.limits, r.doc)
-            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-        return "\n".join(lines) + "\n"
 
-
-def markdown(schemas: Iterable[Schema], *, title: str = "File formats", intro: str = "") -> str:
-    """The reference page of several formats (``docs/formats.md`` is written by this)."""
-    parts = [f"# {title}", ""]
-    if intro:
-        parts += [intro.rstrip(), ""]
-    text = "\n".join(parts) + "\n"
-    return text + "\n".join(s.markdown() for s in schemas)
+def _shown(value: Any) -> str:
+    """A value for a message, cut short (a message never echoes an expanded alias bomb whole)."""
+    return yamlio.shown(value if isinstance(value, str) else repr(value), 200)

@@ -107,6 +107,8 @@ def _check_connector(v: Values) -> None:
     if v.opening_diameter is not None and v.opening_diameter > v.hole_diameter:
         raise ConfigError(f"'opening_diameter' ({v.opening_diameter:g} mm) must not exceed the hole's "
                           f"({v.hole_diameter:g} mm)", v.where("opening_diameter"))
+    if not v.holes:
+        raise ConfigError("a connector needs at least one hole", v.where("holes"))
     back = max(h[2] for h in v.holes)
     if v.reference_touch[1] <= back:
         raise ConfigError(

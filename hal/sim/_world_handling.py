@@ -120,6 +120,10 @@ class WorldHandling(WorldContact):
         """Start placing a connector in the fixture (LOADING, then LOADED after ``load_time``)."""
         self.sync()
         layout = self.layout(connector)
+        if self.fixture_state is FixtureState.LOADED and self.connector is not None and (
+                self.connector.layout.name == layout.name):
+            log.debug("load_connector(%s): already clamped in the fixture, kept with its pins", connector)
+            return  # a resumed job: the connector stays where it is, as on a real cell
         for f in self.faults:
             if f.kind == "connector_swap" and f.active(self.t):
                 other = f.params["connector"]

@@ -240,6 +240,26 @@ class Oracle:
         return FrameTruth(snap.number, snap.t, snap.tip, tip_img, holes, snap.black, snap.dropped)
 
     # -------------------------------------------------------------- faults
+    def restore_physical(self, connector: str, state: dict[str, Any]) -> None:
+        """Put the world back in a saved physical state, as a real cell keeps it across a restart.
+
+        The connector ``connector`` (a type or layout file) is clamped in the fixture where
+        ``state["connector"]`` says (``centre`` world mm, ``rotation_deg``), and the pins of
+        ``state["pins"]`` are in their holes (``hole``, ``pin_type``, ``depth_mm``, ``seated``,
+        ``entry_error_mm``, ``t``): the state :func:`pinsert.app.runstore.world_state` records.
+        """
+        from pinsert.hal.interfaces import FixtureState
+
+        w = self.world
+        w.sync()
+        c = state.get("connector")
+        if c is not None:
+            w.connector = PlacedConnector(w.layout(connector), np.array(c["centre"], dtype=float),
+                                          float(c["rotation_deg"]))
+            w.fixture_state = FixtureState.LOADED
+        w.inserted = [InsertedPin(int(p["hole"]), str(p["pin_type"]), float(p["depth_mm"]), bool(p["seated"]),
+                                  p["entry_error_mm"], float(p["t"])) for p in state.get("pins", [])]
+
     def inject(self, fault: Fault | dict[str, Any]) -> Fault:
         """Add a fault now (a mapping as in ``backends.sim.faults``; ``start`` defaults to now)."""
         self.world.sync()

@@ -28,6 +28,8 @@ from typing import Any
 
 from pinsert.app import runstore
 from pinsert.app.journal import Journal, WireEntry
+from pinsert.app.resume import Plan, ResumeCheck, resumed_job
+from pinsert.app.resume import plan as resume_plan
 from pinsert.app.signals import stop_on_signals
 from pinsert.app.witness import FaultWitness
 from pinsert.base import resources, yamlio
@@ -280,8 +282,12 @@ def run_job(
     max_ticks: int | None = None,
     max_time: float | None = None,
     tick_hz: float | None = None,
+    resume: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run a harness job on a cell; return the results (also written to ``out_dir/results.json``).
+
+    ``resume`` continues the stopped run in that directory (:mod:`pinsert.app.resume`) with its
+    seed, records (``run.db``) and, on a simulated cell, world (``out_dir`` and ``seed`` ignored).
 
     ``post_tick`` handlers are called with the runner after every tick (observers: a test's
     fault injection, a benchmark's probe). ``max_ticks`` and ``max_time`` (cell seconds) stop
@@ -299,12 +305,10 @@ def run_job(
     from pinsert.bt.ticklog import TickLog
     from pinsert.hal.cellconfig import open_cell
 
-    job = load_job(job_path)
+    full_job, job, plan, seed, out = _prepare(job_path, seed, out_dir, resume)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
     py_trees.blackboard.Blackboard.clear()
     cell_file = resources.find("cell", cell_path or "sim")
-    out = Path(out_dir) if out_dir else Path("runs") / f"{job.name}-seed{seed}"
-    out.mkdir(parents=True, exist_ok=True)
     tree = load_tree(job.tree, inputs=job.tree_inputs())
     wall0 = time.perf_counter()
     with stop_on_signals() as latch, open_cell(cell_file, seed=seed, overrides=overrides) as cell:
@@ -313,18 +317,19 @@ def run_job(
         store.set_meta(job=job.name, job_file=str(Path(job_path).resolve()), cell=str(cell_file), seed=seed,
                        state="running")
         (health, watchdog, guard), witness = _handlers(cell), FaultWitness(cell, journal)
+        check = _start_resume(plan, journal, oracle, job, cell)
 
         def count(_: Any) -> None:
             ticks["n"] += 1
             if ticks["n"] % 50 == 0:
                 bar.tick(cell.clock.now(), _current_skill(tree.root))
 
-        log_ctx = TickLog(out / "ticks.jsonl") if ticklog else None
+        log_ctx = TickLog(out / (f"ticks.resume{plan.part}.jsonl" if plan else "ticks.jsonl")) if ticklog else None
         py_trees.trees.setup(tree.root, cell=cell, clock=cell.clock, journal=journal)
         try:
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
-                            pre_tick=[health, watchdog, guard, witness],
+                            pre_tick=[health, watchdog, guard, witness, *check],
                             post_tick=[witness, count, store.watch, *(post_tick or [])],
                             max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
             result = runner.run()
@@ -335,13 +340,18 @@ def run_job(
             bar.close()
             if log_ctx is not None:
                 log_ctx.close()
-        cell_time = cell.clock.now()
-        peak_truth = oracle.max_force() if oracle is not None else None
-    results = _results(job, cell_file, seed, _entries(store), time.perf_counter() - wall0, cell_time,
+        cell_time, peak_truth = cell.clock.now(), (oracle.max_force() if oracle is not None else None)
+    results = _results(full_job, cell_file, seed, _entries(store), time.perf_counter() - wall0, cell_time,
                        str(result.status.value), reason)
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
-    store.set_meta(state="ended", outcome=str(result.status.value), reason=reason, cell_time_s=cell_time)
+    return _save(store, out, results)
+
+
+def _save(store: runstore.RunStore, out: Path, results: dict[str, Any]) -> dict[str, Any]:
+    """The run's end in its records, then ``results.json`` (atomically); the results."""
+    s = results["summary"]
+    store.set_meta(state="ended", outcome=s["outcome"], reason=s["reason"], cell_time_s=s["cell_time_s"])
     store.close()
     runstore.write_json_atomically(out / "results.json", results)
     return results
@@ -367,6 +377,40 @@ def _close_journal(journal: Journal, reason: str, tripped: str | None, fault: st
     if reason == "failure" and journal.failures:
         return f"failure: {journal.last_failure()}"
     return reason
+
+
+def _prepare(
+    job_path: str | Path, seed: int, out_dir: str | Path | None, resume: str | Path | None
+) -> tuple[Job, Job, Plan | None, int, Path]:
+    """The job, the part of it to run now, the resume plan, the seed and the run's directory."""
+    full_job = job = load_job(job_path)
+    plan = resume_plan(job, resume) if resume is not None else None
+    if plan is not None:
+        job, seed, out_dir = resumed_job(job, plan), plan.seed, resume
+    out = Path(out_dir) if out_dir else Path("runs") / f"{job.name}-seed{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    return full_job, job, plan, seed, out
+
+
+def _start_resume(plan: Plan | None, journal: Journal, oracle: Any, job: Job, cell: Any) -> list[Any]:
+    """A resumed run: the simulated world put back, the wires in told to the tree; the check's handler (or none).
+
+    The cell's clock then runs a quarter of a second with nothing moving: the connector is
+    already clamped, so the first hole search comes at once and wants the camera's frames.
+    """
+    if plan is None:
+        return []
+    import py_trees
+
+    if oracle is not None and plan.world is not None:
+        oracle.restore_physical(job.connector, plan.world)
+    cell.clock.wait_until(cell.clock.now() + 0.25)
+    py_trees.blackboard.Blackboard.set("/occupied", list(plan.done))  # the holes that already hold a wire
+    check = ResumeCheck(plan)
+    journal.on_event.append(check.on_event)
+    journal.note_event("resume", {"part": plan.part, "done": list(plan.done), "in_progress": plan.in_progress,
+                                  "todo": list(plan.todo)})
+    return [check]
 
 
 def _handlers(cell: Any) -> tuple[Any, Any, Any]:

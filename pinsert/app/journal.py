@@ -137,7 +137,9 @@ class Journal:
 
     def debug_frame(self, phase: str, image: npt.NDArray[np.uint8], **overlays: Any) -> None:
         """Save an annotated frame of a phase (one per phase per wire); the phase is an event of the records."""
-        self.note_event("phase", {"phase": phase})
+        found = getattr(overlays.get("holes"), "found", None)  # a HoleAnalysis: the holes seen open
+        self.note_event("phase", {"phase": phase, **({"open": sorted(int(k) for k in found)} if found is not None
+                                                     else {})})
         if self.out_dir is None:
             return
         from pinsert.perception import debugview

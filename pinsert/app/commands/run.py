@@ -79,18 +79,24 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
         raise UsageError("--set gives tree inputs; a job supplies its tree's inputs itself")
     job = load_job(target)
     cell = resources.find("cell", args.cell) if args.cell else None
-    out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{job.name}-seed{args.seed}")
+    if args.resume:
+        if args.out:
+            raise UsageError("--resume RUN_DIR continues in RUN_DIR: leave out --out")
+        out = Path(args.resume)
+    else:
+        out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{job.name}-seed{args.seed}")
     results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
-                      max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz)
+                      max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume)
     from rich.console import Console
 
     Console().print(format_table(results))
     summary = results["summary"]
     if summary["reason"] in ("tick limit", "time limit"):
         print(f"stopped by the {summary['reason']} (--ticks / --time)")
-    files = [f"results: {out / 'results.json'}"]
+    files = [f"results: {out / 'results.json'}", f"records: {out / 'run.db'}"]
     if not args.no_log:
-        files.append(f"tick log: {out / 'ticks.jsonl'} (pinsert show {out / 'ticks.jsonl'} [--tick N])")
+        log = max(out.glob("ticks*.jsonl"), key=lambda p: p.stat().st_mtime, default=out / "ticks.jsonl")
+        files.append(f"tick log: {log} (pinsert show {log} [--tick N])")
     print(f"wrote {out}: " + "; ".join(files))
     done = summary["inserted"] == summary["total"] and summary["outcome"] != "FAILURE"  # a safety stop fails it
     return EXIT_OK if done else EXIT_FAILED
@@ -184,6 +190,8 @@ def _arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--tick-hz", type=_tick_rate, metavar="HZ", help="tick rate (default: the cell's, else 1000)")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="give a tree input")
     r.add_argument("--no-log", action="store_true", help="write no tick log")
+    r.add_argument("--resume", metavar="RUN_DIR", help="continue the stopped job recorded in RUN_DIR (its run.db): "
+                   "the wires in are left alone, the cell is checked against the records first")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
 
 

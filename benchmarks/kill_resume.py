@@ -1,6 +1,6 @@
-"""kill -9 in the middle of the 13-wire job: what the run's records (``run.db``) kept.
+"""kill -9 in the middle of the 13-wire job, then ``--resume``: what the records kept, and the end.
 
-    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR]
+    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR] [--no-resume]
 
 Each run starts ``pinsert run full13`` in a subprocess, waits a random time (10-90 s of wall
 time, drawn from ``--seed``), sends SIGKILL, and then reads what is on disk:
@@ -14,7 +14,10 @@ time, drawn from ``--seed``), sends SIGKILL, and then reads what is on disk:
 
 The claim under test: a kill loses at most the wire in progress (``db done >= said ended``,
 at most one row ``in_progress``, the world's pins agree with the wires recorded inserted).
-``--resume`` (continuing the job from these records) is not implemented yet.
+
+Then ``pinsert run full13 --resume DIR`` continues it; the table shows its exit status, the
+wires inserted in ``results.json``, the pins in holes by the simulator's truth (the world's
+last state) and whether any hole holds two pins or was entered by two wires' records.
 """
 
 from __future__ import annotations
@@ -69,26 +72,48 @@ def kill_once(out: Path, after_s: float) -> dict[str, Any]:
     return rec
 
 
+def resume_once(out: Path) -> dict[str, Any]:
+    """``pinsert run full13 --resume out``; its exit status, wires in, and the truth of the holes."""
+    cmd = [sys.executable, "-m", "pinsert.app.cli", "run", "full13", "--resume", str(out), "--no-log", "-q"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    res = json.loads((out / "results.json").read_text()) if (out / "results.json").exists() else None
+    with sqlite3.connect(out / "run.db") as c:
+        world = c.execute("SELECT state FROM world ORDER BY id DESC LIMIT 1").fetchone()
+        entered = [json.loads(t).get("entered_hole") for (t,) in c.execute("SELECT truth FROM wires")]
+    pins = [p["hole"] for p in json.loads(world[0])["pins"]] if world else []
+    entered = [h for h in entered if h is not None]
+    return {"rc": proc.returncode, "inserted": res["summary"]["inserted"] if res else None,
+            "total": res["summary"]["total"] if res else None, "pins": len(pins),
+            "twice": len(pins) != len(set(pins)) or len(entered) != len(set(entered)),
+            "error": proc.stderr.strip().splitlines()[-1] if proc.returncode and proc.stderr.strip() else ""}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the table; exit 1 if a kill lost more than the wire in progress."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--no-resume", action="store_true", help="only kill and read the records")
     args = ap.parse_args(argv)
     rng = random.Random(args.seed)
     base = args.out or Path(tempfile.mkdtemp(prefix="kill_resume-"))
     base.mkdir(parents=True, exist_ok=True)
     print(f"{'kill at s':>9}  {'said ended':>10}  {'db done':>7}  {'db in progress':>14}  {'inserted':>8}  "
-          f"{'pins (world)':>12}  integrity  kept all")
+          f"{'pins (world)':>12}  integrity  kept all  | resume: exit  inserted  pins (truth)  a hole twice")
     bad = 0
     for i in range(args.runs):
         r = kill_once(base / f"run{i}", round(rng.uniform(10.0, 90.0), 1))
         bad += not r["ok"]
         note = " (ended before the kill)" if r["finished"] else ""
-        print(f"{r['after_s']:>9.1f}  {r['said']:>10}  {len(r['done']):>7}  {r['in_progress'] or '-'!s:>14}  "
-              f"{len(r['inserted']):>8}  {len(r['pins']):>12}  {r['integrity']:>9}  {'yes' if r['ok'] else 'NO'}"
-              f"{note}")
+        line = (f"{r['after_s']:>9.1f}  {r['said']:>10}  {len(r['done']):>7}  {r['in_progress'] or '-'!s:>14}  "
+                f"{len(r['inserted']):>8}  {len(r['pins']):>12}  {r['integrity']:>9}  {'yes' if r['ok'] else 'NO':>8}")
+        if not args.no_resume and not r["finished"]:
+            z = resume_once(base / f"run{i}")
+            bad += z["rc"] != 0 or z["twice"] or z["inserted"] != z["total"]
+            line += (f"  | {z['rc']:>12}  {z['inserted']}/{z['total']:<6}  {z['pins']:>12}  "
+                     f"{'YES' if z['twice'] else 'no':>12}  {z['error']}")
+        print(line + note, flush=True)
     print(f"runs in {base}")
     return 1 if bad else 0
 

@@ -93,10 +93,11 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
     summary = results["summary"]
     if summary["reason"] in ("tick limit", "time limit"):
         print(f"stopped by the {summary['reason']} (--ticks / --time)")
-    files = [f"results: {out / 'results.json'}", f"records: {out / 'run.db'}"]
+    files = [f"results: {out / 'results.json'}"]
     if not args.no_log:
         log = max(out.glob("ticks*.jsonl"), key=lambda p: p.stat().st_mtime, default=out / "ticks.jsonl")
         files.append(f"tick log: {log} (pinsert show {log} [--tick N])")
+    files.append(f"records: {out / 'run.db'}")
     print(f"wrote {out}: " + "; ".join(files))
     done = summary["inserted"] == summary["total"] and summary["outcome"] != "FAILURE"  # a safety stop fails it
     return EXIT_OK if done else EXIT_FAILED

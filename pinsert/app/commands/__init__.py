@@ -5,7 +5,7 @@ arguments, run)`` (:class:`pinsert.app.commands.base.Command`), added to :data:`
 ``tests/test_cli.py`` fails when a module here is missing from the list.
 """
 
-from pinsert.app.commands import hal, init, run, show, skills, trials, validate
+from pinsert.app.commands import graph, hal, init, run, show, skills, trials, validate
 from pinsert.app.commands.base import Command
 
 COMMANDS: tuple[Command, ...] = (
@@ -13,6 +13,7 @@ COMMANDS: tuple[Command, ...] = (
     skills.COMMAND,
     run.COMMAND,
     show.COMMAND,
+    graph.COMMAND,
     hal.COMMAND,
     trials.COMMAND,
     init.COMMAND,

@@ -163,7 +163,7 @@ def test_version(capsys: pytest.CaptureFixture[str]) -> None:
 def test_every_command_module_is_registered() -> None:
     from pinsert.app import commands
 
-    modules = {m.name for m in pkgutil.iter_modules(commands.__path__)} - {"base"}
+    modules = {m.name.rstrip("_") for m in pkgutil.iter_modules(commands.__path__)} - {"base"}  # import_: import
     assert modules == {c.name for c in commands.COMMANDS}, "a module of pinsert/app/commands is not in COMMANDS"
 
 

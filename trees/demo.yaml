@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/tree.schema.json
 # The demo tree: generic skills only, so it runs anywhere, with no cell, on a simulated clock.
 #   pinsert run trees/demo.yaml --no-cell            (or just `pinsert run` while no job exists)
 #   pinsert run trees/demo.yaml --no-cell --set cycles=5

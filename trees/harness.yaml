@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/tree.schema.json
 # A harness job: teach the reference once, then insert every wire of the job, each into
 # its hole. A wire that cannot be inserted after its recovery branches is skipped and
 # recorded; a detent felt at the wrong depth makes the reference suspect, and the cell

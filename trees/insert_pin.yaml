@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/tree.schema.json
 # Insert one production pin (BRIEF steps 4-10) with its recovery branches (lib/procedure.yaml).
 # Run alone it first teaches the reference (a pin cannot be inserted without one).
 pinsert_tree: 1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../docs/tree.schema.json
 # Teach the cell where the connector is: place it, find its holes under the back light,
 # and touch its face with the LED pin to self-teach reference point 1 (BRIEF steps 1-3).
 pinsert_tree: 1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../../docs/tree.schema.json
 # The procedure's subtrees, shared by trees/teach_reference.yaml, trees/insert_pin.yaml and
 # trees/harness.yaml (and by any tree of yours: `include: [lib/procedure.yaml]`).
 #

@@ -5,7 +5,7 @@ arguments, run)`` (:class:`pinsert.app.commands.base.Command`), added to :data:`
 ``tests/test_cli.py`` fails when a module here is missing from the list.
 """
 
-from pinsert.app.commands import export, graph, hal, import_, init, run, show, skills, trials, validate
+from pinsert.app.commands import export, graph, hal, import_, init, run, schema, show, skills, trials, validate
 from pinsert.app.commands.base import Command
 
 COMMANDS: tuple[Command, ...] = (
@@ -16,6 +16,7 @@ COMMANDS: tuple[Command, ...] = (
     graph.COMMAND,
     export.COMMAND,
     import_.COMMAND,
+    schema.COMMAND,
     hal.COMMAND,
     trials.COMMAND,
     init.COMMAND,

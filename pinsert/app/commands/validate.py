@@ -39,6 +39,18 @@ def check(path: Path) -> list[ConfigError]:
     return _validate_job(path) if job else validate(path)
 
 
+def keys(path: Path) -> str:
+    """The blackboard keys of a tree file (a job file: of its tree, with the job's inputs), as text."""
+    from pinsert.bt.keys import key_table, render_keys
+
+    if is_job(path):
+        from pinsert.app.jobs import load_job
+
+        job = load_job(path)
+        return render_keys(key_table(job.tree, inputs=job.tree_inputs()))
+    return render_keys(key_table(path))
+
+
 def run(args: argparse.Namespace) -> int:
     """Check every file, each whatever the others hold; print every problem; exit status 2 if any."""
     bad = 0
@@ -50,12 +62,16 @@ def run(args: argparse.Namespace) -> int:
                 err(str(e))
         else:
             print(f"{f}: ok")
+            if args.keys:
+                print(keys(Path(f)), end="")
     return EXIT_BAD_INPUT if bad else EXIT_OK
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="tree files, or job files (their tree is checked with the job's inputs)")
+    p.add_argument("--keys", action="store_true",
+                   help="also list every blackboard key with its type, the nodes that write it and those that read it")
 
 
 COMMAND = Command(

@@ -222,7 +222,7 @@ def test_run_a_cell_tree_with_no_cell_names_each_cell_skill(
     assert status == 2
     lib = REPO / "trees" / "lib" / "procedure.yaml"
     assert err.splitlines()[0] == (
-        f"{lib}:29:12: skill 'place_connector' needs a cell: run it on one (--cell CELL, default sim), not --no-cell"
+        f"{lib}:30:12: skill 'place_connector' needs a cell: run it on one (--cell CELL, default sim), not --no-cell"
     )
     assert not (tmp_path / "run").exists()
 

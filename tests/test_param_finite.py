@@ -74,7 +74,7 @@ def test_set_cycle_time_nan_is_exit_2_at_the_parameter_it_reaches(capsys):
     # before: the wait never ended (now < now + nan is False for ever... and Wait waited on)
     assert _main(["run", str(DEMO), "--no-cell", "--no-log", "--set", "cycle_time=.nan"]) == 2
     err = capsys.readouterr().err
-    assert f"{DEMO}:54:61: parameter 'seconds' must be a finite number, got nan (skill 'wait')" in err
+    assert f"{DEMO}:55:61: parameter 'seconds' must be a finite number, got nan (skill 'wait')" in err
     assert "Traceback" not in err
 
 

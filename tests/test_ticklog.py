@@ -56,7 +56,7 @@ def test_every_tick_is_one_json_line_after_a_header(tmp_path: Path) -> None:
         "reason": "success",
     }
     root = data.nodes[0]
-    assert root["parent"] is None and root["kind"] == "sequence" and root["loc"] == f"{DEMO}:21:7"
+    assert root["parent"] is None and root["kind"] == "sequence" and root["loc"] == f"{DEMO}:22:7"
     assert all(n["parent"] < n["id"] for n in data.nodes[1:])
 
 

@@ -2,7 +2,7 @@
 
     python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR] [--no-resume]
 
-Each run starts ``pinsert run full13`` in a subprocess, waits a random time (10-90 s of wall
+Each run starts ``pinsert run full13`` in a subprocess, waits a random time (5-40 s of wall
 time, drawn from ``--seed``), sends SIGKILL, and then reads what is on disk:
 
 - ``said ended``: the wires the progress lines on stderr reported ended before the kill
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'pins (world)':>12}  integrity  kept all  | resume: exit  inserted  pins (truth)  a hole twice")
     bad = 0
     for i in range(args.runs):
-        r = kill_once(base / f"run{i}", round(rng.uniform(10.0, 90.0), 1))
+        r = kill_once(base / f"run{i}", round(rng.uniform(5.0, 40.0), 1))
         bad += not r["ok"]
         note = " (ended before the kill)" if r["finished"] else ""
         line = (f"{r['after_s']:>9.1f}  {r['said']:>10}  {len(r['done']):>7}  {r['in_progress'] or '-'!s:>14}  "

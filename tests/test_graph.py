@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import pydot
 import pytest
 
 from pinsert.app.cli import main
@@ -77,3 +78,18 @@ def test_svg_without_graphviz_says_how(monkeypatch: pytest.MonkeyPatch, capsys: 
     monkeypatch.setattr(shutil, "which", lambda name: None)
     assert main(["graph", str(REPO / "trees" / "demo.yaml"), "--format", "svg", "--out", "/dev/null"]) == 2
     assert "apt-get install graphviz" in capsys.readouterr().err
+
+
+def test_quotes_and_brackets_in_labels(tmp_path: Path) -> None:
+    f = tmp_path / "t.yaml"
+    node = '{skill: log_message, name: "say \\"hi\\" <b> #1", params: {message: "a\\"b"}}'
+    f.write_text(f"pinsert_tree: 1\nroot: {node}\n")
+    tree = load_tree(f)
+    dot = graph.dot_graph(tree)
+    (parsed,) = pydot.graph_from_dot_data(dot.to_string())
+    labels = [n.get("label") for n in parsed.get_nodes() if n.get("label")]
+    assert any("hi" in str(label) for label in labels)
+    text = graph.mermaid(tree)
+    node_line = text.splitlines()[-1]
+    assert '"' not in node_line[node_line.index('"') + 1 : node_line.rindex('"')]
+    assert "#34;hi#34; #60;b#62; #35;1" in node_line

@@ -58,7 +58,7 @@ def _details(node: py_trees.behaviour.Behaviour, tree: LoadedTree) -> list[str]:
     lines = [info.kind if info is not None else type(node).__name__]
     params = getattr(node, "params", None)
     if isinstance(params, Mapping):
-        lines += [f"{k} = {_short(v)}" for k, v in params.items()]
+        lines += [f"{k} = {_short(v)}" for k, v in params.items() if v is not None]
     if isinstance(node, py_trees.ports.PortsMixin):
         for port in (*type(node).input_ports(), *type(node).output_ports()):
             arrow = "<-" if port in type(node).input_ports() else "->"
@@ -69,8 +69,12 @@ def _details(node: py_trees.behaviour.Behaviour, tree: LoadedTree) -> list[str]:
                 continue
             if key == default:
                 continue  # not wired: the port keeps its default
-            shown = "(constant)" if "/_const/" in key else key
+            storage = py_trees.blackboard.Blackboard.storage
+            shown = key if "/_const/" not in key else _short(storage[key]) if key in storage else "(constant)"
             lines.append(f"{port} {arrow} {shown}")
+    if isinstance(node, py_trees.composites.Parallel):
+        sync = " (synchronised)" if getattr(node.policy, "synchronise", False) else ""
+        lines.append(f"{type(node.policy).__name__}{sync}")
     if isinstance(node, py_trees.decorators.ForEach):
         lines.append(f"{node.source_key} -> {node.target_key}")
     return lines
@@ -146,7 +150,7 @@ def dot_graph(
             continue  # inside a collapsed subtree
         dn = found[0]
         pic = pics[node_id]
-        dn.set("label", "\n".join((str(dn.get("label")).strip('"').split("\n")[0], *pic.lines[1:])))
+        dn.set("label", pydot.quote_id_if_necessary("\n".join(pic.lines)))  # py_trees' memory mark: in the kind
         if node_id in {n.id for n in roots}:
             dn.set("peripheries", 2)
         if pic.status is not None:
@@ -156,7 +160,7 @@ def dot_graph(
 
 
 def _mermaid_text(text: str) -> str:
-    return text.replace('"', "#quot;").replace("<", "#lt;").replace(">", "#gt;")
+    return text.replace("#", "#35;").replace('"', "#34;").replace("<", "#60;").replace(">", "#62;")
 
 
 def mermaid(tree: LoadedTree, status: Mapping[uuid.UUID, str] | None = None, collapse: bool = False) -> str:

@@ -168,3 +168,9 @@ def test_cli_export_and_import(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["import", str(xml), "--out", str(out)]) == 0
     assert f"wrote {out}: ok" in capsys.readouterr().out
     assert main(["import", str(xml), "--out", str(out)]) == 2  # exists
+
+
+def test_import_refuses_a_bad_number_with_a_message() -> None:
+    xml = '<root BTCPP_format="4"><BehaviorTree ID="a"><Timeout msec="{t}"><wait/></Timeout></BehaviorTree></root>'
+    with pytest.raises(ConfigError, match="<Timeout>: invalid literal"):
+        btcpp.import_xml(xml, "x.xml")

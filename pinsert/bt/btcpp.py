@@ -363,7 +363,13 @@ class _Importer:
         elif tag in BUILTIN or tag in CUSTOM_DECORATORS:
             if len(children) != 1:
                 raise self.fail(f"<{tag}> must have exactly one child, has {len(children)}")
-            out = {**self.decorator(tag, el), "child": self.node(children[0])}
+            try:
+                arg = self.decorator(tag, el)
+            except ConfigError:
+                raise
+            except ValueError as exc:  # num_attempts="two", msec="{t}"
+                raise self.fail(f"<{tag}>: {exc}") from None
+            out = {**arg, "child": self.node(children[0])}
         elif tag in self.registry:
             out = self.skill(tag, el)
         else:

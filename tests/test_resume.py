@@ -51,7 +51,7 @@ def _truth(out: Path) -> tuple[list[int], list[Any]]:
 @pytest.mark.slow
 def test_a_job_killed_with_sigkill_resumes_to_every_wire_each_hole_entered_once(tmp_path, capsys):
     out = tmp_path / "run"
-    _kill_after_first_wire(out)
+    _kill_after_first_wire(out, extra_s=0.0)
     assert main(["run", "demo", "--resume", str(out), "-q", "--no-log"]) == 0
     results = json.loads((out / "results.json").read_text())
     assert results["summary"]["inserted"] == results["summary"]["total"] == 3, results["wires"]

@@ -18,6 +18,8 @@ import pytest
 from pinsert.bt.registry import SKILLS
 from pinsert.bt.skill import Param, PortInformation, Skill, Status
 
+pytest_plugins = ("grbl_util",)  # the GRBL tests' fixtures emu and ctl (tests/grbl_util.py)
+
 BREADCRUMBS: list[str] = []
 
 

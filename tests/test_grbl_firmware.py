@@ -6,10 +6,10 @@ Each test names the firmware source it follows (gnea/grbl 1.1h); see docs/driver
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from grbl_util import FAST, idle, wait_for
 
 from pinsert.base.errors import ConfigError, DeviceFault, SafetyStop
 from pinsert.hal.cellconfig import open_cell
@@ -20,35 +20,6 @@ from pinsert.hal.emulators.grbl_emulator import GrblEmulator
 from pinsert.hal.interfaces import MotionState
 
 REPO = Path(__file__).resolve().parents[1]
-FAST = {110: 6000.0, 111: 6000.0, 112: 6000.0, 120: 2000.0, 121: 2000.0, 122: 2000.0}
-
-
-@pytest.fixture
-def emu() -> Iterator[GrblEmulator]:
-    with GrblEmulator(FAST) as e:
-        yield e
-
-
-@pytest.fixture
-def ctl(emu: GrblEmulator) -> Iterator[GrblController]:
-    c = GrblController(emu.port, timeout=1.0, poll_hz=100)
-    c.open()
-    yield c
-    c.close()
-
-
-def wait_for(cond: Callable[[], bool], timeout: float = 3.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not cond():
-        if time.monotonic() > deadline:
-            raise AssertionError("condition not met in time")
-        time.sleep(0.005)
-
-
-def idle(ax: GrblAxis) -> Callable[[], bool]:
-    return lambda: ax.state() == MotionState.IDLE
-
-
 def _cell(tmp_path: Path, options: str = "", emulator: str = "{}", **devices: str) -> Path:
     """configs/cells/mock.yaml with some devices on a GRBL emulator ``e``."""
     text = (REPO / "configs" / "cells" / "mock.yaml").read_text()

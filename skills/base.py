@@ -244,6 +244,10 @@ class CellSkill(Skill):
         """A value of the cell config's ``options:`` section."""
         return self.c.options.get(key, default)
 
+    def safety(self, key: str, default: float) -> float:
+        """A value of the cell's ``safety:`` section (``default`` for a cell without one, e.g. a mock)."""
+        return float((self.c.options.get("safety") or {}).get(key, default))
+
     def contact_speed_limit(self, trip_n: float | None = None, ref: Any = None) -> float:
         """The fastest this skill may move toward a surface it may touch, mm/s (a property of the cell).
 
@@ -256,11 +260,9 @@ class CellSkill(Skill):
         :func:`pinsert.hal.safety.approach_speed_limit`. With a taught reference (``ref``), the
         stiffness and stop time the LED touch measured count too: the larger of declared and measured.
         """
-        safety = self.c.options.get("safety") or {}
-        limit = float(safety.get("force_limit_n", self.options("force_limit_n", 10.0)))
+        limit = self.safety("force_limit_n", float(self.options("force_limit_n", 10.0)))
         if trip_n is None:
-            trip_n = (float(safety.get("trip_fraction", 0.85)) * limit if self.EXPECTS_CONTACT
-                      else CONTACT_THRESHOLD_N)
+            trip_n = self.safety("trip_fraction", 0.85) * limit if self.EXPECTS_CONTACT else CONTACT_THRESHOLD_N
         stiffness = float(self.options("contact_stiffness_n_per_mm", 25.0))
         latency = float(self.options("stop_latency_s", 0.005))
         if ref is not None:

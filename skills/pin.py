@@ -50,7 +50,7 @@ class _StationMove(CellSkill):
         poses = self.c.stations.poses()
         pos = self.c.robot.position()
         safe = max(poses.safe_height, target.y)
-        zone = float((self.c.options.get("safety") or {}).get("surface_zone_mm", 5.0))
+        zone = self.safety("surface_zone_mm", 5.0)
         above = Vec3(target.x, min(safe, target.y + zone), target.z)
         self._moves: list[tuple[Vec3, float | None]] = [
             (Vec3(pos.x, safe, pos.z), None),

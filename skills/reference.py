@@ -437,7 +437,7 @@ class MoveAboveReference(CellSkill):
         surface_y = ref.contact_y - led_len  # robot y that puts a tip of zero protrusion on the face
         self._length_max = float(self.get_input("pin_length_max"))
         y = surface_y + self._length_max + strip_h + self.params["margin_mm"]
-        zone = float((self.c.options.get("safety") or {}).get("surface_zone_mm", 5.0))
+        zone = self.safety("surface_zone_mm", 5.0)
         self._start_y = y
         target = Vec3(ref.axis_x + dx, y, ref.axis_z - grasp.offset_mm)
         here = self.c.robot.position()

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pinsert.base.errors import ConfigError, Location
+from pinsert.base.errors import Location
 from pinsert.base.registry import Registry
-from pinsert.bt.loader import _Loader
+from pinsert.bt.loader import checked_build
 from pinsert.bt.loader.model import Access
 from pinsert.bt.loader.porttypes import type_name
 from pinsert.bt.registry import SKILLS
@@ -49,17 +49,7 @@ def key_table(
     Raises:
         ConfigError: the tree has errors (all of them).
     """
-    p = Path(path)
-    ld = _Loader(registry, inputs, True)
-    d = ld.read_file(p, (), None)
-    if d is None:
-        raise ConfigError.collect(ld.errors or [ConfigError("cannot read the tree", Location(str(p)))])
-    _, table = ld.bind_tree_inputs(d)
-    root = ld.build_top(d, table)
-    if not ld.errors:
-        ld.check_data_flow()
-    if ld.errors or root is None:
-        raise ConfigError.collect(ld.sorted_errors() or [ConfigError("the tree could not be built", Location(str(p)))])
+    ld, _, _ = checked_build(path, inputs, registry, validate_only=True)
     out = []
     for key in sorted(set(ld.writers) | set(ld.readers)):
         if "/_const/" in key:

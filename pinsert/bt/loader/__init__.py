@@ -152,7 +152,14 @@ class _Loader(Builder, FileReader, DataFlow):
         )
 
 
-def _load(path: str | Path, inputs: dict[str, Any] | None, registry: Registry[Any], validate_only: bool) -> LoadedTree:
+def checked_build(
+    path: str | Path, inputs: dict[str, Any] | None, registry: Registry[Any], validate_only: bool
+) -> tuple[_Loader, dict[str, Any], py_trees.behaviour.Behaviour]:
+    """Read, build and check the tree in ``path``: the loader (its writers, readers, constants), the inputs, the root.
+
+    Raises:
+        ConfigError: with every problem found, in file and line order.
+    """
     p = Path(path)
     ld = _Loader(registry, inputs, validate_only)
     d = ld.read_file(p, (), None)
@@ -164,6 +171,12 @@ def _load(path: str | Path, inputs: dict[str, Any] | None, registry: Registry[An
         ld.check_data_flow()
     if ld.errors or root is None:
         raise ConfigError.collect(ld.sorted_errors() or [ConfigError("the tree could not be built", Location(str(p)))])
+    return ld, values, root
+
+
+def _load(path: str | Path, inputs: dict[str, Any] | None, registry: Registry[Any], validate_only: bool) -> LoadedTree:
+    p = Path(path)
+    ld, values, root = checked_build(p, inputs, registry, validate_only)
     keys = {k: v[0].type for k, v in ld.writers.items()}
     for k, v in ld.readers.items():
         keys.setdefault(k, v[0].type)

@@ -77,6 +77,8 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
         raise UsageError("--no-cell: a job runs on a cell (give --cell CELL; the default is sim)")
     if args.set:
         raise UsageError("--set gives tree inputs; a job supplies its tree's inputs itself")
+    if args.substitute:
+        raise UsageError("--substitute replaces the skills of a tree, not a job: run the tree")
     job = load_job(target)
     cell = resources.find("cell", args.cell) if args.cell else None
     if args.resume:
@@ -109,6 +111,7 @@ def _run_tree(target: Path, args: argparse.Namespace) -> int:
     from pinsert.bt.ticklog import TickLog, read
 
     tree = load_tree(target, inputs=parse_set(args.set))
+    substitutions = _substitute(tree, args.substitute) if args.substitute else None
     if args.no_cell:
         from pinsert.bt.loader import refuse_cell_skills
 
@@ -118,14 +121,15 @@ def _run_tree(target: Path, args: argparse.Namespace) -> int:
     if not args.no_log:
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{target.stem}-{stamp}")
-        meta = {"tree": str(target), "cell": str(cell_path) if cell_path else "", "seed": args.seed,
-                "inputs": tree.inputs}
+        from pinsert.app.logheader import run_meta
+
+        meta = {**run_meta(tree, cell_path, args.seed), "tree": str(target)}
         ticklog = TickLog(out / "ticks.jsonl", nodes=tree.nodes, meta=meta)
     from pinsert.app.signals import stop_on_signals
 
     try:
         with stop_on_signals():  # SIGTERM / SIGHUP: a controlled stop, as Ctrl-C
-            result = _tick(tree, cell_path, args, ticklog)
+            result = _tick(tree, cell_path, args, ticklog, substitutions)
     finally:
         if ticklog is not None:
             ticklog.close()
@@ -143,7 +147,18 @@ def _run_tree(target: Path, args: argparse.Namespace) -> int:
     return EXIT_OK if result.ok else EXIT_FAILED
 
 
-def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: Any) -> Any:
+def _substitute(tree: Any, rules_file: str) -> Any:
+    """``--substitute RULES.yaml``: replace the tree's skills by the rules' doubles; the applied rules."""
+    from pinsert.bt.substitute import apply, describe, load_rules
+
+    rules = apply(tree, load_rules(rules_file))
+    print(f"{rules_file}: {len(rules.substituted)} skills substituted")
+    for line in describe(rules):
+        print(f"  {line}")
+    return rules
+
+
+def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: Any, substitutions: Any = None) -> Any:
     """Run the loaded tree on the cell (or on a bare simulated clock); the runner's result."""
     from pinsert.base.clock import SimClock
     from pinsert.bt.runner import Runner
@@ -160,7 +175,8 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
         tick_hz = 1000.0
     try:
         runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
-                        max_time=args.time, ticklog=ticklog)
+                        max_time=args.time, ticklog=ticklog,
+                        pre_tick=[substitutions.pre_tick] if substitutions is not None else [])
         return runner.run()
     finally:
         if cell is not None:
@@ -193,6 +209,8 @@ def _arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--no-log", action="store_true", help="write no tick log")
     r.add_argument("--resume", metavar="RUN_DIR", help="continue the stopped job recorded in RUN_DIR (its run.db): "
                    "the wires in are left alone, the cell is checked against the records first")
+    r.add_argument("--substitute", metavar="RULES.yaml", help="a tree only: replace skills by scripted test doubles "
+                   "(docs/testing-skills.md, 'Testing a tree's recovery logic')")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
 
 

@@ -113,6 +113,7 @@ class CellSkill(Skill):
         super().__init__(name, **params)
         self.motion = MotionOwner()
         self.journal: Any = None
+        self.blackbox: Any = None
         self.gate: FrameGate | None = None
         self.phase: enum.Enum = SkillPhase.IDLE
         self.phase_text = SkillPhase.IDLE.value
@@ -125,6 +126,7 @@ class CellSkill(Skill):
         """Receive the cell (``cell=``), clock and, in a job, the run's journal (``journal=``)."""
         super().setup(**kwargs)
         self.journal = kwargs.get("journal", self.journal)
+        self.blackbox = kwargs.get("blackbox", self.blackbox)
         if self.cell is not None:
             self.gate = FrameGate(self.cell.camera)
 
@@ -146,7 +148,17 @@ class CellSkill(Skill):
             self.failure_reason = str(exc)
 
     def update(self) -> Status:
-        """One tick of the phase machine; device errors fail the skill safely."""
+        """One tick of the phase machine; device errors fail the skill safely.
+
+        A FAILURE is told to the run's black box (``setup(blackbox=...)``), which keeps what
+        the skill had seen and its :meth:`account`.
+        """
+        status = self._update()
+        if status is Status.FAILURE and self.blackbox is not None:
+            self.blackbox.skill_failed(self)
+        return status
+
+    def _update(self) -> Status:
         if self.failure_reason:
             return self.fail(self.failure_reason)
         try:
@@ -197,6 +209,15 @@ class CellSkill(Skill):
         self.feedback_message = self.phase_text
         self._phase_since = self.now() if self.clock is not None else 0.0
         self._deadline = self._phase_since + timeout if timeout is not None else math.inf
+
+    def account(self) -> dict[str, Any]:
+        """The skill's own account: its phase (text and member), how long it was in it, and its measurements."""
+        return {
+            "phase": self.phase_text,
+            "phase_name": self.phase.name,
+            "in_phase_s": self.in_phase_for() if self.clock is not None else None,
+            "measurements": self.measurements(),
+        }
 
     def in_phase_for(self) -> float:
         """Seconds since the current phase began."""

@@ -202,3 +202,23 @@ class Skill(BehaviourWithPorts):
     def update(self) -> Status:
         """Subclasses implement the tick."""
         raise NotImplementedError
+
+    # -- the skill's own account (the run's black box writes it when the skill fails) ----------
+    def account(self) -> dict[str, Any]:
+        """Where the skill is and what it measured: ``{"phase": ..., "measurements": {...}}``.
+
+        The default: its feedback message as the phase, and :meth:`measurements`.
+        """
+        return {"phase": self.feedback_message, "measurements": self.measurements()}
+
+    def measurements(self) -> dict[str, Any]:
+        """What the skill has measured so far, by name (override; JSON-able values or dataclasses)."""
+        return {}
+
+    def annotations(self) -> dict[str, Any]:
+        """What to draw on the skill's frames (override).
+
+        Keyword arguments of :func:`pinsert.perception.debugview.draw`: ``strips``, ``tip``,
+        ``centroid``, ``holes``, ``predicted``, ``reference``, ``window``, ``mark``.
+        """
+        return {}

@@ -6,7 +6,9 @@ A log is a file of JSON lines:
   blackboard before the first tick (tree inputs, constants) and the tree's structure:
   each node's index (``id``, depth first, parents before children), ``name``, py_trees
   ``type``, pinsert ``kind`` (``sequence``, ``skill:wait``...), ``parent`` index, and where it
-  was written (``loc``, ``FILE:LINE:COL``) when known;
+  was written (``loc``, ``FILE:LINE:COL``) when known, and for a skill the blackboard key
+  each input port reads (``inputs``); the tree's files with their SHA-256 (``files``); and
+  what the caller adds (tree, job, cell, seed, inputs, ``pinsert_version``, ``commit``);
 * one record per tick, ``{"tick": N, "t": seconds, "status": ROOT, "visited": [id, ...],
   "nodes": {id: STATUS}, "feedback": {id: text}, "bb": {key: value}, "log": [[LEVEL, LOGGER,
   TEXT], ...]}``: the nodes the tick visited, the new status of each node whose status changed
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
+import hashlib
 import json
 import logging
 import math
@@ -105,12 +108,46 @@ def structure(
         }
         if meta is not None:
             entry["loc"] = str(meta.location)
+        inputs = _input_keys(node)
+        if inputs:
+            entry["inputs"] = inputs
         entries.append(entry)
         for child in node.children:
             walk(child, index)
 
     walk(root, None)
     return order, entries
+
+
+def _input_keys(node: py_trees.behaviour.Behaviour) -> dict[str, str]:
+    """A skill's input ports and the blackboard key each reads (``pinsert show`` prints their values)."""
+    ports = getattr(node, "input_ports", None)
+    client = getattr(node, "_blackboard_client", None)
+    if not callable(ports) or client is None:
+        return {}
+    try:
+        names = list(ports())
+        remaps = dict(client.remappings)
+        namespace = str(client.namespace)
+    except Exception:  # a behaviour with ports of its own making: the header goes without
+        return {}
+    out = {}
+    for name in names:
+        key = remaps.get(py_trees.blackboard.Blackboard.absolute_name(namespace, name))
+        if isinstance(key, str):
+            out[str(name)] = key
+    return out
+
+
+def _digests(nodes: Mapping[uuid.UUID, NodeInfo] | None) -> dict[str, str]:
+    """The tree's files (every file a node was written in) and the SHA-256 of each, as it is now."""
+    out: dict[str, str] = {}
+    for file in sorted({info.location.file for info in (nodes or {}).values() if info.location.file}):
+        try:
+            out[file] = "sha256:" + hashlib.sha256(Path(file).read_bytes()).hexdigest()
+        except OSError:
+            out[file] = "unreadable"
+    return out
 
 
 class TickLog:
@@ -175,6 +212,7 @@ class TickLog:
             "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             "t0": t,
             "tick_hz": tick_hz,
+            "files": _digests(self.nodes_info),
             **{k: summarise(v) for k, v in self.meta.items()},
             "nodes": entries,
             "blackboard": {k: summarise(v) for k, v in py_trees.blackboard.Blackboard.storage.items()},

@@ -1,0 +1,34 @@
+"""What every tick log's header says about the run: tree, cell, seed, inputs, pinsert's version and commit.
+
+Tree runs (``pinsert run TREE``) and job runs (:func:`pinsert.app.jobs.run_job`) both give
+:class:`pinsert.bt.ticklog.TickLog` this mapping, so their headers carry the same fields
+(the tick log adds the tree's files and their digests itself).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pinsert
+from pinsert.app.about import git_state
+
+
+def run_meta(tree: Any, cell: str | Path | None, seed: int, **extra: Any) -> dict[str, Any]:
+    """The header fields of a run of ``tree`` (a ``LoadedTree``) on ``cell`` with ``seed``.
+
+    Args:
+        tree: The loaded tree (its ``path`` and ``inputs`` are recorded).
+        cell: The cell file, or None for a run with no cell.
+        seed: The simulated cell's seed.
+        **extra: Further fields (a job's name and file).
+    """
+    return {
+        "tree": str(tree.path),
+        **extra,
+        "cell": str(cell) if cell else "",
+        "seed": seed,
+        "inputs": tree.inputs,
+        "pinsert_version": pinsert.__version__,
+        "commit": git_state(),
+    }

@@ -300,6 +300,7 @@ def run_job(
     """
     import py_trees
 
+    from pinsert.app.logheader import run_meta
     from pinsert.bt.loader import load_tree
     from pinsert.bt.runner import Runner
     from pinsert.bt.ticklog import TickLog
@@ -324,7 +325,9 @@ def run_job(
             if ticks["n"] % 50 == 0:
                 bar.tick(cell.clock.now(), _current_skill(tree.root))
 
-        log_ctx = TickLog(out / (f"ticks.resume{plan.part}.jsonl" if plan else "ticks.jsonl")) if ticklog else None
+        log_ctx = TickLog(out / (f"ticks.resume{plan.part}.jsonl" if plan else "ticks.jsonl"), nodes=tree.nodes,
+                          meta=run_meta(tree, cell_file, seed, job=job.name, job_file=str(Path(job_path).resolve()))
+                          ) if ticklog else None
         py_trees.trees.setup(tree.root, cell=cell, clock=cell.clock, journal=journal)
         try:
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0

@@ -5,7 +5,7 @@ arguments, run)`` (:class:`pinsert.app.commands.base.Command`), added to :data:`
 ``tests/test_cli.py`` fails when a module here is missing from the list.
 """
 
-from pinsert.app.commands import export, graph, hal, import_, init, run, schema, show, skills, trials, validate
+from pinsert.app.commands import export, graph, hal, import_, init, run, schema, show, skills, trials, validate, view
 from pinsert.app.commands.base import Command
 
 COMMANDS: tuple[Command, ...] = (
@@ -20,5 +20,6 @@ COMMANDS: tuple[Command, ...] = (
     hal.COMMAND,
     trials.COMMAND,
     init.COMMAND,
+    view.COMMAND,
 )
 """Every command, in the order ``pinsert --help`` lists them."""

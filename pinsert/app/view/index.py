@@ -1,0 +1,488 @@
+"""An index of a tick log and its run directory, for a viewer that asks for one tick at a time.
+
+One pass over the log keeps, per tick, the byte offset of its line and its cell time, and
+parses only the records in which something changed (a status, a feedback message, a
+blackboard write, a log record): the ordinary tick line holds nothing but the visit and is
+not parsed. From those records it keeps the status transitions of every node, the spans of
+the skills (the tree's leaves) and checkpoints of the whole state, so that the state at any
+tick is a checkpoint plus a few changes. The run directory adds the wires (``run.db``), the
+saved frames (matched to the ``phase`` events of ``run.db``) and the black box
+(``blackbox/index.jsonl``).
+
+The index can grow: :meth:`RunIndex.refresh` reads the lines appended since the last call,
+which is how a run in progress is followed.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import logging
+import sqlite3
+import threading
+from array import array
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pinsert.base.errors import ConfigError, Location
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_EVERY = 200
+"""A full copy of the state is kept every this many change records."""
+
+IDLE = "INVALID"
+_FINAL = ("SUCCESS", "FAILURE", "INVALID")
+_MARKERS = (b'"nodes"', b'"bb"', b'"feedback"', b'"log"', b'"end"')
+MAX_HEADER = 64 << 20
+"""The longest header line read (the tick log's own reader takes lines up to 64 MiB)."""
+
+
+def find_log(source: Path) -> Path | None:
+    """The tick log of ``source``: itself when a file, else the newest ``ticks*.jsonl`` in it."""
+    if source.is_file():
+        return source
+    logs = sorted(source.glob("ticks*.jsonl"), key=lambda p: p.stat().st_mtime)
+    return logs[-1] if logs else None
+
+
+@dataclass
+class Span:
+    """A skill's run: from the tick it started to the tick it ended (``end`` None: still running)."""
+
+    node: int
+    start: int
+    t0: float
+    end: int | None = None
+    t1: float | None = None
+    outcome: str = "RUNNING"
+
+    def as_json(self) -> dict[str, Any]:
+        """The span as the page reads it."""
+        return {"node": self.node, "start": self.start, "t0": self.t0, "end": self.end, "t1": self.t1,
+                "outcome": self.outcome}
+
+
+@dataclass
+class _Checkpoint:
+    change: int  # index of the first change record not yet applied
+    status: list[str]
+    feedback: dict[int, str]
+    board: dict[str, Any]
+
+
+@dataclass
+class RunIndex:
+    """The index of one tick log (see the module's docstring).
+
+    Attributes:
+        log_path: The tick log.
+        run_dir: The folder the log is in (its ``run.db``, ``frames/`` and ``blackbox/``).
+        header: The log's header record.
+    """
+
+    log_path: Path
+    run_dir: Path
+    header: dict[str, Any] = field(default_factory=dict)
+    offsets: array = field(default_factory=lambda: array("q"))
+    ticks: array = field(default_factory=lambda: array("q"))
+    times: array = field(default_factory=lambda: array("d"))
+    change_ticks: list[int] = field(default_factory=list)
+    changes: list[dict[str, Any]] = field(default_factory=list)
+    transitions: list[tuple[int, float, int, str, str]] = field(default_factory=list)
+    spans: list[Span] = field(default_factory=list)
+    failures: list[dict[str, Any]] = field(default_factory=list)
+    signals: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    end: dict[str, Any] | None = None
+    version: int = 0
+
+    def __post_init__(self) -> None:
+        self._pos = 0
+        self._lock = threading.RLock()
+        self._status: list[str] = []
+        self._feedback: dict[int, str] = {}
+        self._board: dict[str, Any] = {}
+        self._open: dict[int, Span] = {}
+        self._checkpoints: list[_Checkpoint] = []
+        self._leaves: set[int] = set()
+        self._names: list[str] = []
+
+    # ------------------------------------------------------------------ reading
+
+    @classmethod
+    def open(cls, source: str | Path) -> RunIndex:
+        """Index the tick log ``source`` (a file, or a run directory holding ``ticks*.jsonl``).
+
+        Raises:
+            ConfigError: no log there, or its first line is not a tick log's header.
+        """
+        path = Path(source)
+        if not path.exists():
+            raise ConfigError(f"no such file or directory: {path}")
+        log_path = find_log(path)
+        if log_path is None:
+            raise ConfigError("no tick log (ticks*.jsonl) in this directory", Location(str(path)))
+        index = cls(log_path=log_path, run_dir=log_path.parent)
+        if not index.refresh():
+            raise ConfigError("empty file: not a tick log", Location(str(log_path), 1))
+        return index
+
+    @property
+    def nodes(self) -> list[dict[str, Any]]:
+        """The header's node entries (index = id)."""
+        return list(self.header.get("nodes", []))
+
+    @property
+    def last_tick(self) -> int:
+        """The last tick indexed (0 before the first)."""
+        return int(self.ticks[-1]) if self.ticks else 0
+
+    @property
+    def last_time(self) -> float:
+        """The cell time of the last tick indexed."""
+        return float(self.times[-1]) if self.times else float(self.header.get("t0", 0.0) or 0.0)
+
+    def refresh(self) -> bool:
+        """Index the complete lines written since the last call; False when there was nothing new."""
+        with self._lock:
+            try:
+                with self.log_path.open("rb") as fh:
+                    fh.seek(self._pos)
+                    data = fh.read()
+            except OSError as exc:
+                raise ConfigError(f"cannot read the tick log: {exc.strerror or exc}",
+                                  Location(str(self.log_path))) from None
+            cut = data.rfind(b"\n") + 1
+            if cut == 0:
+                return False
+            self._scan(data[:cut], self._pos)
+            self._pos += cut
+            self.version += 1
+            return True
+
+    def _scan(self, data: bytes, base: int) -> None:
+        pos = 0
+        offsets, ticks, times = self.offsets, self.ticks, self.times
+        while pos < len(data):
+            nl = data.index(b"\n", pos)
+            line = data[pos:nl]
+            where = base + pos
+            pos = nl + 1
+            if not self.header:
+                self._begin(line)
+                continue
+            if not any(m in line for m in _MARKERS):
+                # the ordinary tick: {"tick":N,"t":T,"status":"...","visited":[...]}
+                try:
+                    a = line.index(b":") + 1
+                    b = line.index(b",", a)
+                    c = line.index(b":", b) + 1
+                    d = line.index(b",", c)
+                    tick, t = int(line[a:b]), float(line[c:d])
+                except ValueError:
+                    continue  # not a record of the writer's form: left out of the index
+                offsets.append(where)
+                ticks.append(tick)
+                times.append(t)
+                continue
+            try:
+                rec = json.loads(line)
+            except ValueError:
+                log.warning("%s: a line at byte %d is not JSON: left out", self.log_path, where)
+                continue
+            if not isinstance(rec, dict):
+                continue
+            if "end" in rec:
+                self.end = rec["end"] if isinstance(rec["end"], dict) else {}
+                continue
+            tick, t = rec.get("tick"), rec.get("t")
+            if not isinstance(tick, int) or not isinstance(t, int | float):
+                continue
+            offsets.append(where)
+            ticks.append(tick)
+            times.append(float(t))
+            self._change(rec, tick, float(t))
+
+    def _begin(self, line: bytes) -> None:
+        try:
+            header = json.loads(line)
+        except ValueError:
+            header = None
+        if not isinstance(header, dict) or "pinsert_ticklog" not in header or not isinstance(
+            header.get("nodes"), list
+        ):
+            raise ConfigError("not a tick log: the first line is not its header", Location(str(self.log_path), 1))
+        self.header = header
+        nodes = header["nodes"]
+        self._status = [IDLE] * len(nodes)
+        self._names = [str(n.get("name", "")) if isinstance(n, dict) else "" for n in nodes]
+        parents = {n.get("parent") for n in nodes if isinstance(n, dict)}
+        self._leaves = {i for i in range(len(nodes)) if i not in parents}
+        board = header.get("blackboard", {})
+        self._board = dict(board) if isinstance(board, dict) else {}
+        self._checkpoints = [_Checkpoint(0, list(self._status), {}, dict(self._board))]
+
+    def _change(self, rec: dict[str, Any], tick: int, t: float) -> None:
+        self.change_ticks.append(tick)
+        self.changes.append(rec)
+        status = self._status
+        nodes = rec.get("nodes", {})
+        feedback = rec.get("feedback", {})
+        if isinstance(feedback, dict):
+            for k, v in feedback.items():
+                if k.isdigit():
+                    self._feedback[int(k)] = str(v)
+        if isinstance(nodes, dict):
+            for k, new in nodes.items():
+                if not k.isdigit() or int(k) >= len(status) or not isinstance(new, str):
+                    continue
+                i = int(k)
+                old = status[i]
+                status[i] = new
+                self.transitions.append((tick, t, i, old, new))
+                if i in self._leaves:
+                    self._skill(i, old, new, tick, t, rec)
+        bb = rec.get("bb", {})
+        if isinstance(bb, dict):
+            self._board.update(bb)
+            for key, value in bb.items():
+                self._signal(key, value, t)
+        if len(self.changes) % CHECKPOINT_EVERY == 0:
+            self._checkpoints.append(_Checkpoint(len(self.changes), list(status), dict(self._feedback),
+                                                 dict(self._board)))
+
+    def _skill(self, i: int, old: str, new: str, tick: int, t: float, rec: dict[str, Any]) -> None:
+        span = self._open.get(i)
+        if new == "RUNNING":
+            if span is None:
+                self._open[i] = Span(i, tick, t)
+                self.spans.append(self._open[i])
+            return
+        if new not in _FINAL:
+            return
+        if span is None:
+            if new == IDLE:
+                return  # reset without having run
+            span = Span(i, tick, t)
+            self.spans.append(span)
+        span.end, span.t1, span.outcome = tick, t, new
+        self._open.pop(i, None)
+        if new == "FAILURE":
+            logs = [entry for entry in rec.get("log", []) if isinstance(entry, list) and len(entry) == 3]
+            errors = [str(e[2]) for e in logs if e[0] in ("ERROR", "WARNING")]
+            self.failures.append({"tick": tick, "t": t, "node": i, "name": self._names[i],
+                                  "message": self._feedback.get(i, "") or (errors[0] if errors else "")})
+
+    def _signal(self, key: str, value: Any, t: float) -> None:
+        if isinstance(value, int | float):  # a bool is an int: 0 or 1
+            self.signals.setdefault(key, []).append((t, float(value)))
+        elif isinstance(value, dict):
+            for name, v in value.items():
+                if isinstance(v, int | float) and not isinstance(v, bool) and name != "type":
+                    self.signals.setdefault(f"{key}.{name}", []).append((t, float(v)))
+
+    # ------------------------------------------------------------------ answers
+
+    def tick_of(self, t: float) -> int:
+        """The last tick at or before cell time ``t`` (the first tick when ``t`` is earlier)."""
+        with self._lock:
+            if not self.ticks:
+                return 0
+            i = bisect.bisect_right(self.times, t) - 1
+            return int(self.ticks[max(i, 0)])
+
+    def record(self, tick: int) -> dict[str, Any] | None:
+        """The record of ``tick`` as written (read from its line), or None when not in the log."""
+        with self._lock:
+            i = bisect.bisect_left(self.ticks, tick)
+            if i >= len(self.ticks) or self.ticks[i] != tick:
+                return None
+            offset = self.offsets[i]
+        with self.log_path.open("rb") as fh:
+            fh.seek(offset)
+            line = fh.readline(MAX_HEADER)
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            return None
+        return rec if isinstance(rec, dict) else None
+
+    def state(self, tick: int) -> dict[str, Any]:
+        """The tree after ``tick`` (clamped to the log): statuses, feedback, blackboard, this tick's record."""
+        with self._lock:
+            tick = max(0, min(tick, self.last_tick))
+            n = bisect.bisect_right(self.change_ticks, tick)
+            k = bisect.bisect_right([c.change for c in self._checkpoints], n) - 1
+            cp = self._checkpoints[max(k, 0)]
+            status, feedback, board = list(cp.status), dict(cp.feedback), dict(cp.board)
+            for rec in self.changes[cp.change:n]:
+                for key, v in rec.get("nodes", {}).items():
+                    if key.isdigit() and int(key) < len(status):
+                        status[int(key)] = v
+                for key, v in rec.get("feedback", {}).items():
+                    if key.isdigit():
+                        feedback[int(key)] = v
+                board.update(rec.get("bb", {}))
+            i = bisect.bisect_right(self.ticks, tick) - 1
+            t = float(self.times[i]) if i >= 0 else float(self.header.get("t0", 0.0) or 0.0)
+            shown = int(self.ticks[i]) if i >= 0 else 0
+        rec = self.record(shown) if shown else None
+        return {
+            "tick": shown,
+            "t": t,
+            "status": status,
+            "feedback": {str(k): v for k, v in feedback.items()},
+            "blackboard": board,
+            "visited": rec.get("visited", []) if rec else [],
+            "written": sorted(rec.get("bb", {})) if rec else [],
+            "log": rec.get("log", []) if rec else [],
+            "running": [i for i, s in enumerate(status) if s == "RUNNING"],
+        }
+
+    def transition_rows(
+        self, *, tick: int, include: str = "", exclude: str = "", hide_idle: bool = True, around: int = 100
+    ) -> dict[str, Any]:
+        """Status transitions near ``tick``: ``around`` before and after, filtered by node name.
+
+        Args:
+            tick: The selected tick.
+            include: Keep only nodes whose name contains one of these comma-separated texts.
+            exclude: Leave out nodes whose name contains one of these comma-separated texts.
+            hide_idle: Leave out transitions to INVALID (the idle status).
+            around: How many rows to give on each side of ``tick``.
+        """
+        want = [w.strip().lower() for w in include.split(",") if w.strip()]
+        drop = [w.strip().lower() for w in exclude.split(",") if w.strip()]
+        names = [n.lower() for n in self._names]
+        with self._lock:
+            rows = [
+                r for r in self.transitions
+                if not (hide_idle and r[4] == IDLE)
+                and (not want or any(w in names[r[2]] for w in want))
+                and not any(d in names[r[2]] for d in drop)
+            ]
+        cut = bisect.bisect_right([r[0] for r in rows], tick)
+        lo, hi = max(0, cut - around), min(len(rows), cut + around)
+        return {
+            "total": len(rows),
+            "first": lo,
+            "cursor": cut - lo,
+            "rows": [{"tick": r[0], "t": r[1], "node": r[2], "from": r[3], "to": r[4]} for r in rows[lo:hi]],
+        }
+
+    def signal_window(self, t0: float, t1: float) -> dict[str, list[list[float]]]:
+        """Each signal's points in ``[t0, t1]``, with the last point before ``t0`` (they are steps)."""
+        out: dict[str, list[list[float]]] = {}
+        with self._lock:
+            for name, points in self.signals.items():
+                lo = max(0, bisect.bisect_left(points, (t0, -float("inf"))) - 1)
+                hi = bisect.bisect_right(points, (t1, float("inf")))
+                out[name] = [[t, v] for t, v in points[lo:hi]]
+        return out
+
+    def skill_spans(self) -> list[dict[str, Any]]:
+        """Every skill's span so far."""
+        with self._lock:
+            return [s.as_json() for s in self.spans]
+
+
+# ---------------------------------------------------------------------- the run directory
+
+
+def _connect(path: Path) -> sqlite3.Connection | None:
+    if not path.is_file():
+        return None
+    try:
+        return sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=1.0)
+    except sqlite3.Error as exc:
+        log.warning("%s: cannot open: %s", path, exc)
+        return None
+
+
+def wires(run_dir: Path, db_name: str = "run.db") -> list[dict[str, Any]]:
+    """The wires of a job's records (``run.db``): seq, hole, ticks, outcome; [] when there is none."""
+    con = _connect(run_dir / db_name)
+    if con is None:
+        return []
+    try:
+        rows = con.execute(
+            "SELECT seq, hole, state, inserted, reason, started_at, finished_at, start_tick, end_tick, failures "
+            "FROM wires ORDER BY seq"
+        ).fetchall()
+    except sqlite3.Error as exc:
+        log.warning("%s: %s", run_dir / db_name, exc)
+        return []
+    finally:
+        con.close()
+    out = []
+    for seq, hole, state, inserted, reason, t0, t1, k0, k1, failures in rows:
+        try:
+            fails = json.loads(failures)
+        except ValueError:
+            fails = []
+        out.append({"seq": seq, "hole": hole, "state": state, "inserted": bool(inserted), "reason": reason,
+                    "t0": t0, "t1": t1, "start": k0, "end": k1, "failures": fails})
+    return out
+
+
+def events(run_dir: Path, db_name: str = "run.db") -> list[dict[str, Any]]:
+    """The events of a job's records: tick, cell time, wire, kind, detail, the cell's state."""
+    con = _connect(run_dir / db_name)
+    if con is None:
+        return []
+    try:
+        rows = con.execute("SELECT t, tick, wire, kind, detail, cell FROM events ORDER BY id").fetchall()
+    except sqlite3.Error as exc:
+        log.warning("%s: %s", run_dir / db_name, exc)
+        return []
+    finally:
+        con.close()
+    out = []
+    for t, tick, wire, kind, detail, cell in rows:
+        try:
+            d, c = json.loads(detail), json.loads(cell)
+        except ValueError:
+            d, c = {}, {}
+        out.append({"t": t, "tick": tick, "wire": wire, "kind": kind, "detail": d, "cell": c})
+    return out
+
+
+def frames(run_dir: Path, run_events: list[dict[str, Any]], run_wires: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The saved frames with the tick each was taken at: the debug frames and the black box's.
+
+    A debug frame ``frames/{wireNN_holeH|setup}_{phase}.png`` is the ``phase`` event of that
+    wire (``NN`` its sequence number) and phase; a black-box frame is an entry's file of
+    ``blackbox/index.jsonl``.
+    """
+    holes = {w["seq"]: w["hole"] for w in run_wires}
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for ev in run_events:
+        phase = ev["detail"].get("phase") if isinstance(ev["detail"], dict) else None
+        if ev["kind"] != "phase" or not isinstance(phase, str):
+            continue
+        wire = ev["wire"]
+        prefix = f"wire{wire:02d}_hole{holes.get(wire, '?')}" if isinstance(wire, int) else "setup"
+        name = f"frames/{prefix}_{phase}.png"
+        if name not in seen and (run_dir / name).is_file():
+            seen.add(name)
+            out.append({"file": name, "tick": ev["tick"], "t": ev["t"], "wire": wire, "what": phase})
+    box = run_dir / "blackbox" / "index.jsonl"
+    if box.is_file():
+        for line in box.read_text(encoding="utf-8", errors="replace").splitlines():
+            try:
+                entry = json.loads(line)
+            except ValueError:
+                continue
+            if not isinstance(entry, dict) or not isinstance(entry.get("tick"), int):
+                continue
+            folder = Path("blackbox") / str(entry.get("dir", ""))
+            for f in entry.get("files", []) or []:
+                name = str(folder / str(f)) if not str(f).startswith("blackbox/") else str(f)
+                if name.endswith(".png") and (run_dir / name).is_file() and name not in seen:
+                    seen.add(name)
+                    out.append({"file": name, "tick": entry["tick"], "t": entry.get("t", 0.0),
+                                "wire": entry.get("wire"), "what": f"black box: {entry.get('node', '')}"})
+    out.sort(key=lambda f: (f["tick"], f["file"]))
+    return out

@@ -87,8 +87,12 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
         out = Path(args.resume)
     else:
         out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{job.name}-seed{args.seed}")
-    results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
-                      max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume)
+    from pinsert.app.groot2 import serving
+
+    with serving(getattr(args, "groot2", None), job.tree, print) as groot2:  # --groot2: watch it live
+        results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
+                          max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume,
+                          post_tick=groot2)
     from rich.console import Console
 
     Console().print(format_table(results))
@@ -173,11 +177,15 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
     else:
         clock = SimClock()
         tick_hz = 1000.0
+    from pinsert.app.groot2 import serving
+
     try:
-        runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
-                        max_time=args.time, ticklog=ticklog,
-                        pre_tick=[substitutions.pre_tick] if substitutions is not None else [])
-        return runner.run()
+        with serving(getattr(args, "groot2", None), tree.path, print) as groot2:  # --groot2: watch it live
+            runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
+                            max_time=args.time, ticklog=ticklog,
+                            pre_tick=[substitutions.pre_tick] if substitutions is not None else [],
+                            post_tick=groot2)
+            return runner.run()
     finally:
         if cell is not None:
             cell.close()
@@ -211,6 +219,9 @@ def _arguments(r: argparse.ArgumentParser) -> None:
                    "the wires in are left alone, the cell is checked against the records first")
     r.add_argument("--substitute", metavar="RULES.yaml", help="a tree only: replace skills by scripted test doubles "
                    "(docs/testing-skills.md, 'Testing a tree's recovery logic')")
+    r.add_argument("--groot2", nargs="?", const="1667", metavar="[HOST:]PORT",
+                   help="serve the run to Groot2 (BT.CPP's Groot2Publisher protocol, ZeroMQ) on PORT and PORT+1 "
+                   "(default 1667, loopback; pip install 'pinsert[groot2]')")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
 
 

@@ -340,7 +340,7 @@ class _State:
     rule: Rule
     path: str
     record: Rules
-    real: type
+    real: Any
     starts: int = 0
     step: Step | None = None
     ticks: int = 0

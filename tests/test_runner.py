@@ -157,3 +157,23 @@ def test_wall_clock_runs_are_paced() -> None:
 def test_bad_tick_rate_is_refused() -> None:
     with pytest.raises(ValueError, match="tick_hz must be > 0"):
         Runner(seq(Scripted(name="A")), SimClock(), 0)
+
+
+def test_running_leaves_match_a_walk_of_the_tree_at_every_tick() -> None:
+    """The runner's list of running leaves is what a walk of the whole tree finds, in its order."""
+    par = py_trees.composites.Parallel(
+        name="P", policy=py_trees.common.ParallelPolicy.SuccessOnAll(),
+        children=[Scripted(name="A", script="RRS"), Scripted(name="B", script="RRRRS")])
+    root = seq(Scripted(name="C", script="RS"), par, py_trees.composites.Selector(
+        name="Sel", memory=False, children=[Scripted(name="D", script="FFFF"), Scripted(name="E", script="RRS")]))
+    seen: list[list[str]] = []
+
+    def check(r: Runner) -> None:
+        walk = [n for n in r.root.iterate() if not n.children and n.status == Status.RUNNING]
+        fast = r.running_leaves()
+        assert [n.name for n in fast] == [n.name for n in walk]
+        seen.append([n.name for n in fast])
+
+    result = Runner(root, SimClock(), 100, pre_tick=[check], post_tick=[check]).run()
+    assert result.ok
+    assert ["A", "B"] in seen and ["B"] in seen and ["E"] in seen

@@ -116,6 +116,22 @@ class Runner:
         self.ticks = 0
         self.started = 0.0
         self._stop_reason: str | None = None
+        self._leaves: list[py_trees.behaviour.Behaviour] | None = None
+
+    def running_leaves(self) -> list[py_trees.behaviour.Behaviour]:
+        """The leaves of the tree that are RUNNING now, depth first (the skills running now).
+
+        The same list, in the same order, as filtering ``root.iterate()`` for RUNNING nodes
+        without children (what :meth:`pinsert.hal.safety.ContactGuard.running_skills` does),
+        from the leaves listed once when the run starts: a handler that asks every tick no
+        longer walks the whole tree with py_trees' recursive generators. The tree's structure
+        must not change during a run (pinsert's loaded trees never do).
+        """
+        leaves = self._leaves
+        if leaves is None:
+            leaves = self._leaves = [n for n in self.root.iterate() if not getattr(n, "children", None)]
+        running = Status.RUNNING
+        return [n for n in leaves if n.status is running]
 
     def request_stop(self, reason: str) -> None:
         """Ask the run to end (with FAILURE) before the next tick; for handlers."""
@@ -143,6 +159,7 @@ class Runner:
             if self.do_setup:
                 py_trees.trees.setup(self.root, cell=self.cell, clock=self.clock)
             nodes = list(self.root.iterate())
+            self._leaves = [n for n in nodes if not getattr(n, "children", None)]
             self.started = self.clock.now()
             if self.ticklog is not None:
                 self.ticklog.begin(self.root, t=self.started, tick_hz=self.tick_hz)

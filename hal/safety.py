@@ -124,6 +124,9 @@ class ContactGuard:
     @staticmethod
     def running_skills(runner: Any) -> list[Any]:
         """The running leaves of the runner's tree (the skills running now)."""
+        fast = getattr(runner, "running_leaves", None)
+        if callable(fast):
+            return list(fast())  # the same leaves, listed once per run (pinsert.bt.runner.Runner)
         out = []
         for node in runner.root.iterate():
             if getattr(node, "children", None):

@@ -162,6 +162,40 @@ def render_cylinder(
                  depth.astype(np.float32))
 
 
+def render_bent_pin(
+    cam: CameraModel,
+    tip: F64,
+    axis: F64,
+    bend: F64,
+    section: float,
+    radius: float,
+    length: float,
+    finish: Finish,
+    light: F64,
+    ambient: float,
+) -> list[Patch]:
+    """A bent pin: its body along ``axis``, and a tip section kinked off it, ending at ``tip``.
+
+    The body's straight end would be at ``tip - bend``; the kink lies ``section`` mm up the
+    body from there, and the tip section runs straight from the kink to ``tip`` (the true tip,
+    where the contact physics and the camera see it). Each part is a :func:`render_cylinder`
+    (the body's rounded end sits in the kink, hidden by the tip section's joint).
+    """
+    a = _unit(axis)
+    kink = tip - bend + section * a
+    to_kink = kink - tip
+    tip_len = float(np.linalg.norm(to_kink))
+    parts = []
+    tip_part = render_cylinder(cam, tip, to_kink, radius, tip_len + radius, finish, light, ambient)
+    if tip_part is not None:
+        parts.append(tip_part)
+    body = render_cylinder(cam, kink - radius * a, a, radius, max(length - section, 0.0) + radius, finish, light,
+                           ambient)
+    if body is not None:
+        parts.append(body)
+    return parts
+
+
 def render_led(
     cam: CameraModel, tip: F64, axis: F64, diameter: float, level: float, halo: float, dome: float = 0.2
 ) -> Patch | None:

@@ -71,7 +71,9 @@ class WorldCamera(WorldMotion):
             if g.kind == "led":
                 led = LedPinState(tip=snap.tip, axis=axis, diameter=g.diameter, length=g.length)
             else:
-                pin = PinState(tip=snap.tip, axis=axis, diameter=g.diameter, length=g.length, finish=g.finish)
+                pin = PinState(tip=snap.tip, axis=axis, diameter=g.diameter, length=g.length, finish=g.finish,
+                               bend=(g.bend_x, g.bend_n * math.cos(r), -g.bend_n * math.sin(r)),
+                               bend_section=g.bend_section)
         return Scene(
             connector=snap.connector.state() if snap.connector is not None else None,
             wires=snap.wires,

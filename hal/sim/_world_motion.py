@@ -207,7 +207,8 @@ class WorldMotion(WorldClock):
         cx, cy, cz = self.platform_centre_at(t)
         psi = math.radians(180.0 + g.theta + self.axes["platform"].at(t)[0] - g.phi_ref)
         cs, sn = math.cos(psi), math.sin(psi)
-        return (cx, cy + g.c * cs + g.length * sn, cz - g.c * sn + g.length * cs)
+        c = g.c + g.bend_n  # a bent pin's tip lies off its body's line (the beams see the body)
+        return (cx + g.bend_x, cy + c * cs + g.length * sn, cz - c * sn + g.length * cs)
 
     def pin_axis_at(self, t: float) -> tuple[float, float, float] | None:
         """Unit direction from the tip toward the fingers at ``t``."""

@@ -40,6 +40,12 @@ class Grasp:
     slipped: float = 0.0
     """How far the pin has been pushed back into the grasp (mm)."""
     profile: InsertionProfile | None = None
+    bend_n: float = 0.0
+    """A bent pin: its tip off the body's axis along the normal ``n`` of the grasp plane, mm."""
+    bend_x: float = 0.0
+    """A bent pin: its tip off the body's axis along ``xw``, mm."""
+    bend_section: float = 0.0
+    """A bent pin: the length of its bent tip section along the body's axis, mm (0: straight)."""
 
 
 @dataclass(frozen=True)

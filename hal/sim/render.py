@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from pinsert.base import yamlio
 from pinsert.base.errors import ConfigError
-from pinsert.hal.sim._render_pin import FINISHES, Patch, render_block, render_cylinder, render_led
+from pinsert.hal.sim._render_pin import FINISHES, Patch, render_bent_pin, render_block, render_cylinder, render_led
 from pinsert.hal.sim._render_static import Materials, StaticGeometry, StaticLayer, render_static
 from pinsert.hal.sim.optics import CameraModel, as_locdict
 from pinsert.perception.connector import ConnectorLayout
@@ -102,6 +102,10 @@ class PinState:
     diameter: float = 0.64
     length: float = 25.0
     finish: str = "silver"
+    bend: Any = (0.0, 0.0, 0.0)
+    """A bent pin: the tip's offset from the body's straight end, world mm (3,); :attr:`tip` is the bent tip."""
+    bend_section: float = 0.0
+    """A bent pin: the length of its bent tip section along the body's axis, mm (0: straight)."""
 
 
 @dataclass
@@ -411,9 +415,13 @@ class Renderer:
                 raise ValueError(f"pin finish must be one of {sorted(FINISHES)}, got {pin.finish!r}")
             tip, axis = _vec(pin.tip), _vec(pin.axis)
             parts: list[Patch] = []
-            body = render_cylinder(cam, tip, axis, pin.diameter / 2.0, pin.length, finish, light, amb)
-            if body is not None:
-                parts.append(body)
+            if pin.bend_section > 0.0 and np.any(_vec(pin.bend)):
+                parts.extend(render_bent_pin(cam, tip, axis, _vec(pin.bend), pin.bend_section, pin.diameter / 2.0,
+                                             pin.length, finish, light, amb))
+            else:
+                body = render_cylinder(cam, tip, axis, pin.diameter / 2.0, pin.length, finish, light, amb)
+                if body is not None:
+                    parts.append(body)
             if isinstance(pin, LedPinState):
                 level = pin.led_level * self.options["led_gain"] if pin.led_on else 0.0
                 led = render_led(cam, tip, axis, pin.led_diameter, level, self.options["led_halo"])

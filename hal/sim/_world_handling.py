@@ -74,6 +74,7 @@ class WorldHandling(WorldContact):
                 friction=float(rng.uniform(*fp.friction_at_detent)),
             )
             self.pin_waiting = None
+            self._bend_pin(self.grasp)
             log.debug("grasped a %s pin: %s", pt.name, self.grasp)
         elif self.led_at_rest and self._near(st.led_rest):
             lp = gp.led_pin
@@ -99,15 +100,68 @@ class WorldHandling(WorldContact):
         if g.kind == "pin" and g.captured_hole is not None:
             self.inserted.append(InsertedPin(g.captured_hole, g.pin_type, g.depth, g.latched, g.entry_error, self.t))
             log.debug("pin left in hole %d at depth %.3f mm", g.captured_hole, g.depth)
+        elif g.kind == "pin" and self._over_reject_bin():
+            self.rejected.append(g)
+            log.debug("a pin dropped into the reject bin (bend %.3f mm)", math.hypot(g.bend_n, g.bend_x))
         elif g.kind == "pin" and self._near(st.feeder):
             self.pin_waiting = g.pin_type
             self.returned += 1
+            self._bends()["returned"] = (g.bend_n, g.bend_x, g.bend_section)  # the same pin comes back
         elif g.kind == "led" and self._near(st.led_rest):
             self.led_at_rest = True
         else:
             self.dropped.append(g)
             log.debug("%s dropped", "the LED pin" if g.kind == "led" else "a pin")
         self.true_force = 0.0
+
+    # ------------------------------------------------------------------ bent pins
+    @property
+    def rejected(self) -> list[Grasp]:
+        """The pins dropped into the feeder's reject bin."""
+        return self._bends()["rejected"]  # type: ignore[no-any-return]
+
+    def _bends(self) -> dict[str, Any]:
+        """The bent pins' own state: their random stream (apart from the world's), the count gripped."""
+        state: dict[str, Any] | None = getattr(self, "_bend_state", None)
+        if state is None:
+            state = {"rng": np.random.default_rng([int(self.seed) & 0xFFFFFFFF, 0xBE17]), "gripped": 0,
+                     "returned": None, "rejected": []}
+            self._bend_state = state
+        return state
+
+    def _bend_pin(self, g: Grasp) -> None:
+        """Bend a production pin just gripped: a returned pin keeps its bend; else the feeder's draw or a fault's."""
+        state = self._bends()
+        bp = self.params.bent_pins
+        state["gripped"] += 1
+        returned, state["returned"] = state["returned"], None
+        bend, direction, section = 0.0, 0.0, bp.section
+        if returned is not None:
+            g.bend_n, g.bend_x, g.bend_section = returned
+            return
+        if state["gripped"] == 1:
+            bend, direction = bp.first, bp.first_direction
+        elif bp.rate > 0.0:
+            rng = state["rng"]
+            bent, amount, angle = rng.uniform(), rng.uniform(0.0, bp.max), rng.uniform(0.0, 360.0)  # always 3 draws
+            if bent < bp.rate:
+                bend, direction = float(amount), float(angle)
+        for f in self.faults:
+            if f.kind == "bent_pin" and f.active(self.t):
+                bend, direction, section = f.params["bend"], f.params["direction"], f.params["section"]
+        if bend == 0.0:
+            return
+        a = math.radians(direction)
+        g.bend_n, g.bend_x, g.bend_section = bend * math.cos(a), bend * math.sin(a), section
+        log.debug("the pin gripped is bent: %.3f mm at %.0f deg about its axis", bend, direction)
+
+    def _over_reject_bin(self) -> bool:
+        """Whether the fingers are over the feeder's reject bin (a pin let go there falls in)."""
+        bp = self.params.bent_pins
+        cx, cy, cz = self.platform_centre_at(self.t)
+        feeder = self.params.stations.feeder
+        bx, bz = feeder.x + bp.reject_dx, feeder.z
+        return math.hypot(cx - bx, cz - bz) <= bp.reject_radius and cy >= feeder.y - 1.0
 
     # ------------------------------------------------------------------ stations
     def layout(self, connector: str) -> ConnectorLayout:

@@ -4,7 +4,7 @@ Each fault has a ``kind``, a trigger (``start`` time in seconds of the cell cloc
 grasp faults ``on_force``: the true axial force in N that sets it off) and parameters.
 
 Kinds: ``dropped_frames``, ``black_frames``, ``light_failure``, ``force_stuck``,
-``force_noisy``, ``force_silent``, ``axis_stall``, ``pin_slip``, ``pin_drop``,
+``force_noisy``, ``force_silent``, ``axis_stall``, ``pin_slip``, ``pin_drop``, ``bent_pin``,
 ``connector_missing``, ``connector_swap``, ``fixture_offset``; each one's parameters,
 defaults and bounds are declared once in :data:`FAULT` and listed in ``docs/formats.md`` (generated from it).
 
@@ -73,6 +73,14 @@ FAULT = Tagged(
             on_force=_ON_FORCE,
         ),
         "pin_drop": _fault("the gripped pin falls", on_force=_ON_FORCE),
+        "bent_pin": _fault(
+            "every production pin gripped while it lasts is bent: its tip section kinked off the body's axis",
+            bend=Number(0.5, min=-5.0, max=5.0, unit="mm", doc="how far the tip lies off the body's axis"),
+            direction=Number(0.0, min=-360.0, max=360.0, unit="deg", doc="about the body's axis: 0 along the grasp "
+                             "plane's normal (+zw when vertical), 90 along +xw"),
+            section=Number(1.5, gt=0.0, max=20.0, unit="mm", doc="length of the bent tip section along the body"),
+            duration=_DURATION,
+        ),
         "connector_missing": _fault("load_connector does nothing: the fixture stays EMPTY"),
         "connector_swap": _fault(
             "load_connector places another connector than the one asked for",

@@ -36,6 +36,7 @@ from pinsert.hal.sim.optics import CameraModel
 __all__ = [
     "SIM",
     "AxisParams",
+    "BentPinParams",
     "CameraParams",
     "FixtureParams",
     "ForceParams",
@@ -108,6 +109,31 @@ class LedPinParams:
 
 
 @dataclass(frozen=True)
+class BentPinParams:
+    """Bent production pins: a defect of a pin, drawn for each pin the fingers grip.
+
+    A bent pin's tip section (``section`` mm along its body) is kinked off the body's axis, so
+    that its tip lies ``bend`` mm off that axis in a direction about it (0 deg: along the grasp
+    plane's normal ``n``, i.e. ``+zw`` once the pin is vertical; 90 deg: ``+xw``).
+    """
+
+    first: float = 0.0
+    """The bend of the first production pin gripped, mm (signed: negative is the direction + 180 deg)."""
+    first_direction: float = 0.0
+    """Its direction about the body's axis, deg."""
+    rate: float = 0.0
+    """The fraction of the other pins that are bent."""
+    max: float = 0.5
+    """Such a pin's bend is uniform in ``[0, max]`` mm, its direction uniform."""
+    section: float = 1.5
+    """The length of the bent tip section along the body's axis, mm."""
+    reject_dx: float = 40.0
+    """The feeder's reject bin lies this far along ``xw`` from the feeder, mm."""
+    reject_radius: float = 10.0
+    """A pin let go within this horizontal distance of the bin falls in, mm."""
+
+
+@dataclass(frozen=True)
 class ForceParams:
     """Fingertip force sensors and the contact model (N, mm, s)."""
 
@@ -176,6 +202,8 @@ class SimParams:
     lights: LightParams
     feed_time: float
     step: float
+    bent_pins: BentPinParams = BentPinParams()
+    """Bent production pins (none by default)."""
     render: Any = None
     """The ``render`` section (a LocDict) for :class:`~pinsert.hal.sim.render.Renderer`."""
     faults: list[Any] = field(default_factory=list)
@@ -319,6 +347,21 @@ SIM = Schema(
                 "offset": Number(0.3, min=0.0, max=10.0, unit="mm", doc="grasp offset uniform +-"),
                 "angle": Number(2.0, min=0.0, max=30.0, unit="deg", doc="grasp angle uniform +-"),
             }, doc="the LED pin"),
+            "bent_pins": Section({
+                "first": Number(0.0, min=-5.0, max=5.0, unit="mm", doc="bend of the first production pin gripped "
+                                "(signed: negative turns its direction by 180 deg)"),
+                "first_direction": Number(0.0, min=-360.0, max=360.0, unit="deg",
+                                          doc="its direction about the body's axis: 0 along the grasp plane's normal "
+                                              "(+zw when vertical), 90 along +xw"),
+                "rate": Number(0.0, min=0.0, max=1.0, doc="fraction of the other pins that are bent"),
+                "max": Number(0.5, min=0.0, max=5.0, unit="mm", doc="their bend, uniform 0..max, direction uniform"),
+                "section": Number(1.5, gt=0.0, max=20.0, unit="mm", doc="length of the bent tip section along the "
+                                  "body"),
+                "reject_dx": Number(40.0, min=-500.0, max=500.0, unit="mm", doc="the feeder's reject bin lies this "
+                                    "far along xw from the feeder"),
+                "reject_radius": Number(10.0, gt=0.0, max=500.0, unit="mm", doc="a pin let go within this horizontal "
+                                        "distance of the bin falls in"),
+            }, doc="bent production pins: the tip section kinked off the body's axis, drawn per pin"),
             "force": _FORCE,
             "camera": _CAMERA,
             "lights": _LIGHTS,
@@ -390,6 +433,7 @@ def parse_sim_params(
         pin_types={name: PinType(name, pt.finish, pt.diameter, pt.protrusion) for name, pt in v.pin_types.items()},
         led_pin=LedPinParams(**v.led_pin),
         force=ForceParams(**v.force),
+        bent_pins=BentPinParams(**v.bent_pins),
         camera=_camera(d, v.camera, stations),
         lights=LightParams(
             front_on=v.lights.front.lit,

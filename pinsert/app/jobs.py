@@ -27,8 +27,10 @@ from pathlib import Path
 from typing import Any
 
 from pinsert.app import runstore
+from pinsert.app.blackbox import open_blackbox
 from pinsert.app.journal import Journal, WireEntry
-from pinsert.app.resume import Plan, ResumeCheck, resumed_job
+from pinsert.app.carry import KEYS, ResumeRefused, TaughtRecorder, holes_from, reference_from
+from pinsert.app.resume import Plan, ResumeCheck, resumed_job, settle
 from pinsert.app.resume import plan as resume_plan
 from pinsert.app.signals import stop_on_signals
 from pinsert.app.witness import FaultWitness
@@ -283,6 +285,7 @@ def run_job(
     max_time: float | None = None,
     tick_hz: float | None = None,
     resume: str | Path | None = None,
+    blackbox: bool | None = None,
 ) -> dict[str, Any]:
     """Run a harness job on a cell; return the results (also written to ``out_dir/results.json``).
 
@@ -293,6 +296,8 @@ def run_job(
     fault injection, a benchmark's probe). ``max_ticks`` and ``max_time`` (cell seconds) stop
     the run early (default: ``max_time_per_wire`` a wire plus 120 s); ``tick_hz`` replaces the
     cell's tick rate. The cell is a file or a name on the search path (default ``sim``).
+    ``blackbox`` switches the black box of failed skills (:mod:`pinsert.app.blackbox`) on or
+    off (default: as the cell config's ``options.blackbox`` says, on).
 
     Raises:
         ConfigError: a bad job, tree or cell file.
@@ -310,7 +315,7 @@ def run_job(
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
     py_trees.blackboard.Blackboard.clear()
     cell_file = resources.find("cell", cell_path or "sim")
-    tree = load_tree(job.tree, inputs=job.tree_inputs())
+    tree = load_tree(job.tree, inputs=job.tree_inputs()) if plan is None else None
     wall0 = time.perf_counter()
     with stop_on_signals() as latch, open_cell(cell_file, seed=seed, overrides=overrides) as cell:
         check_job_against_cell(job, cell)  # before anything moves
@@ -318,7 +323,18 @@ def run_job(
         store.set_meta(job=job.name, job_file=str(Path(job_path).resolve()), cell=str(cell_file), seed=seed,
                        state="running")
         (health, watchdog, guard), witness = _handlers(cell), FaultWitness(cell, journal)
-        check = _start_resume(plan, journal, oracle, job, cell)
+        taught = TaughtRecorder(store, cell.clock, lambda: ticks["n"])
+        check: list[Any] = []
+        if plan is not None:
+            try:
+                job, tree, check = _start_resume(plan, journal, oracle, job, cell, store, taught)
+            except ResumeRefused as exc:  # the cell disagrees with the records: nothing moves
+                log.error("%s", exc)
+                journal.note_event("run_end", {"reason": str(exc)})
+                return _save(store, out, _results(full_job, cell_file, seed, _entries(store),
+                                                  time.perf_counter() - wall0, cell.clock.now(), "FAILURE",
+                                                  str(exc)))
+        assert tree is not None
 
         def count(_: Any) -> None:
             ticks["n"] += 1
@@ -328,13 +344,17 @@ def run_job(
         log_ctx = TickLog(out / (f"ticks.resume{plan.part}.jsonl" if plan else "ticks.jsonl"), nodes=tree.nodes,
                           meta=run_meta(tree, cell_file, seed, job=job.name, job_file=str(Path(job_path).resolve()))
                           ) if ticklog else None
-        py_trees.trees.setup(tree.root, cell=cell, clock=cell.clock, journal=journal)
+        box = open_blackbox(cell, out, blackbox, wire=lambda: _wire_name(job, journal))
+        py_trees.trees.setup(tree.root, cell=box.cell_for_skills(cell) if box else cell, clock=cell.clock,
+                             journal=journal, blackbox=box)
         try:
             limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
                             pre_tick=[health, watchdog, guard, witness, *check],
-                            post_tick=[witness, count, store.watch, *(post_tick or [])],
+                            post_tick=[witness, count, store.watch, taught, *(post_tick or [])],
                             max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
+            if box is not None:
+                box.tick = lambda: runner.ticks
             result = runner.run()
             latch.armed = False  # a stop signal from here on is noted: the records are being written
             reason = _close_journal(journal, result.reason, health.tripped or guard.tripped, witness.first)
@@ -349,6 +369,12 @@ def run_job(
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
     return _save(store, out, results)
+
+
+def _wire_name(job: Job, journal: Journal) -> str | None:
+    """The name of the wire in progress (for the black box), or None."""
+    cur = journal.current
+    return next((w.name for w in job.wires if cur is not None and w.hole == cur.hole), None)
 
 
 def _save(store: runstore.RunStore, out: Path, results: dict[str, Any]) -> dict[str, Any]:
@@ -395,25 +421,51 @@ def _prepare(
     return full_job, job, plan, seed, out
 
 
-def _start_resume(plan: Plan | None, journal: Journal, oracle: Any, job: Job, cell: Any) -> list[Any]:
-    """A resumed run: the simulated world put back, the wires in told to the tree; the check's handler (or none).
+def _start_resume(
+    plan: Plan, journal: Journal, oracle: Any, job: Job, cell: Any, store: runstore.RunStore, taught: TaughtRecorder
+) -> tuple[Job, Any, list[Any]]:
+    """A resumed run: the world put back, the records checked against the cell, the tree told; job, tree, check.
 
-    The cell's clock then runs a quarter of a second with nothing moving: the connector is
-    already clamped, so the first hole search comes at once and wants the camera's frames.
+    The simulated world is restored first (a real cell kept it); the cell's clock then runs a
+    quarter of a second with nothing moving (its devices report their state). :func:`settle`
+    checks the connector against the carried analysis before anything moves (a refusal ends the
+    run with nothing moved: :class:`~pinsert.app.carry.ResumeRefused`). The tree is loaded with
+    the job's inputs and ``carried_over`` (the reference and hole analysis are on the
+    blackboard: no re-teach) and ``held`` (a pin left in the fingers to put away first).
     """
-    if plan is None:
-        return []
     import py_trees
+
+    from pinsert.bt.loader import load_tree
 
     if oracle is not None and plan.world is not None:
         oracle.restore_physical(job.connector, plan.world)
     cell.clock.wait_until(cell.clock.now() + 0.25)
+    journal.note_event("resume", {"part": plan.part, "done": list(plan.done), "in_progress": plan.in_progress,
+                                  "todo": list(plan.todo), "carried": plan.carried})
+    settled = settle(plan, cell, find_connector(job.connector))
+    plan = settled.plan
+    if settled.finished is not None:  # its pin went in before the crash: its record, as the cell showed it
+        journal.begin_wire(settled.finished)
+        journal.finish_wire(True, None, None)
+        journal.wires[-1].truth["resumed"] = "found in its hole at the resume (detent felt, pin let go)"
+        job = resumed_job(job, plan)
+    inputs = job.tree_inputs()
+    if plan.carried:
+        inputs["carried_over"] = True
+    if settled.held:
+        inputs["held"] = settled.held
+    tree = load_tree(job.tree, inputs=inputs)
     py_trees.blackboard.Blackboard.set("/occupied", list(plan.done))  # the holes that already hold a wire
+    if plan.carried:
+        layout = find_connector(job.connector)
+        for kind, value in (("reference", reference_from(plan.reference or {})),
+                            ("holes", holes_from(plan.holes or {}, layout))):
+            py_trees.blackboard.Blackboard.set(KEYS[kind], value)
+            taught.seen(kind, value)
+        return job, tree, []
     check = ResumeCheck(plan)
     journal.on_event.append(check.on_event)
-    journal.note_event("resume", {"part": plan.part, "done": list(plan.done), "in_progress": plan.in_progress,
-                                  "todo": list(plan.todo)})
-    return [check]
+    return job, tree, [check]
 
 
 def _handlers(cell: Any) -> tuple[Any, Any, Any]:

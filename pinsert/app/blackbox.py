@@ -1,0 +1,690 @@
+"""The black box: what a failed skill had seen, kept in the run directory.
+
+While a run goes on, a :class:`Tape` keeps a bounded ring buffer of **what the skills
+received** from the cell: the camera frames they grabbed, the force samples, axis positions
+and states, beam states and light settings they read or set, and the commands they gave. It
+records at the HAL boundary: :func:`tap_cell` wraps every device of a cell in a recording
+proxy that calls the device exactly as the skill did, once, and notes the answer. Nothing is
+read again (reading a simulated device renders frames and draws noise: an extra read would
+change the run), so a run with the black box is the run without it.
+
+When a skill ends FAILURE (its own ``update()`` said so: not when it is halted, and not a
+composite failing because its child did; :class:`pinsert.skills.base.CellSkill` calls
+:meth:`BlackBox.skill_failed`), the box writes ``RUN_DIR/blackbox/<tick>-<node>/``:
+
+* ``frame-<number>.png``: the last frames the skill's cell handed out (newest last), annotated
+  with what the skill found (``CellSkill.annotations()``: strips, tip, holes, reference);
+* ``signals.csv``: the last seconds of every signal read, one row per time, a column per signal
+  (``force1``, ``robot.y``, ``robot.y.state``, ``platform.beam1``, ``back_light``, ...), empty
+  where nothing was read at that time;
+* ``commands.csv``: the last commands given and device errors met (time, device, call, detail);
+* ``account.json``: the skill's name, path, tick, time, wire, reason, phase, parameters, inputs
+  and measurements (``CellSkill.account()``).
+
+and appends one line to ``RUN_DIR/blackbox/index.jsonl``::
+
+    {"tick": N, "t": seconds, "node": "Root > ... > Skill", "node_id": ID, "wire": "W1" or null,
+     "dir": "blackbox/<name>", "files": ["account.json", ...]}
+
+``files`` are names inside ``dir``; ``node`` is the path as ``pinsert show`` writes it and
+``node_id`` the node's index in the tick log's header. Bounds (:data:`BLACKBOX`, the cell
+config's ``options.blackbox``): frames per entry, the first ``first`` entries of a run and then
+only the latest one (it replaces the previous latest, and the index is rewritten), and the
+bytes a run's black box may take (an entry that would pass it is written without its frames,
+or not at all).
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import io
+import json
+import logging
+import math
+import re
+import shutil
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, cast
+
+import numpy as np
+
+from pinsert.base import yamlio
+from pinsert.base.errors import ConfigError, Location
+from pinsert.base.schema import Boolean, Integer, Number, Section, Values
+from pinsert.bt.ticklog import structure
+from pinsert.bt.values import summarise
+from pinsert.hal.interfaces import Cell, Frame
+
+log = logging.getLogger(__name__)
+
+FOLDER = "blackbox"
+"""The black box's folder inside a run directory."""
+INDEX = "index.jsonl"
+"""Its index: one JSON line per entry."""
+
+BLACKBOX = Section(
+    {
+        "enabled": Boolean(True, doc="keep a black box for every failed skill"),
+        "seconds": Number(2.0, gt=0.0, max=60.0, unit="s", doc="how far back signals.csv and commands.csv go"),
+        "frames": Integer(3, min=0, max=30, doc="camera frames per entry (the newest the skills received)"),
+        "first": Integer(5, min=0, max=10_000, doc="entries kept from a run's start; after them only the latest "
+                                                   "failure is kept"),
+        "max_bytes": Integer(8_000_000, min=0, max=10_000_000_000, unit="bytes",
+                             doc="what a run's black box may take on disk (an entry past it loses its frames, then "
+                                 "is left out)"),
+        "scale": Integer(2, min=1, max=4, doc="enlargement of the saved frames (as the debug frames)"),
+    },
+    title="options.blackbox",
+    doc="the black box of failed skills (pinsert.app.blackbox): bounds of what a run keeps",
+)
+"""The declaration of the cell config's ``options.blackbox`` section."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The black box's bounds (see :data:`BLACKBOX`)."""
+
+    enabled: bool = True
+    seconds: float = 2.0
+    frames: int = 3
+    first: int = 5
+    max_bytes: int = 8_000_000
+    scale: int = 2
+
+    @classmethod
+    def from_options(cls, options: Any) -> Settings:
+        """The settings of a cell's ``options`` (its ``blackbox`` section, defaults where absent).
+
+        Raises:
+            ConfigError: the section is malformed, at its FILE:LINE:COL when it came from a file.
+        """
+        raw = options.get("blackbox") if isinstance(options, dict) else None
+        if raw is None:
+            return cls()
+        where = getattr(raw, "loc", None) or Location("<cell options>")
+        v: Values = BLACKBOX.read(yamlio.to_locdict(raw, where), where, "options.blackbox")
+        return cls(enabled=v.enabled, seconds=float(v.seconds), frames=int(v.frames), first=int(v.first),
+                   max_bytes=int(v.max_bytes), scale=int(v.scale))
+
+
+# -- the tape: a bounded ring buffer of what the skills received -----------------------------
+
+
+class Tape:
+    """What the skills received, in bounded ring buffers (signals, frames, commands).
+
+    Args:
+        clock: The cell's clock (the time of each read).
+        seconds: How far back the signals and commands are kept (about: each signal keeps at
+            most ``seconds`` at 2 kHz worth of entries, and is cut to ``seconds`` when written).
+        frames: How many distinct frames are kept.
+    """
+
+    def __init__(self, clock: Any, seconds: float = 2.0, frames: int = 3) -> None:
+        self.clock = clock
+        self.seconds = float(seconds)
+        self._per_signal = max(16, int(self.seconds * 2000))
+        self.signals: dict[str, deque[tuple[float, Any]]] = {}
+        self.frames: deque[Frame] = deque(maxlen=max(int(frames), 1))
+        self.commands: deque[tuple[float, str, str, str]] = deque(maxlen=400)
+
+    def now(self) -> float:
+        """The cell clock's time."""
+        return float(self.clock.now())
+
+    def note(self, signal: str, value: Any, t: float | None = None) -> None:
+        """Record one value of ``signal`` at ``t`` (default now); a second value at the same time replaces the first."""
+        t = self.now() if t is None else t
+        q = self.signals.get(signal)
+        if q is None:
+            q = self.signals[signal] = deque(maxlen=self._per_signal)
+        if q and q[-1][0] == t:
+            q[-1] = (t, value)
+        elif not q or t > q[-1][0]:
+            q.append((t, value))
+
+    def note_samples(self, signal: str, samples: Any) -> None:
+        """Record force samples ``(t, value)`` (an ``(n, 2)`` array, oldest first) not seen before."""
+        arr = np.asarray(samples, dtype=float)
+        if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] < 2:
+            return
+        q = self.signals.get(signal)
+        last = q[-1][0] if q else -math.inf
+        for t, f in arr[arr[:, 0] > last][:, :2].tolist():
+            self.note(signal, f, t)
+
+    def note_frame(self, frame: Frame) -> None:
+        """Keep a frame a skill received (each frame once)."""
+        if not self.frames or self.frames[-1].number != frame.number:
+            if any(f.number == frame.number for f in self.frames):
+                return
+            self.frames.append(frame)
+
+    def note_command(self, device: str, call: str, detail: str = "") -> None:
+        """Record a command given to a device, or an error it answered with."""
+        self.commands.append((self.now(), device, call, detail))
+
+    def signal_rows(self, until: float) -> tuple[list[str], list[list[str]]]:
+        """``signals.csv``: the column names and the rows of the last :attr:`seconds` before ``until``."""
+        since = until - self.seconds
+        names = sorted(self.signals, key=_signal_order)
+        times: dict[float, dict[str, Any]] = {}
+        for name in names:
+            for t, value in self.signals[name]:
+                if since <= t <= until + 1e-12:
+                    times.setdefault(t, {})[name] = value
+        rows = [[f"{t:.6f}", *(_cell_text(times[t].get(n)) for n in names)] for t in sorted(times)]
+        return ["t", *names], rows
+
+    def command_rows(self, until: float) -> list[list[str]]:
+        """``commands.csv``: the rows of the last :attr:`seconds` before ``until``."""
+        since = until - self.seconds
+        return [[f"{t:.6f}", d, c, x] for t, d, c, x in self.commands if since <= t <= until + 1e-12]
+
+
+_ORDER = ("force", "robot.", "wrist.", "platform", "gripper", "front_light", "back_light", "camera", "stations")
+
+
+def _signal_order(name: str) -> tuple[int, str]:
+    for i, prefix in enumerate(_ORDER):
+        if name.startswith(prefix):
+            return i, name
+    return len(_ORDER), name
+
+
+def _cell_text(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, enum.Enum):
+        return str(value.value)
+    return str(value)
+
+
+# -- the tap: recording proxies of the cell's devices -------------------------------------------
+
+
+class _Tap:
+    """A device seen through the tape: every attribute is the device's own, some calls are noted."""
+
+    def __init__(self, device: Any, role: str, tape: Tape) -> None:
+        object.__setattr__(self, "_device", device)
+        object.__setattr__(self, "_role", role)
+        object.__setattr__(self, "_tape", tape)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._device, name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        setattr(self._device, name, value)
+
+    def __repr__(self) -> str:
+        return f"<tap of {self._device!r}>"
+
+    def _call(self, call: str, fn: Callable[[], Any], detail: str = "") -> Any:
+        """Call the device; note the command, or the error it raised (then raise it on)."""
+        try:
+            out = fn()
+        except Exception as exc:
+            self._tape.note_command(self._role, call, f"{detail} -> {type(exc).__name__}: {exc}".strip())
+            raise
+        self._tape.note_command(self._role, call, detail)
+        return out
+
+    def _read(self, fn: Callable[[], Any], call: str) -> Any:
+        """Read the device; an error it raises is noted (then raised on)."""
+        try:
+            return fn()
+        except Exception as exc:
+            self._tape.note_command(self._role, call, f"-> {type(exc).__name__}: {exc}")
+            raise
+
+
+class _AxisTap(_Tap):
+    def position(self) -> float:
+        x = self._read(self._device.position, "position")
+        self._tape.note(self._role, float(x))
+        return cast(float, x)
+
+    def state(self) -> Any:
+        s = self._read(self._device.state, "state")
+        self._tape.note(f"{self._role}.state", s)
+        return s
+
+    def move_to(self, target: float, speed: float | None = None) -> None:
+        self._call("move_to", lambda: self._device.move_to(target, speed), f"{target:.4g} at {speed}")
+
+    def jog(self, velocity: float) -> None:
+        self._call("jog", lambda: self._device.jog(velocity), f"{velocity:.4g}")
+
+    def stop(self) -> None:
+        self._call("stop", self._device.stop)
+
+    def reset(self) -> None:
+        self._call("reset", self._device.reset)
+
+
+class _GroupTap(_Tap):
+    """The robot or the wrist: its axes are taps too."""
+
+    AXES: tuple[str, ...] = ()
+
+    def __init__(self, device: Any, role: str, tape: Tape) -> None:
+        super().__init__(device, role, tape)
+        for a in self.AXES:
+            object.__setattr__(self, a, _AxisTap(getattr(device, a), f"{role}.{a}", tape))
+
+    def state(self) -> Any:
+        s = self._read(self._device.state, "state")
+        self._tape.note(f"{self._role}.state", s)
+        return s
+
+    def stop(self) -> None:
+        self._call("stop", self._device.stop)
+
+
+class _RobotTap(_GroupTap):
+    AXES = ("x", "y", "z")
+
+    def position(self) -> Any:
+        p = self._read(self._device.position, "position")
+        for a in self.AXES:
+            self._tape.note(f"{self._role}.{a}", float(getattr(p, a)))
+        return p
+
+    def move_to(self, target: Any, speed: float | None = None) -> None:
+        self._call("move_to", lambda: self._device.move_to(target, speed), f"{target} at {speed}")
+
+
+class _WristTap(_GroupTap):
+    AXES = ("x", "z")
+
+
+class _PlatformTap(_Tap):
+    def __init__(self, device: Any, role: str, tape: Tape) -> None:
+        super().__init__(device, role, tape)
+        object.__setattr__(self, "axis", _AxisTap(device.axis, role, tape))
+
+    def beams_blocked(self) -> tuple[bool, bool]:
+        b = self._read(self._device.beams_blocked, "beams_blocked")
+        self._tape.note(f"{self._role}.beam1", bool(b[0]))
+        self._tape.note(f"{self._role}.beam2", bool(b[1]))
+        return cast(tuple[bool, bool], b)
+
+    def beam_events(self) -> Any:
+        ev = self._read(self._device.beam_events, "beam_events")
+        self._tape.note_command(self._role, "beam_events", f"-> beam1 {ev.beam1}, beam2 {ev.beam2} "
+                                                         f"(turn {ev.start_angle:.4g}..{ev.end_angle:.4g})")
+        return ev
+
+    def arm_beams(self) -> None:
+        self._call("arm_beams", self._device.arm_beams)
+
+    def zero(self) -> None:
+        self._call("zero", self._device.zero)
+
+
+class _GripperTap(_Tap):
+    def open(self) -> None:
+        self._call("open", self._device.open)
+
+    def close_fingers(self) -> None:
+        self._call("close_fingers", self._device.close_fingers)
+
+    def state(self) -> Any:
+        s = self._read(self._device.state, "state")
+        self._tape.note(self._role, s)
+        return s
+
+
+class _ForceTap(_Tap):
+    def latest(self) -> Any:
+        s = self._read(self._device.latest, "latest")
+        self._tape.note(self._role, float(s.force), float(s.t))
+        return s
+
+    def history(self, seconds: float) -> Any:
+        h = self._read(lambda: self._device.history(seconds), "history")
+        self._tape.note_samples(self._role, h)
+        return h
+
+    def tare(self) -> None:
+        self._call("tare", self._device.tare)
+
+
+class _LightTap(_Tap):
+    def set(self, on: bool, level: float | None = None) -> None:
+        self._call("set", lambda: self._device.set(on, level), f"on={on} level={level}")
+        self._tape.note(self._role, (level if level is not None else 1.0) if on else 0.0)
+
+    def is_on(self) -> bool:
+        on = self._read(self._device.is_on, "is_on")
+        return cast(bool, on)
+
+    def level(self) -> float:
+        lv = self._read(self._device.level, "level")
+        return cast(float, lv)
+
+
+class _CameraTap(_Tap):
+    def latest(self) -> Frame:
+        frame = self._read(self._device.latest, "latest")
+        self._tape.note_frame(frame)
+        self._tape.note("camera.frame", int(frame.number))
+        return cast(Frame, frame)
+
+    def set_exposure(self, exposure: float) -> None:
+        self._call("set_exposure", lambda: self._device.set_exposure(exposure), f"{exposure:.4g}")
+
+    def set_gain(self, gain: float) -> None:
+        self._call("set_gain", lambda: self._device.set_gain(gain), f"{gain:.4g}")
+
+
+class _StationsTap(_Tap):
+    def load_connector(self, connector: str) -> None:
+        self._call("load_connector", lambda: self._device.load_connector(connector), connector)
+
+    def present_pin(self, pin_type: str) -> None:
+        self._call("present_pin", lambda: self._device.present_pin(pin_type), pin_type)
+
+    def fixture_state(self) -> Any:
+        s = self._read(self._device.fixture_state, "fixture_state")
+        self._tape.note("stations.fixture", s)
+        return s
+
+    def pin_ready(self) -> bool:
+        r = self._read(self._device.pin_ready, "pin_ready")
+        self._tape.note("stations.pin_ready", bool(r))
+        return cast(bool, r)
+
+
+def tap_cell(cell: Cell, tape: Tape) -> Cell:
+    """The cell as the skills should see it: the same devices, each call noted on ``tape``.
+
+    The returned cell is a view: closing it closes nothing (the caller closes ``cell``).
+    """
+    t: Any = tape
+    tapped = Cell(
+        name=cell.name,
+        clock=cell.clock,
+        robot=cast(Any, _RobotTap(cell.robot, "robot", t)),
+        wrist=cast(Any, _WristTap(cell.wrist, "wrist", t)),
+        platform=cast(Any, _PlatformTap(cell.platform, "platform", t)),
+        gripper=cast(Any, _GripperTap(cell.gripper, "gripper", t)),
+        forces=tuple(cast(Any, _ForceTap(f, f"force{i}", t)) for i, f in enumerate(cell.forces, start=1)),
+        front_light=cast(Any, _LightTap(cell.front_light, "front_light", t)),
+        back_light=cast(Any, _LightTap(cell.back_light, "back_light", t)),
+        camera=cast(Any, _CameraTap(cell.camera, "camera", t)),
+        stations=cast(Any, _StationsTap(cell.stations, "stations", t)),
+        options=cell.options,
+    )
+    tapped._closed = True  # a view: the run closes the real cell
+    return tapped
+
+
+# -- the box: entries for failed skills ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One written entry: its index line and the bytes its files take."""
+
+    line: dict[str, Any]
+    bytes: int
+
+
+class BlackBox:
+    """Records what the skills receive and writes an entry for every failed skill (see the module docstring).
+
+    Args:
+        out_dir: The run directory (entries go to ``out_dir/blackbox/``).
+        clock: The cell's clock.
+        settings: The bounds (default :class:`Settings`).
+        tick: The runner's current tick number (set :attr:`tick` once the runner exists).
+        wire: The name of the wire in progress, or None.
+    """
+
+    def __init__(
+        self,
+        out_dir: str | Path,
+        clock: Any,
+        settings: Settings | None = None,
+        *,
+        tick: Callable[[], int] | None = None,
+        wire: Callable[[], str | None] | None = None,
+    ) -> None:
+        self.settings = settings or Settings()
+        self.folder = Path(out_dir) / FOLDER
+        self.clock = clock
+        self.tape = Tape(clock, self.settings.seconds, self.settings.frames)
+        self.tick: Callable[[], int] = tick or (lambda: 0)
+        self.wire: Callable[[], str | None] = wire or (lambda: None)
+        self.entries: list[Entry] = []
+        self.failures = 0
+        """Every skill failure seen (written or not)."""
+        self.dropped = 0
+        """Failures not kept (past ``first``, replaced by a later one, or over the byte budget)."""
+        self._ids: dict[int, int] = {}
+        self._root: Any = None
+
+    def cell_for_skills(self, cell: Cell) -> Cell:
+        """The cell to hand the skills (``setup(cell=...)``): every call they make is recorded."""
+        return tap_cell(cell, self.tape)
+
+    @property
+    def bytes(self) -> int:
+        """Bytes the kept entries take."""
+        return sum(e.bytes for e in self.entries)
+
+    # -- the skill's side -----------------------------------------------------------------------
+    def skill_failed(self, skill: Any) -> None:
+        """A skill's ``update()`` returned FAILURE: write its entry (within the bounds). Never raises."""
+        self.failures += 1
+        try:
+            self._record(skill)
+        except Exception as exc:  # the black box must never break the run
+            log.warning("black box: could not record the failure of %s: %s", getattr(skill, "name", skill), exc)
+
+    def _record(self, skill: Any) -> None:
+        s = self.settings
+        replacing = self.entries[-1] if len(self.entries) > s.first else None  # the latest gives way to this one
+        tick, t = int(self.tick()), float(self.clock.now())
+        node_id, path = self._where(skill)
+        name = f"{tick}-{_slug(skill.name)}"
+        folder = self.folder / name
+        if folder.exists():
+            folder = self.folder / f"{name}-{node_id}"
+            name = folder.name
+        budget = s.max_bytes - self.bytes + (replacing.bytes if replacing is not None else 0)
+        files = self._write(folder, skill, tick, t, node_id, path, budget)
+        if files is None:
+            self.dropped += 1
+            log.warning("black box: %s at tick %d left out (the run's black box is at its %d bytes)",
+                        skill.name, tick, s.max_bytes)
+            return
+        size = sum((folder / f).stat().st_size for f in files)
+        line = {"tick": tick, "t": t, "node": path, "node_id": node_id, "wire": self.wire(),
+                "dir": f"{FOLDER}/{name}", "files": files}
+        if replacing is not None:
+            self.entries.pop()
+            self._remove(replacing)
+            self.dropped += 1
+            self.entries.append(Entry(line, size))
+            self._write_index()
+        else:
+            self.entries.append(Entry(line, size))
+            with (self.folder / INDEX).open("a", encoding="utf-8") as fh:
+                fh.write(json.dumps(line) + "\n")
+        log.info("black box: %s failed at tick %d; kept in %s", skill.name, tick, folder)
+
+    def _where(self, skill: Any) -> tuple[int | None, str]:
+        """The skill's index in the tick log's header, and its path (``Root > ... > name``)."""
+        names = []
+        node, root = skill, skill
+        while node is not None:
+            names.append(node.name)
+            root = node
+            node = node.parent
+        if root is not self._root:
+            order, _ = structure(root)
+            self._ids = {id(n): i for i, n in enumerate(order)}
+            self._root = root
+        return self._ids.get(id(skill)), " > ".join(reversed(names))
+
+    def _write(self, folder: Path, skill: Any, tick: int, t: float, node_id: int | None, path: str,
+               budget: int) -> list[str] | None:
+        """Write an entry's files; their names (None when not even the text files fit in ``budget``)."""
+        account = self._account(skill, tick, t, node_id, path)
+        header, rows = self.tape.signal_rows(t)
+        texts = {
+            "account.json": json.dumps(account, indent=1, ensure_ascii=False),
+            "signals.csv": _csv([header, *rows]),
+            "commands.csv": _csv([["t", "device", "call", "detail"], *self.tape.command_rows(t)]),
+        }
+        text_bytes = sum(len(v.encode()) for v in texts.values())
+        if text_bytes > budget:
+            return None
+        pngs = self._frames(skill, account)
+        png_bytes = sum(len(b) for b in pngs.values())
+        if text_bytes + png_bytes > budget:
+            pngs = {}
+            account["frames_left_out"] = "the run's black box is at its byte budget (options.blackbox.max_bytes)"
+            texts["account.json"] = json.dumps(account, indent=1, ensure_ascii=False)
+        folder.mkdir(parents=True, exist_ok=True)
+        for fname, body in texts.items():
+            (folder / fname).write_text(body, encoding="utf-8")
+        for fname, data in pngs.items():
+            (folder / fname).write_bytes(data)
+        return [*texts, *pngs]
+
+    def _account(self, skill: Any, tick: int, t: float, node_id: int | None, path: str) -> dict[str, Any]:
+        own = _call(skill, "account")
+        params = {k: summarise(v) for k, v in dict(getattr(skill, "params", {}) or {}).items()}
+        return {
+            "skill": type(skill).__name__,
+            "node": skill.name,
+            "path": path,
+            "node_id": node_id,
+            "tick": tick,
+            "t": t,
+            "wire": self.wire(),
+            "reason": getattr(skill, "failure_reason", "") or skill.feedback_message,
+            **{k: summarise(v) for k, v in own.items()},
+            "params": params,
+            "inputs": _inputs(skill),
+            "frames": [{"number": f.number, "timestamp": f.timestamp} for f in self.tape.frames][-self.settings.frames:]
+            if self.settings.frames else [],
+        }
+
+    def _frames(self, skill: Any, account: dict[str, Any]) -> dict[str, bytes]:
+        """The last frames, annotated with what the skill found, as PNG bytes by file name."""
+        if self.settings.frames == 0 or not self.tape.frames:
+            return {}
+        import cv2
+
+        from pinsert.perception import debugview
+
+        overlays = _call(skill, "annotations")
+        frames = list(self.tape.frames)[-self.settings.frames:]
+        out: dict[str, bytes] = {}
+        for i, frame in enumerate(frames):
+            newest = i == len(frames) - 1
+            caption = (f"{skill.name}: {account.get('phase', '')}\nframe {frame.number} t={frame.timestamp:.3f}s"
+                       f"{' (newest)' if newest else ''}; failed at t={account['t']:.3f}s")
+            try:
+                bgr = debugview.draw(frame.image, text=caption, scale=self.settings.scale, **overlays)
+            except Exception as exc:  # overlays a skill got wrong must not lose the picture
+                log.debug("black box: overlays of %s not drawn: %s", skill.name, exc)
+                bgr = debugview.draw(frame.image, text=caption, scale=self.settings.scale)
+            ok, data = cv2.imencode(".png", bgr)
+            if ok:
+                out[f"frame-{frame.number:06d}.png"] = data.tobytes()
+        return out
+
+    def _remove(self, entry: Entry) -> None:
+        shutil.rmtree(self.folder.parent / entry.line["dir"], ignore_errors=True)
+
+    def _write_index(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = self.folder / (INDEX + ".tmp")
+        tmp.write_text("".join(json.dumps(e.line) + "\n" for e in self.entries), encoding="utf-8")
+        tmp.replace(self.folder / INDEX)
+
+    def close(self) -> None:
+        """Say what was kept (the log)."""
+        if self.failures:
+            log.info("black box: %d skill failure(s), %d kept (%d bytes) in %s", self.failures, len(self.entries),
+                     self.bytes, self.folder)
+
+
+def _call(skill: Any, method: str) -> dict[str, Any]:
+    fn = getattr(skill, method, None)
+    if not callable(fn):
+        return {}
+    try:
+        out = fn()
+    except Exception as exc:
+        log.debug("black box: %s.%s() failed: %s", getattr(skill, "name", skill), method, exc)
+        return {f"{method}_error": f"{type(exc).__name__}: {exc}"}
+    return dict(out) if isinstance(out, dict) else {}
+
+
+def _inputs(skill: Any) -> dict[str, Any]:
+    """The values of the skill's input ports now (``"<not written>"`` where nothing wrote one)."""
+    out: dict[str, Any] = {}
+    for name in getattr(type(skill), "INPUT_PORTS", {}) or {}:
+        try:
+            out[name] = summarise(skill.get_input(name))
+        except Exception:
+            out[name] = "<not written>"
+    return out
+
+
+def _slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_")[:60] or "node"
+
+
+def _csv(rows: list[list[str]]) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    return buf.getvalue()
+
+
+def read_index(run_dir: str | Path) -> Iterator[dict[str, Any]]:
+    """The entries of a run's black box index (none when it has no black box)."""
+    path = Path(run_dir) / FOLDER / INDEX
+    if not path.is_file():
+        return
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if line.strip():
+            try:
+                yield json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise ConfigError(f"not a black box index line: {exc.msg}", Location(str(path), n)) from None
+
+
+def open_blackbox(
+    cell: Cell, out_dir: str | Path, enabled: bool | None = None, *, wire: Callable[[], str | None] | None = None
+) -> BlackBox | None:
+    """The run's black box, from the cell config's ``options.blackbox`` (None when it is off).
+
+    Args:
+        cell: The cell (its clock and options).
+        out_dir: The run directory.
+        enabled: On or off whatever the cell config says (None: as it says; default on).
+        wire: The name of the wire in progress (a job's), or None.
+
+    Raises:
+        ConfigError: ``options.blackbox`` is malformed (at its FILE:LINE:COL).
+    """
+    settings = Settings.from_options(cell.options)
+    if not (settings.enabled if enabled is None else enabled):
+        return None
+    return BlackBox(out_dir, cell.clock, settings, wire=wire)

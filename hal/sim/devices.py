@@ -7,6 +7,7 @@ gauge readings, frames), never the world's truth.
 
 from __future__ import annotations
 
+import bisect
 import logging
 from typing import Any
 
@@ -33,6 +34,7 @@ from pinsert.hal.interfaces import (
     Vec3,
     Wrist,
 )
+from pinsert.hal.sim._world_gauges import ForceChannel
 from pinsert.hal.sim.render import Renderer
 from pinsert.hal.sim.world import World
 
@@ -49,6 +51,25 @@ __all__ = [
     "SimStations",
     "SimWrist",
 ]
+
+
+def recent_samples(ch: ForceChannel, since: float) -> npt.NDArray[np.float64]:
+    """``ch.recent(since)`` without gathering the whole ring buffer: the same array.
+
+    A channel's samples are written in time order, so those after ``since`` are the newest
+    ``m``; ``m`` is found by bisection over the ring in logical order, and only those ``m``
+    are copied (``recent`` indexes and filters all of its capacity, 10 s of samples, on every
+    call; the device-health guard asks for 0.2 s every few ticks).
+    """
+    cap = ch.t.size
+    n = min(ch.count, cap)
+    if n == 0:
+        return np.zeros((0, 2))
+    end = ch.count % cap
+    t = ch.t
+    first = bisect.bisect_right(range(n), since, key=lambda j: t[(end - n + j) % cap])
+    idx = np.arange(end - n + first, end) % cap
+    return np.stack([t[idx], ch.f[idx] - ch.tare_value], axis=1)
 
 
 class _SimDevice:
@@ -112,7 +133,8 @@ class SimAxis(_SimDevice, Axis):
 
     def state(self) -> MotionState:
         """IDLE, MOVING, STOPPING or FAULT."""
-        return self._w().axis_reading(self._axis)[2]
+        w = self._w()
+        return w.axis(self._axis).state_at(w.t)  # axis_reading's state, without its position
 
     def reset(self) -> None:
         """Clear a stall fault."""
@@ -247,7 +269,7 @@ class SimForceSensor(_SimDevice, ForceSensor):
     def history(self, seconds: float) -> npt.NDArray[np.float64]:
         """``(n, 2)`` of ``(t, force)`` over the last ``seconds``, oldest first."""
         w = self._w()
-        return w.forces[self._index - 1].recent(w.t - seconds)
+        return recent_samples(w.forces[self._index - 1], w.t - seconds)
 
     def tare(self) -> None:
         """Take the mean of the last 10 ms as zero."""

@@ -263,11 +263,20 @@ SAFETY = Section(
         "max_device_timeout_s": Number(1.0, gt=0.0, max=60.0, unit="s",
                                        doc="no device's communication timeout may be longer (the simulated force "
                                            "sensors' and camera's timeouts are checked against it)"),
-        "surface_speed_mm_s": Number(5.0, gt=0.0, max=100.0, unit="mm/s",
-                                     doc="the fastest approach toward a surface within surface_zone_mm of it "
-                                         "(declared for the skills; the built-in skills do not read it yet)"),
+        "surface_speed_mm_s": Number(30.0, gt=0.0, max=100.0, unit="mm/s",
+                                     doc="a ceiling on every approach toward a surface within surface_zone_mm of "
+                                         "it; the skills go no faster than the lower of this and the speed from "
+                                         "which the cell can stop before force_limit_n (contact_stiffness_n_per_mm, "
+                                         "stop_latency_s, stop_decel_mm_s2)"),
         "surface_zone_mm": Number(5.0, min=0.0, max=100.0, unit="mm",
                                   doc="how near a surface surface_speed_mm_s applies"),
+        "contact_stiffness_n_per_mm": Number(25.0, gt=0.0, max=10000.0, unit="N/mm",
+                                             doc="a bound of the contact's stiffness (the stiffest surface a pin "
+                                                 "may meet): the force gained per mm of travel after contact"),
+        "stop_latency_s": Number(0.005, gt=0.0, max=1.0, unit="s",
+                                 doc="a bound of the time from a stop command to the axis decelerating"),
+        "stop_decel_mm_s2": Number(2000.0, gt=0.0, max=1e6, unit="mm/s^2",
+                                   doc="a bound (the lowest) of the axes' braking deceleration"),
     },
     doc="limits no configuration may go past",
     check=_check_safety,
@@ -297,11 +306,12 @@ def station_poses(v: Values) -> StationPoses:
 def _check_cell(v: Values) -> None:
     if v.spec != SPEC:
         raise ConfigError(f"unsupported cell spec {v.spec}; this pinsert reads spec {SPEC}", v.where("spec"))
-    if "force_limit_n" in v.options:
-        raise ConfigError(
-            "'options.force_limit_n' is now 'safety.force_limit_n' (the safety section, with its bounds)",
-            v.options.where("force_limit_n"),
-        )
+    for key in ("force_limit_n", "contact_stiffness_n_per_mm", "stop_latency_s", "stop_decel_mm_s2"):
+        if key in v.options:  # options are free-form: a value left there would be ignored, silently
+            raise ConfigError(
+                f"'options.{key}' is now 'safety.{key}' (the safety section, with its bounds)",
+                v.options.where(key),
+            )
     if v.tick_hz < v.safety.min_watchdog_hz:
         raise ConfigError(
             f"'tick_hz' must be at least 'safety.min_watchdog_hz' ({v.safety.min_watchdog_hz:g} Hz): the force "

@@ -275,21 +275,23 @@ class CellSkill(Skill):
         From the cell's force limit (``safety.force_limit_n``), the force at which motion is
         stopped (``trip_n``; default: the contact guard's threshold for a skill that does not
         expect contact, the force watchdog's trip for one that does), the contact's stiffness,
-        the stop latency and the braking deceleration (``options.contact_stiffness_n_per_mm``,
-        ``options.stop_latency_s``, ``options.stop_decel_mm_s2``: conservative bounds of the
+        the stop latency and the braking deceleration (``safety.contact_stiffness_n_per_mm``,
+        ``safety.stop_latency_s``, ``safety.stop_decel_mm_s2``: conservative bounds of the
         cell, default 25 N/mm, 5 ms and 2000 mm/s^2) and the tick period: see
         :func:`pinsert.hal.safety.approach_speed_limit`. With a taught reference (``ref``), the
         stiffness and stop time the LED touch measured count too: the larger of declared and measured.
+        Never above the cell's ceiling near surfaces, ``safety.surface_speed_mm_s``.
         """
         limit = self.safety("force_limit_n", float(self.options("force_limit_n", 10.0)))
         if trip_n is None:
             trip_n = self.safety("trip_fraction", 0.85) * limit if self.EXPECTS_CONTACT else CONTACT_THRESHOLD_N
-        stiffness = float(self.options("contact_stiffness_n_per_mm", 25.0))
-        latency = float(self.options("stop_latency_s", 0.005))
+        stiffness = self.safety("contact_stiffness_n_per_mm", 25.0)
+        latency = self.safety("stop_latency_s", 0.005)
         if ref is not None:
             k_measured = float(getattr(ref, "stiffness_n_per_mm", math.nan))
             t_measured = float(getattr(ref, "stop_time_s", math.nan))
             stiffness = max(stiffness, k_measured) if math.isfinite(k_measured) else stiffness
             latency = max(latency, t_measured) if math.isfinite(t_measured) else latency
-        return approach_speed_limit(limit, trip_n, stiffness, latency, 1.0 / float(self.options("tick_hz", 1000.0)),
-                                    float(self.options("stop_decel_mm_s2", 2000.0)))
+        physics = approach_speed_limit(limit, trip_n, stiffness, latency, 1.0 / float(self.options("tick_hz", 1000.0)),
+                                       self.safety("stop_decel_mm_s2", 2000.0))
+        return min(physics, self.safety("surface_speed_mm_s", 30.0))

@@ -128,3 +128,39 @@ def test_a_nan_timeout_in_a_grbl_device_string_is_refused_at_its_line(tmp_path):
     with pytest.raises(ConfigError, match=r"option 'timeout' must be a finite number, got 'nan'") as err:
         open_cell(p, seed=0)
     assert str(err.value).startswith(_where(p, "grbl://emulator/robot"))
+
+
+@pytest.mark.parametrize("key", ["contact_stiffness_n_per_mm", "stop_latency_s", "stop_decel_mm_s2"])
+def test_a_contact_bound_left_in_options_is_refused_not_ignored(tmp_path, key):
+    cell = _cell(tmp_path, "options:                  # free-form settings the skills read",
+                 f"options:\n  {key}: 1.0")
+    with pytest.raises(ConfigError, match=f"'options.{key}' is now 'safety.{key}'") as exc:
+        open_cell(cell, seed=0)
+    assert str(exc.value).startswith(_where(cell, f"  {key}: 1.0")[:-3])  # FILE:LINE of the options entry
+
+
+@pytest.mark.parametrize(("key", "value"), [("stop_latency_s", ".nan"), ("contact_stiffness_n_per_mm", "0"),
+                                            ("stop_decel_mm_s2", "-5")])
+def test_the_contact_bounds_are_checked_in_the_safety_section(tmp_path, key, value):
+    cell = _cell(tmp_path, "  surface_zone_mm: 5.0", f"  {key}: {value}\n  surface_zone_mm: 5.0")
+    text = cell.read_text().splitlines()
+    text = [line for line in text if not (line.strip().startswith(f"{key}:") and value not in line)]
+    cell.write_text("\n".join(text) + "\n")
+    with pytest.raises(ConfigError, match=f"'safety.{key}' must be"):
+        open_cell(cell, seed=0)
+
+
+def test_the_surface_speed_ceiling_caps_every_near_surface_approach(mock_cell):
+    from pinsert.hal.mock import setup_skill
+    from pinsert.hal.safety import approach_speed_limit
+    from pinsert.skills import MoveAboveReference
+
+    skill = setup_skill(MoveAboveReference(), mock_cell)
+    physics = approach_speed_limit(10.0, 1.0, 25.0, 0.005, 0.001, 2000.0)
+    safety = mock_cell.options.setdefault("safety", {})
+    safety["surface_speed_mm_s"] = 100.0
+    assert skill.contact_speed_limit() == pytest.approx(physics)  # the physics bound binds
+    safety["surface_speed_mm_s"] = 3.0
+    assert skill.contact_speed_limit() == pytest.approx(3.0)  # an operator's lower ceiling binds
+    safety.update(surface_speed_mm_s=100.0, stop_latency_s=0.05)
+    assert skill.contact_speed_limit() < physics / 3  # the declared stop latency is read from safety:

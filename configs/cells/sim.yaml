@@ -13,8 +13,11 @@ safety:                   # bounds no configuration may go past (docs/formats.md
   trip_fraction: 0.85     # the force watchdog stops all motion at this fraction of force_limit_n
   min_watchdog_hz: 100    # the watchdog runs once per tick: tick_hz may not be lower, Hz
   max_device_timeout_s: 1.0  # no device's communication timeout may be longer, s
-  surface_speed_mm_s: 5.0 # fastest approach within surface_zone_mm of a surface (for skills; not yet read), mm/s
-  surface_zone_mm: 5.0    # mm
+  surface_zone_mm: 5.0    # near a surface (this close to it), approaches are capped, mm:
+  surface_speed_mm_s: 30  #   at this ceiling, mm/s, and lower where the cell could not stop in time:
+  contact_stiffness_n_per_mm: 25   # the stiffest contact a pin may meet, N/mm
+  stop_latency_s: 0.005   #   the longest a stop command takes to act, s
+  stop_decel_mm_s2: 2000  #   the weakest braking of any axis, mm/s^2
 options:                  # free-form settings the skills read
   led_protrusion_mm: 20.0 # the LED pin tool's protrusion from the fingertips (a tool dimension), mm
   led_radius_mm: 0.8      # radius of the LED sphere on the LED pin's end (a tool dimension), mm

@@ -92,7 +92,7 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
     with serving(getattr(args, "groot2", None), job.tree, print) as groot2:  # --groot2: watch it live
         results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
                           max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume,
-                          post_tick=groot2)
+                          post_tick=groot2, blackbox=False if args.no_blackbox else None)
     from rich.console import Console
 
     Console().print(format_table(results))
@@ -180,15 +180,32 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
     from pinsert.app.groot2 import serving
 
     try:
+        box = _blackbox(tree, cell, clock, args, ticklog)
         with serving(getattr(args, "groot2", None), tree.path, print) as groot2:  # --groot2: watch it live
             runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
                             max_time=args.time, ticklog=ticklog,
                             pre_tick=[substitutions.pre_tick] if substitutions is not None else [],
-                            post_tick=groot2)
+                            post_tick=groot2, setup=box is None)
+            if box is not None:
+                box.tick = lambda: runner.ticks
             return runner.run()
     finally:
         if cell is not None:
             cell.close()
+
+
+def _blackbox(tree: Any, cell: Any, clock: Any, args: argparse.Namespace, ticklog: Any) -> Any:
+    """The run's black box (beside the tick log), with the tree set up on its tapped cell; None when off."""
+    if cell is None or ticklog is None or getattr(args, "no_blackbox", False):
+        return None
+    import py_trees
+
+    from pinsert.app.blackbox import open_blackbox
+
+    box = open_blackbox(cell, ticklog.path.parent)
+    if box is not None:  # the skills see the cell through the black box's tap
+        py_trees.trees.setup(tree.root, cell=box.cell_for_skills(cell), clock=clock, blackbox=box)
+    return box
 
 
 def _tick_rate(text: str) -> float:
@@ -215,6 +232,8 @@ def _arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--tick-hz", type=_tick_rate, metavar="HZ", help="tick rate (default: the cell's, else 1000)")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="give a tree input")
     r.add_argument("--no-log", action="store_true", help="write no tick log")
+    r.add_argument("--no-blackbox", action="store_true", help="keep no black box of failed skills "
+                   "(RUN_DIR/blackbox/; on by default, bounded by the cell config's options.blackbox)")
     r.add_argument("--resume", metavar="RUN_DIR", help="continue the stopped job recorded in RUN_DIR (its run.db): "
                    "the wires in are left alone, the cell is checked against the records first")
     r.add_argument("--substitute", metavar="RULES.yaml", help="a tree only: replace skills by scripted test doubles "

@@ -34,7 +34,6 @@ CHECKPOINT_EVERY = 200
 
 IDLE = "INVALID"
 _FINAL = ("SUCCESS", "FAILURE", "INVALID")
-_MARKERS = (b'"nodes"', b'"bb"', b'"feedback"', b'"log"', b'"end"')
 MAX_HEADER = 64 << 20
 """The longest header line read (the tick log's own reader takes lines up to 64 MiB)."""
 
@@ -92,6 +91,7 @@ class RunIndex:
     changes: list[dict[str, Any]] = field(default_factory=list)
     transitions: list[tuple[int, float, int, str, str]] = field(default_factory=list)
     spans: list[Span] = field(default_factory=list)
+    recoveries: list[Span] = field(default_factory=list)
     failures: list[dict[str, Any]] = field(default_factory=list)
     signals: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
     end: dict[str, Any] | None = None
@@ -104,8 +104,10 @@ class RunIndex:
         self._feedback: dict[int, str] = {}
         self._board: dict[str, Any] = {}
         self._open: dict[int, Span] = {}
+        self._open_branch: dict[int, Span] = {}
         self._checkpoints: list[_Checkpoint] = []
         self._leaves: set[int] = set()
+        self._recovery: set[int] = set()
         self._names: list[str] = []
 
     # ------------------------------------------------------------------ reading
@@ -132,6 +134,11 @@ class RunIndex:
     def nodes(self) -> list[dict[str, Any]]:
         """The header's node entries (index = id)."""
         return list(self.header.get("nodes", []))
+
+    @property
+    def recovery_nodes(self) -> frozenset[int]:
+        """The recovery branches: each fallback's children after its first."""
+        return frozenset(self._recovery)
 
     @property
     def last_tick(self) -> int:
@@ -162,34 +169,34 @@ class RunIndex:
             return True
 
     def _scan(self, data: bytes, base: int) -> None:
-        pos = 0
         offsets, ticks, times = self.offsets, self.ticks, self.times
-        while pos < len(data):
-            nl = data.index(b"\n", pos)
-            line = data[pos:nl]
-            where = base + pos
-            pos = nl + 1
+        where = base
+        lines = data.split(b"\n")
+        lines.pop()  # data ends with a newline: the last item is empty
+        for line in lines:
+            at = where
+            where += len(line) + 1
             if not self.header:
                 self._begin(line)
                 continue
-            if not any(m in line for m in _MARKERS):
-                # the ordinary tick: {"tick":N,"t":T,"status":"...","visited":[...]}
+            # The ordinary tick, {"tick":N,"t":T,"status":"S","visited":[...]}, is read without JSON:
+            # any other record has a mapping after the visit, or ends with its log's list (]]}).
+            if line.startswith(b'{"tick":') and line.endswith(b"]}") and not line.endswith(b"]]}"):
                 try:
-                    a = line.index(b":") + 1
-                    b = line.index(b",", a)
-                    c = line.index(b":", b) + 1
-                    d = line.index(b",", c)
-                    tick, t = int(line[a:b]), float(line[c:d])
+                    a = line.index(b",", 8)
+                    b = line.index(b",", a + 5)
+                    tick, t = int(line[8:a]), float(line[a + 5 : b])
                 except ValueError:
-                    continue  # not a record of the writer's form: left out of the index
-                offsets.append(where)
-                ticks.append(tick)
-                times.append(t)
-                continue
+                    pass
+                else:
+                    offsets.append(at)
+                    ticks.append(tick)
+                    times.append(t)
+                    continue
             try:
                 rec = json.loads(line)
             except ValueError:
-                log.warning("%s: a line at byte %d is not JSON: left out", self.log_path, where)
+                log.warning("%s: a line at byte %d is not JSON: left out", self.log_path, at)
                 continue
             if not isinstance(rec, dict):
                 continue
@@ -197,9 +204,9 @@ class RunIndex:
                 self.end = rec["end"] if isinstance(rec["end"], dict) else {}
                 continue
             tick, t = rec.get("tick"), rec.get("t")
-            if not isinstance(tick, int) or not isinstance(t, int | float):
+            if isinstance(tick, bool) or not isinstance(tick, int) or not isinstance(t, int | float):
                 continue
-            offsets.append(where)
+            offsets.append(at)
             ticks.append(tick)
             times.append(float(t))
             self._change(rec, tick, float(t))
@@ -219,6 +226,13 @@ class RunIndex:
         self._names = [str(n.get("name", "")) if isinstance(n, dict) else "" for n in nodes]
         parents = {n.get("parent") for n in nodes if isinstance(n, dict)}
         self._leaves = {i for i in range(len(nodes)) if i not in parents}
+        kinds = [str(n.get("kind", "")) if isinstance(n, dict) else "" for n in nodes]
+        first: dict[int, int] = {}
+        for i, n in enumerate(nodes):  # a fallback's later children are its recovery branches
+            parent = n.get("parent") if isinstance(n, dict) else None
+            fallback = isinstance(parent, int) and 0 <= parent < len(nodes) and "fallback" in kinds[parent]
+            if fallback and first.setdefault(parent, i) != i:
+                self._recovery.add(i)
         board = header.get("blackboard", {})
         self._board = dict(board) if isinstance(board, dict) else {}
         self._checkpoints = [_Checkpoint(0, list(self._status), {}, dict(self._board))]
@@ -242,7 +256,9 @@ class RunIndex:
                 status[i] = new
                 self.transitions.append((tick, t, i, old, new))
                 if i in self._leaves:
-                    self._skill(i, old, new, tick, t, rec)
+                    self._skill(i, new, tick, t, rec)
+                elif i in self._recovery:
+                    self._branch(i, new, tick, t)
         bb = rec.get("bb", {})
         if isinstance(bb, dict):
             self._board.update(bb)
@@ -252,7 +268,21 @@ class RunIndex:
             self._checkpoints.append(_Checkpoint(len(self.changes), list(status), dict(self._feedback),
                                                  dict(self._board)))
 
-    def _skill(self, i: int, old: str, new: str, tick: int, t: float, rec: dict[str, Any]) -> None:
+    def _branch(self, i: int, new: str, tick: int, t: float) -> None:
+        span = self._open_branch.get(i)
+        if new == "RUNNING" and span is None:
+            self._open_branch[i] = Span(i, tick, t)
+            self.recoveries.append(self._open_branch[i])
+        elif new in _FINAL:
+            if span is None:
+                if new == IDLE:
+                    return
+                span = Span(i, tick, t)
+                self.recoveries.append(span)
+            span.end, span.t1, span.outcome = tick, t, new
+            self._open_branch.pop(i, None)
+
+    def _skill(self, i: int, new: str, tick: int, t: float, rec: dict[str, Any]) -> None:
         span = self._open.get(i)
         if new == "RUNNING":
             if span is None:
@@ -385,6 +415,11 @@ class RunIndex:
         """Every skill's span so far."""
         with self._lock:
             return [s.as_json() for s in self.spans]
+
+    def recovery_spans(self) -> list[dict[str, Any]]:
+        """Every run of a recovery branch (a fallback's child after its first) so far."""
+        with self._lock:
+            return [s.as_json() for s in self.recoveries]
 
 
 # ---------------------------------------------------------------------- the run directory

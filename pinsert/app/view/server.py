@@ -173,6 +173,7 @@ class View:
         self.index: RunIndex | None = None
         self.details: list[dict[str, Any]] = []
         self.details_note = ""
+        self.details_ready = False
         self.limits: dict[str, float] = {}
         self._outline: dict[str, Any] | None = None
         self._outline_version = -1
@@ -183,8 +184,26 @@ class View:
 
     def _attach(self, index: RunIndex) -> None:
         self.index = index
-        self.details, self.details_note = node_details(index)
         self.limits = cell_limits(index)
+        self.details_note = "loading the tree file again for parameters and ports..."
+        # Loading the tree again (its skills, its subtrees) takes about a second: the page opens
+        # without it and shows parameters and ports as soon as they are known.
+        self._details_thread = threading.Thread(target=self._load_details, args=(index,), name="pinsert-view-tree",
+                                                daemon=True)
+        self._details_thread.start()
+
+    def _load_details(self, index: RunIndex) -> None:
+        details, note = node_details(index)
+        with self._lock:
+            self.details, self.details_note = details, note
+            self.details_ready = True
+            self._outline = None
+
+    def wait_details(self, timeout: float = 30.0) -> None:
+        """Wait until the tree's parameters and ports are loaded (or known not to be)."""
+        thread = getattr(self, "_details_thread", None)
+        if thread is not None:
+            thread.join(timeout)
 
     def poll(self) -> bool:
         """Index what was written since the last call; True when something was."""
@@ -223,9 +242,10 @@ class View:
             signals = sorted(ix.signals)
             extra = _event_signals(run_events)
             nodes = []
+            recovery = ix.recovery_nodes
             for i, n in enumerate(ix.nodes):
                 entry = {"id": i, "name": n.get("name", ""), "kind": n.get("kind", ""), "type": n.get("type", ""),
-                         "parent": n.get("parent")}
+                         "parent": n.get("parent"), "recovery": i in recovery}
                 if i < len(self.details):
                     entry.update(self.details[i])
                 elif n.get("loc"):
@@ -240,12 +260,14 @@ class View:
                 "header": {k: v for k, v in ix.header.items() if k not in ("nodes", "blackboard")},
                 "nodes": nodes,
                 "details_note": self.details_note,
+                "details_ready": self.details_ready,
                 "first_tick": int(ix.ticks[0]) if ix.ticks else 0,
                 "last_tick": ix.last_tick,
                 "last_t": ix.last_time,
                 "end": ix.end,
                 "wires": run_wires,
                 "spans": ix.skill_spans(),
+                "recoveries": ix.recovery_spans(),
                 "failures": list(ix.failures),
                 "frames": frames(ix.run_dir, run_events, run_wires),
                 "signals": signals + sorted(extra),

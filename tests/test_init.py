@@ -24,9 +24,24 @@ def test_init_writes_a_project_whose_job_and_tree_are_valid(
     written = sorted(p.relative_to(project).as_posix() for p in project.rglob("*") if p.is_file())
     assert written == [
         ".gitignore", "README.md", "configs/cells/sim.yaml", "configs/connectors/my_connector.yaml",
-        "configs/jobs/demo.yaml", "pyproject.toml", "tests/test_skills.py", "trees/my_harness.yaml",
+        "configs/jobs/demo.yaml", "pyproject.toml", "tests/test_skills.py", "tree.schema.json",
+        "trees/my_harness.yaml",
     ]
-    assert "include: [lib/procedure.yaml]" in (project / "trees" / "my_harness.yaml").read_text()
+    tree_text = (project / "trees" / "my_harness.yaml").read_text()
+    assert "include: [lib/procedure.yaml]" in tree_text
+    # the tree names a schema the project holds, which validates the tree (what VS Code's YAML extension does)
+    schema_ref = tree_text.splitlines()[0].removeprefix("# yaml-language-server: $schema=")
+    schema_file = (project / "trees" / schema_ref).resolve()
+    assert schema_file == (project / "tree.schema.json").resolve()
+    import json
+
+    import jsonschema
+
+    from pinsert.base import yamlio
+
+    schema = json.loads(schema_file.read_text())
+    assert "locate_holes" in json.dumps(schema)
+    jsonschema.validate(json.loads(json.dumps(yamlio.load(project / "trees" / "my_harness.yaml"))), schema)
     monkeypatch.chdir(project)
     assert resources.find("cell", "sim") == project / "configs" / "cells" / "sim.yaml"  # the project's own first
     assert resources.find("job", "demo") == project / "configs" / "jobs" / "demo.yaml"

@@ -57,7 +57,17 @@ def files() -> dict[str, str]:
         out[rel.as_posix()] = text
     out["configs/connectors/my_connector.yaml"] = _connector_text()
     out["configs/cells/sim.yaml"] = _cell_text()
+    out["tree.schema.json"] = _schema_text()
     return dict(sorted(out.items()))
+
+
+def _schema_text() -> str:
+    """The JSON Schema of tree files with every skill registered now (the trees' ``$schema`` line names it)."""
+    import json
+
+    from pinsert.bt.jsonschema import tree_schema
+
+    return json.dumps(tree_schema(), indent=1, ensure_ascii=False) + "\n"
 
 
 def init_project(folder: str | Path) -> list[Path]:

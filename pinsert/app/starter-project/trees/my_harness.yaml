@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../tree.schema.json
 # This cell's harness tree: teach the reference once, then insert every wire of the job.
 # The subtrees (teach_reference, wire, ...) come from pinsert's library, installed with pinsert.
 pinsert_tree: 1

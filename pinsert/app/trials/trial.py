@@ -90,7 +90,8 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
     py_trees.blackboard.Blackboard.clear()
     try:
         res = run_job(job_file, spec.cell, spec.seed, job_file.parent, progress=False, overrides={"sim": sim},
-                      ticklog=ticklog, post_tick=trial_post_tick(spec))
+                      ticklog=ticklog, post_tick=trial_post_tick(spec),
+                      blackbox=None if ticklog else False)  # a kept run keeps its black box (as the cell says)
     except ConfigError:
         raise  # a broken tree or cell is not an outcome of the trial: the run stops
     except PinsertError as exc:

@@ -19,7 +19,8 @@ A log is a file of JSON lines:
   record did not change;
 * a last record ``{"end": {"status", "ticks", "time", "reason"}}``.
 
-:func:`read` reads one back; :class:`TickLogData` rebuilds the tree's state at any tick.
+:func:`read` reads one back; :class:`TickLogData` rebuilds the tree's state at any tick;
+:func:`follow` reads one as it is written.
 """
 
 from __future__ import annotations
@@ -33,8 +34,9 @@ import math
 import os
 import re
 import stat
+import time
 import uuid
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -179,6 +181,9 @@ class TickLog:
         self._last_feedback: list[str] = []
         self._live: set[int] = set()
         self._visited: list[py_trees.behaviour.Behaviour] = []
+        self._last_visit: list[py_trees.behaviour.Behaviour] = []
+        self._last_ids: list[int] = []
+        self._last_joined = ""
         self._capture = _Capture()
         self._logger = logging.getLogger("pinsert")
         self._old_level = logging.NOTSET
@@ -225,18 +230,36 @@ class TickLog:
         self._logger.addHandler(self._capture)
 
     def record(self, tick: int, t: float) -> None:
-        """Write the record of the tick just ticked."""
+        """Write the record of the tick just ticked.
+
+        The common tick (the same nodes visited as the tick before, nothing changed) costs a
+        comparison of two short lists and one formatted line: the visited ids are mapped and
+        joined only when the visit differs from the last one, and only the nodes that are live
+        or visited are looked at (sorted only when one of them changed).
+        """
         if self._fh is None:
             return
-        index = self._index
-        visited = [j for j in map(index.get, map(id, self._visited)) if j is not None]
-        self._visited.clear()
+        nodes_seen = self._visited
+        if nodes_seen == self._last_visit:
+            visited, joined = self._last_ids, self._last_joined
+        else:
+            index = self._index
+            visited = [j for j in map(index.get, map(id, nodes_seen)) if j is not None]
+            joined = ",".join(map(str, visited))
+            self._last_visit, self._last_ids, self._last_joined = list(nodes_seen), visited, joined
+        nodes_seen.clear()
         changed: dict[int, str] = {}
         feedback: dict[int, str] = {}
         last_status, last_feedback, order, live = self._last_status, self._last_feedback, self._order, self._live
         # A node's status or feedback changes only when it is ticked (visited) or stopped, and
         # only a node that is not INVALID can be stopped into INVALID: so these are all to look at.
-        for i in sorted(live.union(visited)):
+        moved: list[int] = []
+        for group in (live, visited):
+            for i in group:
+                node = order[i]
+                if node.status is not last_status[i] or node.feedback_message != last_feedback[i]:
+                    moved.append(i)
+        for i in sorted(set(moved)):
             node = order[i]
             status = node.status
             if status is not last_status[i]:
@@ -251,15 +274,13 @@ class TickLog:
                 last_feedback[i] = fb
                 feedback[i] = message(fb) if isinstance(fb, str) else text(fb)
         writes = self._written()
-        root_status = self._order[0].status.value
+        root_status = order[0].status.value
         assert self._fh is not None
         if not (changed or feedback or writes or self._capture.records) and math.isfinite(t):
             # the common tick (nothing but the visit): formatted directly, the same JSON as below
-            self._fh.write(
-                f'{{"tick":{tick},"t":{t!r},"status":"{root_status}","visited":[{",".join(map(str, visited))}]}}\n'
-            )
+            self._fh.write(f'{{"tick":{tick},"t":{t!r},"status":"{root_status}","visited":[{joined}]}}\n')
             return
-        rec: dict[str, Any] = {"tick": tick, "t": t, "status": root_status, "visited": visited}
+        rec: dict[str, Any] = {"tick": tick, "t": t, "status": root_status, "visited": list(visited)}
         if changed:
             rec["nodes"] = changed
         if feedback:
@@ -340,12 +361,14 @@ class TickLogData:
         header: The header record.
         records: The tick records, in order.
         end: The last record's ``end`` mapping, or None when the run did not finish writing.
+        end_log: The log records of the last record (those emitted as the run ended).
     """
 
     path: Path
     header: dict[str, Any]
     records: list[dict[str, Any]]
     end: dict[str, Any] | None
+    end_log: list[list[str]] = dataclasses.field(default_factory=list)
 
     @property
     def nodes(self) -> list[dict[str, Any]]:
@@ -524,6 +547,7 @@ def read(path: str | Path) -> TickLogData:
     header: dict[str, Any] | None = None
     records: list[dict[str, Any]] = []
     end: dict[str, Any] | None = None
+    end_log: list[list[str]] = []
     with _open(p) as fh:
         n = 0
         while raw := fh.readline(MAX_LINE + 1):
@@ -549,6 +573,7 @@ def read(path: str | Path) -> TickLogData:
                 elif "end" in rec:
                     _check_end(rec)
                     end = rec["end"]
+                    end_log = list(rec.get("log", []))
                 elif "tick" in rec:
                     _check_tick(rec)
                     records.append(rec)
@@ -558,4 +583,72 @@ def read(path: str | Path) -> TickLogData:
                 raise ConfigError(f"not a tick log line: {exc}", where) from None
     if header is None:
         raise ConfigError("empty tick log", Location(str(p)))
-    return TickLogData(path=p, header=header, records=records, end=end)
+    return TickLogData(path=p, header=header, records=records, end=end, end_log=end_log)
+
+
+def _classify(rec: Any, where: Location, header_seen: bool) -> str:
+    """``header``, ``end`` or ``tick``: what a parsed line is, checked as :func:`read` checks it."""
+    if not isinstance(rec, dict):
+        raise ConfigError("not a tick log line: expected a JSON object", where)
+    try:
+        if not header_seen:
+            _header(rec, where)
+            _check_header(rec)
+            return "header"
+        if "end" in rec:
+            _check_end(rec)
+            return "end"
+        if "tick" in rec:
+            _check_tick(rec)
+            return "tick"
+        raise _Bad("expected 'tick' or 'end'")
+    except _Bad as exc:
+        raise ConfigError(f"not a tick log line: {exc}", where) from None
+
+
+def follow(
+    path: str | Path, *, poll: float = 0.2, give_up: float | None = None
+) -> Iterator[tuple[str, dict[str, Any]]]:
+    """The records of a tick log as it is written: ``("header" | "tick" | "end", record)``, in order.
+
+    A last line not yet ended (the writer is in the middle of it) is waited for, not an error;
+    the records end with the end record. A line that is whole and malformed is a ConfigError
+    naming it, as in :func:`read`.
+
+    Args:
+        path: The log (it must exist: the run writes its header when it starts).
+        poll: How long to sleep when there is nothing new, s.
+        give_up: Stop (with a ConfigError) after this many seconds with nothing new; None: never.
+    """
+    p = Path(path)
+    header_seen = False
+    n = 0
+    buf = b""
+    quiet_since = time.monotonic()
+    with _open(p) as fh:
+        while True:
+            chunk = fh.readline(MAX_LINE + 1 - len(buf))
+            if not chunk:
+                if give_up is not None and time.monotonic() - quiet_since > give_up:
+                    state = "no end record" if header_seen else "no header"
+                    raise ConfigError(f"nothing new for {give_up:g} s and {state} yet: the run is not writing",
+                                      Location(str(p), n + 1))
+                time.sleep(poll)
+                continue
+            quiet_since = time.monotonic()
+            buf += chunk
+            if len(buf) > MAX_LINE:
+                raise ConfigError(f"not a tick log line: longer than {MAX_LINE} bytes", Location(str(p), n + 1, 1))
+            if not buf.endswith(b"\n"):
+                continue  # the writer has not finished this line: wait for the rest
+            raw, buf = buf, b""
+            n += 1
+            if not raw.strip():
+                continue
+            where = Location(str(p), n, 1)
+            rec = _parse(raw, where)
+            kind = _classify(rec, where, header_seen)
+            header_seen = True
+            yield kind, rec
+            if kind == "end":
+                return

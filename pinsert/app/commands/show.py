@@ -1,20 +1,50 @@
-"""``pinsert show LOG [--tick N]``: summarise a run's tick log, or show the tree at one tick."""
+"""``pinsert show LOG``: what went wrong in a run, first first; or the tree at one tick; or a run as it goes."""
 
 from __future__ import annotations
 
 import argparse
+import re
+from pathlib import Path
 
 from pinsert.app.commands.base import EXIT_OK, Command, UsageError
 
+_TIME = re.compile(r"\s*([0-9]+(?:\.[0-9]*)?|\.[0-9]+)\s*(s?)\s*")
+
+
+def when(text: str) -> int | float:
+    """``--from`` / ``--to``: a tick (``1200``) or cell seconds (``12.5s``).
+
+    Raises:
+        argparse.ArgumentTypeError: neither (argparse makes it exit status 2).
+    """
+    m = _TIME.fullmatch(text)
+    if m is None or (not m.group(2) and not m.group(1).isdigit()):
+        raise argparse.ArgumentTypeError(
+            f"a tick (a whole number, 1200) or seconds of cell time with an 's' (12.5s), got '{text}'")
+    return float(m.group(1)) if m.group(2) else int(m.group(1))
+
 
 def run(args: argparse.Namespace) -> int:
-    """Summarise a tick log, or print the tree at one tick."""
-    from pinsert.bt.show import render_tree, summary
-    from pinsert.bt.ticklog import read
+    """Summarise a tick log, print the tree at one tick, or follow a log as it is written."""
+    from pinsert.bt.show import Filters, follow_lines, render_tree, summary
+    from pinsert.bt.ticklog import follow, read
 
+    filters = Filters(wire=args.wire, node=args.node, start=args.start, stop=args.stop, errors=args.errors)
+    if args.follow:
+        if args.tick is not None:
+            raise UsageError("--follow and --tick: choose one (the tree at a tick is shown of a log that is written)")
+        try:
+            for line in follow_lines(follow(args.log), args.log, filters):
+                print(line, flush=True)
+        except LookupError as exc:
+            raise UsageError(str(exc)) from None
+        return EXIT_OK
     data = read(args.log)
     if args.tick is None:
-        print(summary(data))
+        try:
+            print(summary(data, filters))
+        except LookupError as exc:
+            raise UsageError(str(exc)) from None
         return EXIT_OK
     if not data.records:
         raise UsageError(f"{args.log} holds no ticks")
@@ -26,14 +56,30 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("log", metavar="LOG", help="a tick log (ticks.jsonl)")
+    p.add_argument("log", metavar="LOG", type=Path, help="a tick log (ticks.jsonl)")
     p.add_argument("--tick", type=int, metavar="N", help="print the tree as it stood after tick N")
+    p.add_argument("--follow", action="store_true",
+                   help="follow a run in progress: print what goes wrong as the log is written, "
+                   "and the summary when the run ends (Ctrl-C stops)")
+    p.add_argument("--wire", metavar="N", help="only wire N: its place in the job's order (1 = the first wire "
+                   "worked on) or its name in the job (W3)")
+    p.add_argument("--node", metavar="NAME_OR_PATH", help="only failures of (or taken by) this node: a name, "
+                   "a skill id, or part of a path ('Reach strip 1 > retract'); and what was logged while it ran")
+    p.add_argument("--from", dest="start", type=when, metavar="T",
+                   help="from T: a tick (1200) or seconds of cell time with an 's' suffix (12.5s)")
+    p.add_argument("--to", dest="stop", type=when, metavar="T",
+                   help="to T, included: a tick (1200) or seconds of cell time with an 's' suffix (12.5s)")
+    p.add_argument("--errors", action="store_true", help="errors only: the failures and the errors logged "
+                   "(no warnings, no skills of each wire)")
 
 
 COMMAND = Command(
     name="show",
-    help="summarise a tick log, or show the tree at one tick",
-    description="Summarise a tick log, or print the tree and blackboard at one tick.",
+    help="what went wrong in a run (first first), or the tree at one tick",
+    description="Summarise a tick log: the outcome, then what went wrong in causal order (the first failure "
+    "with its tick, node, FILE:LINE, message and input values, what the tree did about it, then the next), "
+    "each wire of a job with the skills it went through, and every warning and error. --tick N prints the "
+    "tree and blackboard after tick N; --follow follows a run as its log is written.",
     arguments=_arguments,
     run=run,
 )

@@ -4,6 +4,11 @@
 # recorded; a detent felt at the wrong depth makes the reference suspect, and the cell
 # re-teaches it before the next wire (the holes then partly hidden by wires are targeted
 # at their predicted image positions).
+#
+# A resumed job (pinsert run JOB --resume DIR) sets `carried_over` when it has put the stopped
+# run's reference and hole analysis on the blackboard (checked against the camera first): the
+# teach is skipped. `held` names a pin left in the fingers by the crash: it goes back first
+# (the LED pin to its rest, a production pin into the feeder's reject).
 pinsert_tree: 1
 description: Teach once, then insert every wire of the job.
 include: [lib/procedure.yaml]
@@ -13,10 +18,28 @@ inputs:
   pin_type: {type: str, default: silver_064}
   pin_length_min: {type: float, default: 10.0}
   pin_length_max: {type: float, default: 40.0}
+  carried_over: {type: bool, default: false, doc: "the reference and holes are on the blackboard (a resume)"}
+  held: {type: str, default: "", doc: "a pin left in the fingers: led or production (a resume)"}
 root:
   name: Harness
   sequence:
-    - {subtree: teach_reference, autoremap: true}
+    - name: Fingers empty
+      fallback:
+        - {skill: check_value, name: Nothing held, ports: {value: "{held}", expected: ""}}
+        - name: LED pin back to its rest
+          sequence:
+            - {skill: check_value, ports: {value: "{held}", expected: led}}
+            - skill: retract
+            - {skill: return_pin, params: {which: led}}
+        - name: Pin into the reject
+          sequence:
+            - {skill: check_value, ports: {value: "{held}", expected: production}}
+            - skill: retract
+            - {skill: return_pin, params: {which: production}}
+    - name: Teach unless carried over
+      fallback:
+        - {skill: check_value, name: Carried over, ports: {value: "{carried_over}", expected: true}}
+        - {subtree: teach_reference, autoremap: true}
     - name: Every wire
       for_each: {items: "{wires}", item: "{hole}"}
       child:

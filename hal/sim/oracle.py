@@ -246,19 +246,11 @@ class Oracle:
         The connector ``connector`` (a type or layout file) is clamped in the fixture where
         ``state["connector"]`` says (``centre`` world mm, ``rotation_deg``), and the pins of
         ``state["pins"]`` are in their holes (``hole``, ``pin_type``, ``depth_mm``, ``seated``,
-        ``entry_error_mm``, ``t``): the state :func:`pinsert.app.runstore.world_state` records.
+        ``entry_error_mm``, ``t``): the state :func:`pinsert.app.runstore.world_state` records;
+        with the axes, the fingers (a pin held, or captured in a hole) and the random streams
+        when the state has them (:meth:`World.restore_physical_state`).
         """
-        from pinsert.hal.interfaces import FixtureState
-
-        w = self.world
-        w.sync()
-        c = state.get("connector")
-        if c is not None:
-            w.connector = PlacedConnector(w.layout(connector), np.array(c["centre"], dtype=float),
-                                          float(c["rotation_deg"]))
-            w.fixture_state = FixtureState.LOADED
-        w.inserted = [InsertedPin(int(p["hole"]), str(p["pin_type"]), float(p["depth_mm"]), bool(p["seated"]),
-                                  p["entry_error_mm"], float(p["t"])) for p in state.get("pins", [])]
+        self.world.restore_physical_state(state, self.world.layout(connector))
 
     def inject(self, fault: Fault | dict[str, Any]) -> Fault:
         """Add a fault now (a mapping as in ``backends.sim.faults``; ``start`` defaults to now)."""

@@ -38,6 +38,7 @@ faults), ``_world_contact`` (the force model and physics stepping), ``_world_han
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from pathlib import Path
@@ -52,7 +53,7 @@ from pinsert.hal.sim._world_handling import WorldHandling
 from pinsert.hal.sim._world_state import Grasp, InsertedPin, PlacedConnector, Snapshot
 from pinsert.hal.sim.faults import parse_faults
 from pinsert.hal.sim.params import SimParams
-from pinsert.hal.sim.physics import AxisSim
+from pinsert.hal.sim.physics import AxisSim, InsertionProfile
 from pinsert.hal.sim.render import Lights
 
 __all__ = ["AXIS_NAMES", "ForceChannel", "Grasp", "InsertedPin", "PlacedConnector", "Snapshot", "World"]
@@ -166,6 +167,89 @@ class World(WorldHandling):
         self.true_force = 0.0
         self.max_force = 0.0
         self.force_log_t = []
+
+    # ------------------------------------------------------------------ saved state
+    def physical_state(self) -> dict[str, Any]:
+        """What a real cell keeps across a crash, and the random streams: JSON-ready (truth).
+
+        The axes' positions now, the fingers and what they hold (with its contact state: a pin
+        captured in a hole, its depth), the connector's layout and pose, the pins left in holes,
+        the feeder and the LED rest, and the state of the world's and the gauges' random
+        generators (so that a resumed simulated run is the same run for the same records).
+        :meth:`restore_physical_state` puts it back.
+        """
+        self.sync()
+        g = self.grasp
+        conn = self.connector
+        return {
+            "t": self.t,
+            "axes": {name: float(ax.at(self.t)[0]) for name, ax in self.axes.items()},
+            "gripper": self.gripper.value,
+            "grasp": None if g is None else {f.name: getattr(g, f.name) for f in dataclasses.fields(g)
+                                             if f.name != "profile"},
+            "connector": None if conn is None else {"layout": conn.layout.name,
+                                                    "centre": [float(x) for x in conn.centre],
+                                                    "rotation_deg": float(conn.rotation_deg)},
+            "fixture": self.fixture_state.value,
+            "pins": [{"hole": p.hole, "pin_type": p.pin_type, "depth_mm": p.depth, "seated": p.seated,
+                      "entry_error_mm": p.entry_error, "t": p.t} for p in self.inserted],
+            "stations": {"pin_waiting": self.pin_waiting, "led_at_rest": self.led_at_rest,
+                         "returned": self.returned, "dropped": len(self.dropped)},
+            "rng": {"world": self.rng.bit_generator.state,
+                    "gauges": [ch.rng.bit_generator.state for ch in self.forces]},
+        }
+
+    def restore_physical_state(self, state: dict[str, Any], layout: Any) -> None:
+        """Put back a state of :meth:`physical_state`, as a real cell keeps it across a restart.
+
+        Args:
+            state: The saved state (older records without ``axes``, ``grasp`` or ``rng`` restore
+                what they have: the connector and the pins).
+            layout: The connector's layout (the saved state names it only).
+        """
+        self.sync()
+        for name, x in (state.get("axes") or {}).items():
+            ax = self.axes.get(name)
+            if ax is not None:
+                ax.x = ax.target = min(max(float(x), ax.limits[0]), ax.limits[1])
+                ax.phases = []
+        c = state.get("connector")
+        if c is not None:
+            self.connector = PlacedConnector(layout, np.array(c["centre"], dtype=float), float(c["rotation_deg"]))
+            self.fixture_state = FixtureState.LOADED
+        self.inserted = [InsertedPin(int(p["hole"]), str(p["pin_type"]), float(p["depth_mm"]), bool(p["seated"]),
+                                     p["entry_error_mm"], float(p["t"])) for p in state.get("pins", [])]
+        g = state.get("grasp")
+        if isinstance(g, dict) and "phi_ref" in g:
+            known = {f.name for f in dataclasses.fields(Grasp)} - {"profile"}
+            self.grasp = Grasp(**{k: v for k, v in g.items() if k in known})
+            if self.grasp.captured_hole is not None and self.connector is not None:
+                self.grasp.profile = self._profile_for(self.grasp)  # the pin is still in its hole
+            else:
+                self.grasp.captured_hole = None
+            self.gripper = GripperState.CLOSED
+            if self.grasp.kind == "led":
+                self.led_at_rest = False
+        st = state.get("stations") or {}
+        if "pin_waiting" in st:
+            self.pin_waiting = st["pin_waiting"]
+            self.led_at_rest = bool(st.get("led_at_rest", True)) and not (self.grasp and self.grasp.kind == "led")
+            self.returned = int(st.get("returned", 0))
+        rng = state.get("rng")
+        if isinstance(rng, dict):
+            self.rng.bit_generator.state = rng["world"]
+            for ch, s in zip(self.forces, rng.get("gauges", []), strict=False):
+                ch.rng.bit_generator.state = s
+                ch._pos = ch._block.size  # the next samples come from the restored stream
+
+    def _profile_for(self, g: Grasp) -> InsertionProfile:
+        """The insertion force profile of a pin captured in the connector's hole (as at its capture)."""
+        fp = self.params.force
+        assert self.connector is not None
+        detent = self.connector.layout.detent_depth
+        return InsertionProfile(detent_depth=detent, peak=g.peak, drop=g.drop, friction=g.friction,
+                                rise_width=min(fp.rise_width, detent), drop_width=fp.drop_width,
+                                hard_stop=fp.hard_stop, hard_stiffness=fp.hard_stiffness)
 
     @classmethod
     def from_cell_config(

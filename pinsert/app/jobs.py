@@ -28,8 +28,8 @@ from typing import Any
 
 from pinsert.app import runstore
 from pinsert.app.blackbox import open_blackbox
-from pinsert.app.journal import Journal, WireEntry
 from pinsert.app.carry import KEYS, ResumeRefused, TaughtRecorder, holes_from, reference_from
+from pinsert.app.journal import Journal, WireEntry
 from pinsert.app.resume import Plan, ResumeCheck, resumed_job, settle
 from pinsert.app.resume import plan as resume_plan
 from pinsert.app.signals import stop_on_signals
@@ -446,8 +446,14 @@ def _start_resume(
     plan = settled.plan
     if settled.finished is not None:  # its pin went in before the crash: its record, as the cell showed it
         journal.begin_wire(settled.finished)
-        journal.finish_wire(True, None, None)
-        journal.wires[-1].truth["resumed"] = "found in its hole at the resume (detent felt, pin let go)"
+        entry = journal.wires[-1]
+        entry.truth["resumed"] = ("pushed home at the resume" if plan.pushed_home is not None
+                                  else "found in its hole at the resume (detent felt, pin let go)")
+        for pin in oracle.inserted() if oracle is not None else []:  # the simulator's truth of that pin
+            if pin.hole == settled.finished:
+                entry.truth.update(lateral_error_mm=pin.entry_error, seated=pin.seated, depth_mm=pin.depth,
+                                   entered_hole=pin.hole)
+        journal.finish_wire(True, None, plan.pushed_home)
         job = resumed_job(job, plan)
     inputs = job.tree_inputs()
     if plan.carried:
@@ -514,7 +520,7 @@ class _WireTruth:
             entry.truth["depth_mm"] = pins[-1].depth
             entry.truth["entered_hole"] = pins[-1].hole  # the hole the pin is truly in (the world's numbering)
         else:
-            entry.truth["lateral_error_mm"] = None  # no pin went in: no lateral error at insertion
+            entry.truth.setdefault("lateral_error_mm", None)  # no pin went in now: no lateral error at insertion
 
 
 def _oracle(cell: Any) -> Any:

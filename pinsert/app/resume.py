@@ -6,11 +6,21 @@ the wire that was in progress when the run stopped (a row ``in_progress``: a cra
 the world is put back as it was last recorded (the connector clamped where it was, the pins
 in their holes): a real cell keeps them across a restart.
 
-Before the first wire, :class:`ResumeCheck` compares the records with what the cell sees: the
-back-lit image of the first hole search (``locate_holes``) shows every open hole and hides an
-occupied one. A hole recorded inserted that is seen open, or a hole still to do that is
-hidden (the wire in progress may have gone in), stops the job with a clear message before a
-production pin is taken: no hole is ever entered twice.
+When the stopped run had taught its reference and analysed the holes (``run.db``, table
+``taught``: :mod:`pinsert.app.carry`), the resumed job carries them over instead of teaching
+again -- the LED touch needs the back rim in view, and wires already in hide it -- but first
+:func:`settle` looks, before anything moves: the back-lit picture must show the registration
+mark and every hole still to do where the saved analysis puts them, and hide every hole
+recorded inserted; the wire that was in progress is decided from what the cell sees and what
+it recorded (its detent felt, the fingers closed or open, its hole hidden or open); anything
+else stops the job with ``resume refused: ...`` and nothing moves. The tree is told through its
+inputs (``carried_over``, ``held``): ``trees/harness.yaml`` then skips the teach and puts a pin
+left in the fingers into the feeder's reject (``return_pin``) before the first wire.
+
+Without a carried analysis (the run stopped before its teach ended), the tree teaches again and
+:class:`ResumeCheck` compares the records with the first hole search (``locate_holes``): a hole
+recorded inserted that is seen open, or a hole still to do that is hidden, stops the job before
+a production pin is taken. No hole is ever entered twice.
 """
 
 from __future__ import annotations
@@ -37,6 +47,9 @@ class Plan:
         world: The simulated world's last recorded physical state (None: none, or a real cell).
         seed: The stopped run's seed.
         part: This resumption's number (1 for the first).
+        reference: The taught reference as recorded (:func:`pinsert.app.carry.reference_record`), or None.
+        holes: The hole analysis as recorded (:func:`pinsert.app.carry.holes_record`), or None.
+        detent_felt: The wire in progress had felt its detent (a ``peak`` event) when the run stopped.
     """
 
     done: tuple[int, ...]
@@ -45,6 +58,16 @@ class Plan:
     world: dict[str, Any] | None
     seed: int
     part: int
+    reference: dict[str, Any] | None = None
+    holes: dict[str, Any] | None = None
+    detent_felt: bool = False
+    pushed_home: float | None = None
+    """The peak force (N) of the wire in progress when :func:`settle` pushed its pin home (None: it did not)."""
+
+    @property
+    def carried(self) -> bool:
+        """Whether the reference and the hole analysis are carried over (no re-teach)."""
+        return self.reference is not None and self.holes is not None
 
 
 def plan(job: Any, run_dir: str | Path) -> Plan:
@@ -65,6 +88,8 @@ def plan(job: Any, run_dir: str | Path) -> Plan:
         done = tuple(w["hole"] for w in wires if w["state"] == "done" and w["inserted"])
         open_rows = [w for w in wires if w["state"] == "in_progress"]
         in_progress = open_rows[-1]["hole"] if open_rows else None
+        detent = bool(open_rows) and store.db.execute(
+            "SELECT count(*) FROM events WHERE kind='peak' AND wire=?", (open_rows[-1]["seq"],)).fetchone()[0] > 0
         store.db.execute("UPDATE wires SET state='done', inserted=0, reason=? WHERE state='in_progress'",
                          ("run stopped while this wire was in progress (resumed)",))
         todo = tuple(w.hole for w in job.wires if w.hole not in done)
@@ -72,9 +97,141 @@ def plan(job: Any, run_dir: str | Path) -> Plan:
             raise ConfigError(f"--resume {run_dir}: every wire of job '{job.name}' is recorded inserted")
         part = int(meta.get("resumed", 0)) + 1
         store.set_meta(resumed=part, state="resuming")
-        return Plan(done, in_progress, todo, store.last_world(), int(meta.get("seed", 0)), part)
+        return Plan(done, in_progress, todo, store.last_world(), int(meta.get("seed", 0)), part,
+                    store.last_taught("reference"), store.last_taught("holes"), detent)
     finally:
         store.close()
+
+
+@dataclasses.dataclass(frozen=True)
+class Settled:
+    """What :func:`settle` found: the plan as the cell confirmed it, and what the tree is told.
+
+    Attributes:
+        plan: The plan, with the wire in progress moved to ``done`` when the cell showed it in.
+        held: The pin left in the fingers that the tree puts away first (``""``, ``production``, ``led``).
+        finished: The hole of the wire in progress found in (its detent felt, the pin let go), or None.
+    """
+
+    plan: Plan
+    held: str
+    finished: int | None
+
+
+def settle(p: Plan, cell: Any, layout: Any) -> Settled:
+    """Check the records against what the cell sees, before anything moves; decide the wire in progress.
+
+    Only the back light is switched and the fingers' state read. With the carried analysis:
+    the mark and every hole still to do where it puts them, every hole recorded inserted hidden.
+    The wire in progress (its hole, by the records):
+
+    - its hole seen open: nothing went in; a pin still in the fingers is put into the feeder's
+      reject by the tree (a pin that was handled through a crash is not inserted), and the wire
+      is done again;
+    - its hole hidden, the fingers open and its detent recorded felt: the pin went in and was let
+      go before the crash; the wire is recorded inserted;
+    - its hole hidden and the fingers still closed: the pin is in the hole, short of its detent or
+      at it; withdrawing it would enter the hole twice, so it is pushed home (:func:`push_home`:
+      slowly down until the detent is felt, then let go) and the wire recorded inserted;
+    - its hole hidden, the fingers open and no detent recorded: the job stops (a pin may be in it
+      short of its detent: pushing on blind is a guess).
+
+    Raises:
+        ResumeRefused: the cell and the records disagree (the message says how).
+    """
+    from pinsert.app.carry import ResumeRefused, backlit_difference, check_connector, holes_from
+    from pinsert.hal.interfaces import GripperState
+
+    closed = cell.gripper.state() is not GripperState.OPEN
+    held = ("production" if p.in_progress is not None else "led") if closed else ""
+    if not p.carried:
+        return Settled(p, held, None)
+    holes = holes_from(p.holes or {}, layout)
+    image = backlit_difference(cell)
+    todo = set(p.todo) - ({p.in_progress} if p.in_progress is not None else set())
+    problems = check_connector(image, holes, set(p.done), todo)
+    if problems:
+        raise ResumeRefused("resume refused: the connector is not as the records have it: " + "; ".join(problems)
+                            + " (nothing moved)")
+    finished = None
+    if p.in_progress is not None:
+        hidden = bool(check_connector(image, holes, set(), {p.in_progress}))
+        if hidden and closed:
+            held = ""  # the pin is in its hole: pushed home, never withdrawn (that would enter the hole twice)
+            peak = push_home(cell, p.in_progress)
+            finished = p.in_progress
+            p = dataclasses.replace(p, done=(*p.done, p.in_progress),
+                                    todo=tuple(h for h in p.todo if h != p.in_progress), pushed_home=peak)
+        elif hidden and not p.detent_felt:
+            raise ResumeRefused(
+                f"resume refused: hole {p.in_progress} (the wire in progress) is hidden but no detent was recorded "
+                f"for it: a pin may be in it short of its detent; check it by hand (nothing moved)")
+        elif hidden:
+            finished = p.in_progress
+            p = dataclasses.replace(p, done=(*p.done, p.in_progress),
+                                    todo=tuple(h for h in p.todo if h != p.in_progress))
+    log.info("resume: the cell agrees with the records (%d in, %d to do%s)", len(p.done), len(p.todo),
+             f", a {held} pin in the fingers to put away" if held else "")
+    return Settled(p, held, finished)
+
+
+def push_home(cell: Any, hole: int, *, speed: float = 2.0, max_depth_mm: float = 12.0, detent_min_n: float = 1.5,
+              drop_fraction: float = 0.3, stop_force_n: float = 7.0) -> float:
+    """Push a pin left in its hole (still in the fingers) down to its detent, let go, lift; the peak force, N.
+
+    The robot goes down slowly (``speed``); the fingertip forces are watched every 2 ms: the
+    detent is a peak of at least ``detent_min_n`` followed by a drop of ``drop_fraction``; at
+    ``stop_force_n`` (below the cell's force limit) or ``max_depth_mm`` without a detent the robot
+    stops and the job stops (the pin is left where it is, in the fingers).
+
+    Raises:
+        ResumeRefused: no detent (the message says what the forces did).
+    """
+    from pinsert.app.carry import ResumeRefused
+    from pinsert.hal.interfaces import GripperState, MotionState
+
+    clock, axis = cell.clock, cell.robot.y
+
+    def wait(done: Any, timeout_s: float) -> bool:
+        end = clock.now() + timeout_s
+        while not done():
+            if clock.now() > end:
+                return False
+            clock.wait_until(clock.now() + 0.002)
+        return True
+
+    for f in cell.forces:
+        f.tare()
+    y0 = axis.position()
+    axis.move_to(y0 - max_depth_mm, speed)
+    peak, outcome = 0.0, ""
+    end = clock.now() + max_depth_mm / speed + 2.0
+    while clock.now() < end:
+        clock.wait_until(clock.now() + 0.002)
+        force = float(sum(f.latest().force for f in cell.forces))
+        peak = max(peak, force)
+        if force >= stop_force_n:
+            outcome = f"the force reached {force:.2f} N before a detent"
+            break
+        if peak >= detent_min_n and force <= (1.0 - drop_fraction) * peak:
+            outcome = "detent"
+            break
+        if clock.now() > end - 2.0 and axis.state() is MotionState.IDLE:
+            outcome = f"no detent within {max_depth_mm:g} mm (peak {peak:.2f} N)"
+            break
+    axis.stop()
+    wait(lambda: axis.state() is MotionState.IDLE, 2.0)
+    if outcome != "detent":
+        raise ResumeRefused(f"resume refused: the pin left in hole {hole} was pushed on {y0 - axis.position():.2f} mm: "
+                            f"{outcome or 'timed out'}; it is left there, in the fingers: check it by hand")
+    cell.gripper.open()
+    if not wait(lambda: cell.gripper.state() is GripperState.OPEN, 2.0):
+        raise ResumeRefused(f"resume refused: the fingers did not open on the pin pushed home in hole {hole}")
+    axis.move_to(cell.stations.poses().safe_height)
+    wait(lambda: axis.state() is MotionState.IDLE, 10.0)
+    log.info("resume: the pin left in hole %d pushed home (detent at %.2f N, %.2f mm on)", hole, peak,
+             y0 - axis.position())
+    return peak
 
 
 def resumed_job(job: Any, p: Plan) -> Any:

@@ -17,12 +17,14 @@ a run, and many runs' files can be queried together (``ATTACH``) with plain SQL.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
 import os
 import sqlite3
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +63,13 @@ CREATE TABLE IF NOT EXISTS world (
     t REAL NOT NULL,
     event INTEGER REFERENCES events(id),
     state TEXT NOT NULL               -- the simulated world's physical state (truth)
+);
+CREATE TABLE IF NOT EXISTS taught (
+    id INTEGER PRIMARY KEY,
+    t REAL NOT NULL,                  -- cell time, s
+    tick INTEGER NOT NULL,
+    kind TEXT NOT NULL,               -- reference | holes
+    value TEXT NOT NULL               -- what the cell measured (pinsert.app.carry): pixels, robot mm
 );
 """
 
@@ -116,7 +125,7 @@ class RunStore:
 
     def set_meta(self, **values: Any) -> None:
         """Record facts about the run (job, seed, cell, status, reason, ...)."""
-        with self.db:
+        with self.transaction():
             self.db.executemany("INSERT OR REPLACE INTO run(key, value) VALUES (?, ?)",
                                 [(k, _json(v)) for k, v in values.items()])
 
@@ -149,13 +158,24 @@ class RunStore:
               world: bool = False) -> None:
         """Record one event (and, with ``world``, the simulated world's state after it)."""
         cell = self._call(self._cell_state)
-        with self.db:
+        state = self._call(self._world_state) if world else None
+        with self.transaction():  # the event and the world's state after it: both on disk, or neither
             cur = self.db.execute("INSERT INTO events(t, tick, wire, kind, detail, cell) VALUES (?, ?, ?, ?, ?, ?)",
                                   (float(t), int(tick), self.seq, kind, _json(detail or {}), _json(cell or {})))
-            state = self._call(self._world_state) if world else None
             if state is not None:
                 self.db.execute("INSERT INTO world(t, event, state) VALUES (?, ?, ?)",
                                 (float(t), cur.lastrowid, _json(state)))
+
+    @contextlib.contextmanager
+    def transaction(self) -> Iterator[None]:
+        """One transaction around several statements (the connection autocommits each statement alone)."""
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+        self.db.execute("COMMIT")
 
     def watch(self, runner: Any = None) -> None:
         """A post-tick handler: record the world's physical state in the tick it changes.
@@ -172,7 +192,19 @@ class RunStore:
             if not first:
                 clock = getattr(runner, "clock", None)
                 self.event("world", clock.now() if clock is not None else 0.0, getattr(runner, "ticks", 0),
-                           {"pins": key[0], "connector": key[1] is not None, "holding": key[2]}, world=True)
+                           {"pins": key[0], "connector": key[1] is not None, "holding": key[2],
+                            **({"in_hole": key[3]} if len(key) > 3 and key[3] is not None else {})}, world=True)
+
+    def taught(self, kind: str, t: float, tick: int, value: dict[str, Any]) -> None:
+        """Record what the cell taught itself (``reference``, ``holes``), in its own transaction."""
+        with self.transaction():
+            self.db.execute("INSERT INTO taught(t, tick, kind, value) VALUES (?, ?, ?, ?)",
+                            (float(t), int(tick), kind, _json(value)))
+
+    def last_taught(self, kind: str) -> dict[str, Any] | None:
+        """The latest record of ``kind`` the cell taught itself (None: none)."""
+        row = self.db.execute("SELECT value FROM taught WHERE kind=? ORDER BY id DESC LIMIT 1", (kind,)).fetchone()
+        return json.loads(row[0]) if row else None
 
     def wires(self) -> list[dict[str, Any]]:
         """Every wire's record, in the order they began."""
@@ -218,7 +250,16 @@ def cell_state(cell: Any) -> dict[str, Any]:
 
 
 def world_state(oracle: Any) -> dict[str, Any]:
-    """The simulated world's physical state from its oracle: pins in holes, connector pose, grasp."""
+    """The simulated world's physical state from its oracle: pins in holes, connector pose, grasp.
+
+    With a world that saves itself (:meth:`pinsert.hal.sim.world.World.physical_state`): also the
+    axes, the fingers and the random streams, what a resumed run restores.
+    """
+    world = getattr(oracle, "world", None)
+    if world is not None and hasattr(world, "physical_state"):
+        state: dict[str, Any] = world.physical_state()
+        state["depth_mm"] = oracle.insertion_depth()
+        return state
     conn = oracle.connector()
     grasp = oracle.grasp()
     return {
@@ -247,7 +288,8 @@ def attach(directory: str | Path, journal: Any, cell: Any, oracle: Any, tick: An
     world = getattr(oracle, "world", None)
     if world is not None:
         store.world_key = lambda: (len(world.inserted), id(world.connector) if world.connector else None,
-                                   world.grasp is not None)
+                                   world.grasp is not None,
+                                   world.grasp.captured_hole if world.grasp is not None else None)
     journal.on_wire_begin.append(lambda e: store.wire_begin(e, tick()))
     journal.on_wire_end.append(lambda e: store.wire_end(e, tick()))
     journal.on_event.append(lambda kind, detail: store.event(kind, journal.clock.now(), tick(), detail))

@@ -30,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _port(text: str) -> int:
+def port_number(text: str) -> int:
+    """A port number 0-65535 (argparse turns the error into exit status 2)."""
     try:
         value = int(text)
     except ValueError:
@@ -42,7 +43,7 @@ def _port(text: str) -> int:
 
 def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("source", metavar="RUN_DIR_OR_LOG", help="a run directory (its newest ticks*.jsonl) or a tick log")
-    p.add_argument("--port", type=_port, default=8765, metavar="N", help="the port on 127.0.0.1 (default 8765; "
+    p.add_argument("--port", type=port_number, default=8765, metavar="N", help="the port on 127.0.0.1 (default 8765; "
                    "0: any free port)")
     p.add_argument("--live", action="store_true", help="follow a run in progress (the log may not exist yet)")
 

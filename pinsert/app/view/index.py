@@ -38,11 +38,17 @@ MAX_HEADER = 64 << 20
 """The longest header line read (the tick log's own reader takes lines up to 64 MiB)."""
 
 
-def find_log(source: Path) -> Path | None:
-    """The tick log of ``source``: itself when a file, else the newest ``ticks*.jsonl`` in it."""
+def find_log(source: Path, since: float | None = None) -> Path | None:
+    """The tick log of ``source``: itself when a file, else the newest ``ticks*.jsonl`` in it.
+
+    Args:
+        source: A tick log or a run directory.
+        since: Ignore logs last written before this time (``time.time()``): a run in progress.
+    """
     if source.is_file():
         return source
-    logs = sorted(source.glob("ticks*.jsonl"), key=lambda p: p.stat().st_mtime)
+    logs = sorted((p for p in source.glob("ticks*.jsonl") if since is None or p.stat().st_mtime >= since),
+                  key=lambda p: p.stat().st_mtime)
     return logs[-1] if logs else None
 
 
@@ -113,8 +119,12 @@ class RunIndex:
     # ------------------------------------------------------------------ reading
 
     @classmethod
-    def open(cls, source: str | Path) -> RunIndex:
+    def open(cls, source: str | Path, since: float | None = None) -> RunIndex:
         """Index the tick log ``source`` (a file, or a run directory holding ``ticks*.jsonl``).
+
+        Args:
+            source: A tick log or a run directory.
+            since: In a directory, ignore logs last written before this time (see :func:`find_log`).
 
         Raises:
             ConfigError: no log there, or its first line is not a tick log's header.
@@ -122,7 +132,7 @@ class RunIndex:
         path = Path(source)
         if not path.exists():
             raise ConfigError(f"no such file or directory: {path}")
-        log_path = find_log(path)
+        log_path = find_log(path, since)
         if log_path is None:
             raise ConfigError("no tick log (ticks*.jsonl) in this directory", Location(str(path)))
         index = cls(log_path=log_path, run_dir=log_path.parent)

@@ -179,6 +179,7 @@ class View:
         self._outline_version = -1
         self._lock = threading.Lock()
         self.changed = threading.Condition()
+        self.started = time.time()
         if not live:
             self._attach(RunIndex.open(self.source))
 
@@ -209,7 +210,7 @@ class View:
         """Index what was written since the last call; True when something was."""
         if self.index is None:
             try:
-                self._attach(RunIndex.open(self.source))
+                self._attach(RunIndex.open(self.source, since=self.started - 1.0))
             except PinsertError:
                 return False
             grew = True

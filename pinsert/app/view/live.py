@@ -1,0 +1,86 @@
+"""``pinsert run ... --view``: the run followed in the browser while it ticks.
+
+The viewer runs in a process of its own (``pinsert view RUN_DIR --live``), so that indexing
+the growing tick log and answering the page never take the run's interpreter lock: the run
+only writes its log, as it always does. The viewer is started in a session of its own (a
+Ctrl-C that stops the run does not stop the page), stays up when the run is over so that the
+person can look at the result, and is stopped by Ctrl-C then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import logging
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from pinsert.app.commands.base import UsageError, fresh_dir
+
+log = logging.getLogger(__name__)
+
+_MAIN = "import sys; from pinsert.app.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def run_dir(target: Path, args: argparse.Namespace) -> Path:
+    """The directory the run will write to, fixed now (``args.out`` is set to it) so the viewer can watch it."""
+    if getattr(args, "resume", None):
+        return Path(args.resume)
+    if args.out:
+        return Path(args.out)
+    from pinsert.app.commands.validate import is_job
+
+    if is_job(target):
+        from pinsert.app.jobs import load_job
+
+        default = Path("runs") / f"{load_job(target).name}-seed{args.seed}"
+    else:
+        default = Path("runs") / f"{target.stem}-{datetime.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    out = fresh_dir(None, default)
+    args.out = str(out)
+    return out
+
+
+def follow_run(target: Path, args: argparse.Namespace, run: Callable[[], int], say: Callable[[str], None]) -> int:
+    """Start the viewer on the run's directory, run, then keep the page up until Ctrl-C.
+
+    Args:
+        target: The tree or job file.
+        args: The parsed ``pinsert run`` arguments (``args.view`` is the port).
+        run: Runs the tree or job; returns its exit status.
+        say: Tells the user a line (the page's address).
+
+    Raises:
+        UsageError: ``--no-log`` (the viewer follows the tick log), or the viewer could not start.
+    """
+    if args.no_log:
+        raise UsageError("--view follows the run's tick log: leave out --no-log")
+    out = run_dir(target, args)
+    cmd = [sys.executable, "-c", _MAIN, "view", str(out), "--live", "--port", str(args.view)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    if not line.startswith("pinsert view: "):
+        code = proc.wait()
+        raise UsageError(f"--view {args.view}: the viewer did not start (exit status {code})")
+    url = line.split()[2]
+    say(f"view: {url} (follows the run as it ticks)")
+    status: int | None = None
+    try:
+        status = run()
+        say(f"view: {url} stays up to look at the run; Ctrl-C to stop it")
+        proc.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        proc.stdout.close()
+    return 130 if status is None else status

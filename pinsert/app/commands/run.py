@@ -18,6 +18,7 @@ from typing import Any
 
 from pinsert.app.commands.base import EXIT_FAILED, EXIT_OK, Command, UsageError, fresh_dir
 from pinsert.app.commands.validate import is_job
+from pinsert.app.commands.view import port_number
 from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError
 
@@ -65,6 +66,11 @@ def find_target(name: str | None) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Run a tree on a cell, or a harness job."""
     target = find_target(args.target)
+    if getattr(args, "view", None) is not None:  # --view: the run followed in the browser (pinsert view)
+        from pinsert.app.view.live import follow_run
+
+        return follow_run(target, args, lambda: _run_job(target, args) if is_job(target) else _run_tree(target, args),
+                          print)
     if is_job(target):
         return _run_job(target, args)
     return _run_tree(target, args)
@@ -241,6 +247,8 @@ def _arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--groot2", nargs="?", const="1667", metavar="[HOST:]PORT",
                    help="serve the run to Groot2 (BT.CPP's Groot2Publisher protocol, ZeroMQ) on PORT and PORT+1 "
                    "(default 1667, loopback; pip install 'pinsert[groot2]')")
+    r.add_argument("--view", nargs="?", type=port_number, const=8765, metavar="PORT",
+                   help="follow the run in the browser on 127.0.0.1:PORT (default 8765; 0: any free port)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
 
 

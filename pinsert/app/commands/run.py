@@ -190,7 +190,7 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
         with serving(getattr(args, "groot2", None), tree.path, print) as groot2:  # --groot2: watch it live
             runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
                             max_time=args.time, ticklog=ticklog,
-                            pre_tick=[substitutions.pre_tick] if substitutions is not None else [],
+                            pre_tick=[*_guards(cell), *([substitutions.pre_tick] if substitutions is not None else [])],
                             post_tick=groot2, setup=box is None)
             if box is not None:
                 box.tick = lambda: runner.ticks
@@ -198,6 +198,15 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
     finally:
         if cell is not None:
             cell.close()
+
+
+def _guards(cell: Any) -> list[Any]:
+    """The safety handlers a job installs (device health, force watchdog, contact guard); none without a cell."""
+    if cell is None:
+        return []
+    from pinsert.app.jobs import _handlers
+
+    return list(_handlers(cell))
 
 
 def _blackbox(tree: Any, cell: Any, clock: Any, args: argparse.Namespace, ticklog: Any) -> Any:

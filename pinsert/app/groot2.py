@@ -188,7 +188,7 @@ def instantiate(export: str) -> LiveTree:
         raise Groot2Error(f"the tree's XML has no <BehaviorTree ID=\"{main_id}\">")
     out = ET.Element("root", BTCPP_format="4")
     blocks: list[ET.Element] = []
-    order: list[int] = []
+    groups: list[list[int]] = []
     instances: list[tuple[str, str]] = []
     paths: set[str] = set()
     uid = 0
@@ -203,12 +203,11 @@ def instantiate(export: str) -> LiveTree:
         name = path or tree_id  # BT.CPP names the main tree's blackboard by the tree's ID
         instances.append((name, tree_id))
         mine: list[int] = []
+        groups.append(mine)  # BT.CPP lists an instance when it starts building it, before those it uses
         body = [c for c in defs[tree_id] if isinstance(c.tag, str)]
         if len(body) != 1:
             raise Groot2Error(f"<BehaviorTree ID=\"{tree_id}\"> must have exactly one child, has {len(body)}")
-        node = element(body[0], block, name, path, mine, (*stack, tree_id))
-        order.extend(mine)
-        return node
+        return element(body[0], block, name, path, mine, (*stack, tree_id))
 
     def element(src_el: ET.Element, parent: ET.Element, instance: str, path: str, mine: list[int],
                 stack: tuple[str, ...]) -> LiveNode:
@@ -239,6 +238,7 @@ def instantiate(export: str) -> LiveTree:
         return node
 
     root = tree(main_id, "", ())
+    order = [u for group in groups for u in group]
     out.extend(blocks)
     model = src.find("TreeNodesModel")
     if model is not None:

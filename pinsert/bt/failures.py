@@ -83,7 +83,11 @@ class Failure:
         count: How many times the same error was logged (``error`` entries are merged).
         last_tick: The tick of the last of them.
         blackbox: The black box entry of this failure (its ``dir`` and ``files``), when the run kept one.
-        instant: The node failed in the tick it started (a check, not an attempt).
+        instant: The node failed in the tick it started.
+        choice: A branch chosen, not a failure (``if not X: Y``): a fallback's child that failed
+            in the tick it started, logging nothing (a check, not an attempt: a skill that tries
+            and fails logs why), so the fallback went on to its next child. Its branch is not
+            a recovery: what fails in it is not "in the recovery of" the check.
     """
 
     number: int
@@ -103,17 +107,7 @@ class Failure:
     last_tick: int = 0
     blackbox: dict[str, Any] | None = None
     instant: bool = False
-
-    @property
-    def choice(self) -> bool:
-        """A branch chosen, not a failure (``if not X: Y``).
-
-        A check that failed in the tick it started, with nothing logged, as a fallback's child,
-        and the fallback's next child succeeded.
-        """
-        r = self.recovery
-        return (self.kind == "failure" and self.instant and not self.logged and r is not None
-                and r.how.startswith("fallback") and r.outcome == SUCCESS)
+    choice: bool = False
 
 
 @dataclass
@@ -254,7 +248,8 @@ class Analysis:
         keys = self.nodes[i].get("inputs")
         if not isinstance(keys, dict):
             return {}
-        return {port: self.board.get(key, "(not set)") for port, key in keys.items() if isinstance(key, str)}
+        unset = "(not set: the port's default)"
+        return {port: self.board.get(key, unset) for port, key in keys.items() if isinstance(key, str)}
 
     def wire_at(self) -> int | None:
         """The wire being worked on now (1-based), or None."""
@@ -288,7 +283,8 @@ class Analysis:
         visited = [i for i in rec.get("visited", []) if 0 <= i < n]
         self.last_visited = visited
         vset = set(visited)
-        entries = [e for e in rec.get("log", []) if e and e[0] in _PROBLEMS]
+        every = rec.get("log", [])
+        entries = [e for e in every if e and e[0] in _PROBLEMS]
         self._wires(visited, tick, t)
         for level, logger, text in entries:
             self.problems.append(Problem(tick, t, level, logger, text, self.wire_at()))
@@ -300,7 +296,8 @@ class Analysis:
         new: list[Failure] = []
         causes = sorted(i for i in failed if not any(c in failed for c in self.children[i]))
         for c in causes:
-            new.append(self._failure(c, failed, changed, vset, tick, t, entries if not new else [], open_before))
+            new.append(self._failure(c, failed, changed, vset, tick, t, entries if not new else [], open_before,
+                                     every))
         errors = [e for e in entries if e[0] in _ERRORS]
         if not causes and errors:
             for _level, logger, text in errors:
@@ -314,7 +311,7 @@ class Analysis:
         for level, logger, text in entries:
             self.problems.append(Problem(self.last_tick, self.last_t, level, logger, text, self.wire_at()))
         for run in self._runs.values():  # cut short by the end of the run
-            run.end_tick, run.end_t, run.result = self.last_tick, float(end.get("t", self.last_t)), "stopped"
+            run.end_tick, run.end_t, run.result = self.last_tick, self.last_t, "stopped"
             run.message = run.message or self.feedback[run.node]
         self._runs.clear()
         if self.wires:
@@ -324,8 +321,10 @@ class Analysis:
         if status in (SUCCESS, None) or root == FAILURE:
             return []
         node = self.deepest_running()
-        stop = Failure(len(self.failures) + 1, "stop", int(end.get("ticks", self.last_tick) or self.last_tick),
-                       float(end.get("t", self.last_t)), node, str(end.get("reason", "")),
+        ticks, t_end = end.get("ticks"), end.get("t")
+        tick = ticks if isinstance(ticks, int) and not isinstance(ticks, bool) else self.last_tick
+        t = float(t_end) if isinstance(t_end, int | float) and not isinstance(t_end, bool) else self.last_t
+        stop = Failure(len(self.failures) + 1, "stop", tick, t, node, str(end.get("reason", "")),
                        inputs=self.inputs_at(node) if node is not None else {},
                        logged=[e for e in entries if e[0] in _ERRORS], wire=self.wire_at())
         stop.last_tick = stop.tick
@@ -339,7 +338,7 @@ class Analysis:
                 if self.wires:
                     self.wires[-1].end_tick, self.wires[-1].end_t = tick, t
                 hole = self.inputs_at(i).get("hole")
-                if hole in (None, "(not set)"):
+                if hole is None or (isinstance(hole, str) and hole.startswith("(not set")):
                     hole = self.feedback[i].rsplit(" ", 1)[-1] if self.feedback[i] else "?"
                 self.wires.append(Wire(len(self.wires) + 1, hole, tick, t, tick, t))
             elif self.wires and self.status[i] == SUCCESS and i in self._inserted:
@@ -392,7 +391,7 @@ class Analysis:
         return None
 
     def _failure(self, c: int, failed: set[int], changed: dict[int, str], vset: set[int], tick: int, t: float,
-                 entries: list[list[str]], pending: dict[int, int]) -> Failure:
+                 entries: list[list[str]], pending: dict[int, int], every: list[list[str]]) -> Failure:
         consequences = []
         a = self.parent[c]
         while a is not None and a in failed:
@@ -406,9 +405,14 @@ class Analysis:
         f.within = self._within(c, pending)
         f.instant = self._started.get(c) == tick
         f.recovery = self._recovery(a, on_path, vset, tick, t)
+        own = f"pinsert.skills.{self.nodes[c].get('type', '')}"
+        f.choice = (f.instant and not entries and not any(e[1] == own for e in every if len(e) == 3)
+                    and f.recovery is not None and f.recovery.how.startswith("fallback")
+                    and f.recovery.branch is not None)
         if f.recovery is not None and f.recovery.branch is not None and f.recovery.outcome is None:
             self._pending[f.recovery.branch] = f.recovery
-            self._pending_of[f.recovery.branch] = f.number
+            if not f.choice:  # what fails in a chosen branch is not in a recovery
+                self._pending_of[f.recovery.branch] = f.number
         self.failures.append(f)
         return f
 

@@ -266,8 +266,9 @@ def _wire_lines(a: Analysis, w: Wire, flt: Filters) -> list[str]:
     lines = [head]
     if w.reason:
         lines.append(f"    reason: {w.reason}")
-    lines.append(f"    ticks {w.start_tick} to {w.end_tick} (t = {w.start_t:.3f} to {w.end_t:.3f} s, "
-                 f"{w.end_t - w.start_t:.3f} s)")
+    if w.start_tick:
+        lines.append(f"    ticks {w.start_tick} to {w.end_tick} (t = {w.start_t:.3f} to {w.end_t:.3f} s, "
+                     f"{w.end_t - w.start_t:.3f} s)")
     if flt.errors:
         return lines
     runs = [r for r in w.skills if flt.in_window(r.start_tick, r.start_t)
@@ -349,12 +350,13 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
             lines.append(f"was running: {_where(a, running)}")
             lines.append(f"  path: {a.path(running)}")
     if choices and not flt.errors:
-        lines.append("branches chosen (a check failed at once, the fallback's next child succeeded; not failures):")
+        lines.append("branches chosen (a check that failed at once, logging nothing; not failures):")
         for f in choices:
             r = f.recovery
             assert r is not None and f.node is not None
+            end = f": {r.outcome} at tick {r.tick}" if r.outcome else ""
             lines.append(f"  tick {f.tick}: {_where(a, f.node)}" + (f": {f.message}" if f.message else "")
-                         + f"; so {r.how[len('fallback '):]}: {r.outcome} at tick {r.tick}")
+                         + f"; so {r.how[len('fallback '):]}{end}")
     _entered(a, results)
     wires = [w for w in a.wires if (wire is None or w.index == wire)
              and (flt.start is None or flt.in_window(w.end_tick, w.end_t))

@@ -101,9 +101,10 @@ def equivalent_btcpp(xml: str) -> tuple[str, set[str]]:
     model = root.find("TreeNodesModel")
     assert model is not None
     skills = {str(e.get("ID")) for e in model if e.tag in ("Action", "Condition")}
+    custom = {str(e.get("ID")) for e in model if e.tag == "Decorator"}  # ForEach, RunOnceOnSuccess
     root.remove(model)
     for el in root.iter():
-        if el.tag in skills or el.tag == "SubTree":
+        if el.tag in skills or el.tag in custom or el.tag == "SubTree":
             keep = ("name", "ID") if el.tag == "SubTree" else ("name",)
             el.attrib = {k: v for k, v in el.attrib.items() if k in keep}
     return ET.tostring(root, encoding="unicode"), skills
@@ -190,6 +191,52 @@ def test_blackboard_names_as_btcpp_answers_them(ours: Groot2Publisher, btcpp: tu
     a, b = msgpack.unpackb(mine[1]), msgpack.unpackb(theirs[1])
     assert sorted(a) == sorted(b) == sorted(instances)  # an unknown name is left out by both
     assert all(v is None or isinstance(v, dict) for v in a.values())
+
+
+SHIPPED = sorted((ROOT / "trees").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_every_shipped_tree_laid_out_as_btcpp_lays_it_out(path: Path) -> None:
+    """BT.CPP instantiates the same tree (skills as simple actions): the same trees in the same
+    order, the same nodes with the same UIDs, the same status buffer. One difference, on
+    purpose: where a subtree is used twice under one parent with the same name, BT.CPP 4.10
+    refuses the tree (this older BT.CPP gives both instances one path, which Groot2 cannot tell
+    apart); pinsert keeps the tree and gives the second instance's path its UID."""
+    bt = pytest.importorskip("behaviortreepy", reason="behaviortreepy (BT.CPP 4's binding) not installed")
+    xml = export_xml(path)
+    equivalent, skills = equivalent_btcpp(xml)
+    factory = bt.BehaviorTreeFactory()
+    for skill in skills:
+        factory.register_simple_action(skill, lambda node: bt.NodeStatus.SUCCESS)
+    for tag in ("ForEach", "RunOnceOnSuccess"):
+        factory.register_simple_decorator(tag, lambda status, node: status)
+    factory.register_behavior_tree_from_text(equivalent)
+    tree = factory.create_tree(ET.fromstring(equivalent).get("main_tree_to_execute"))
+    port = free_port()
+    theirs_pub = bt.Groot2Publisher(tree, port)
+    ours = publisher(path, xml)
+    try:
+        theirs, mine = blocks(ask(port, "T")[1].decode()), blocks(ask(ours.port, "T")[1].decode())
+        assert ask(ours.port, "S")[1] == ask(port, "S")[1]  # UIDs, order, all IDLE
+    finally:
+        ours.close()
+        del theirs_pub
+
+    def same_path(t: str | None, m: str | None) -> bool:
+        return t == m or (t is not None and m is not None and m.startswith(t + "::") and m in renamed)
+
+    renamed = {p for _, p, _ in mine} - {p for _, p, _ in theirs}
+    assert len(mine) == len(theirs)
+    for (tid, tpath, tnodes), (mid, mpath, mnodes) in zip(theirs, mine, strict=True):
+        assert tid == mid and same_path(tpath, mpath)
+        assert [n[:3] for n in tnodes] == [n[:3] for n in mnodes]
+        assert all(same_path(t[3], m[3]) for t, m in zip(tnodes, mnodes, strict=True))
+    theirs_paths = [p for _, p, _ in theirs]
+    for m in renamed:  # only the second of two instances BT.CPP gave one path
+        assert theirs_paths.count(m.rpartition("::")[0]) >= 2, m
+    paths = [p for _, p, _ in mine]
+    assert len(paths) == len(set(paths))  # every instance told apart
 
 
 REQUESTS: list[tuple[str, str, tuple[bytes, ...]]] = [

@@ -184,6 +184,7 @@ class TickLog:
         self._last_visit: list[py_trees.behaviour.Behaviour] = []
         self._last_ids: list[int] = []
         self._last_joined = ""
+        self._stopped: list[int] = []
         self._capture = _Capture()
         self._logger = logging.getLogger("pinsert")
         self._old_level = logging.NOTSET
@@ -212,6 +213,7 @@ class TickLog:
         self._last_status = [n.status for n in self._order]
         self._last_feedback = [n.feedback_message for n in self._order]
         self._live = {i for i, st in enumerate(self._last_status) if st is not Status.INVALID}
+        self._watch_stops()
         header = {
             "pinsert_ticklog": FORMAT,
             "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -251,14 +253,16 @@ class TickLog:
         changed: dict[int, str] = {}
         feedback: dict[int, str] = {}
         last_status, last_feedback, order, live = self._last_status, self._last_feedback, self._order, self._live
-        # A node's status or feedback changes only when it is ticked (visited) or stopped, and
-        # only a node that is not INVALID can be stopped into INVALID: so these are all to look at.
+        # A node's status or feedback changes only in its own tick (it is visited) or in its
+        # stop() (which begin() wraps to note the node): so these are all to look at.
+        stopped = self._stopped
         moved: list[int] = []
-        for group in (live, visited):
+        for group in (visited, stopped):
             for i in group:
                 node = order[i]
                 if node.status is not last_status[i] or node.feedback_message != last_feedback[i]:
                     moved.append(i)
+        stopped.clear()
         for i in sorted(set(moved)):
             node = order[i]
             status = node.status
@@ -292,6 +296,31 @@ class TickLog:
             self._capture.records = []
         self._write(rec)
 
+    def _watch_stops(self) -> None:
+        """Note each node whose ``stop()`` runs (py_trees stops a node without ticking it: a halt, a reset).
+
+        The wrapper is an attribute of the node itself (py_trees calls ``child.stop(...)`` and
+        ``self.stop(...)`` through the instance); :meth:`close` takes it away again.
+        """
+        stopped = self._stopped
+
+        def watch(i: int, inner: Any) -> Any:
+            def stop(new_status: Status = Status.INVALID) -> None:
+                stopped.append(i)
+                inner(new_status)
+
+            stop.ticklog_watch = True  # type: ignore[attr-defined]
+            return stop
+
+        for i, node in enumerate(self._order):
+            if not getattr(node.stop, "ticklog_watch", False):
+                node.stop = watch(i, node.stop)  # type: ignore[method-assign]
+
+    def _unwatch_stops(self) -> None:
+        for node in self._order:
+            if getattr(node.__dict__.get("stop"), "ticklog_watch", False):
+                del node.__dict__["stop"]
+
     def _written(self) -> dict[str, Any]:
         """Keys whose value is a new object since the last record (cheaper than the activity stream)."""
         last = self._board
@@ -318,6 +347,7 @@ class TickLog:
 
     def close(self) -> None:
         """Stop capturing and close the file. Safe to call twice."""
+        self._unwatch_stops()
         if self._capture in self._logger.handlers:
             self._logger.removeHandler(self._capture)
             self._logger.setLevel(self._old_level)

@@ -16,6 +16,7 @@ which is how a run in progress is followed.
 from __future__ import annotations
 
 import bisect
+import csv
 import json
 import logging
 import sqlite3
@@ -212,6 +213,7 @@ class RunIndex:
                 continue
             if "end" in rec:
                 self.end = rec["end"] if isinstance(rec["end"], dict) else {}
+                self._stopped(self.end)
                 continue
             tick, t = rec.get("tick"), rec.get("t")
             if isinstance(tick, bool) or not isinstance(tick, int) or not isinstance(t, int | float):
@@ -311,8 +313,24 @@ class RunIndex:
         if new == "FAILURE":
             logs = [entry for entry in rec.get("log", []) if isinstance(entry, list) and len(entry) == 3]
             errors = [str(e[2]) for e in logs if e[0] in ("ERROR", "WARNING")]
+            if span.start == tick and not errors:
+                return  # a check that failed at once, logging nothing: a branch chosen, not a failure
             self.failures.append({"tick": tick, "t": t, "node": i, "name": self._names[i],
                                   "message": self._feedback.get(i, "") or (errors[0] if errors else "")})
+
+    def _stopped(self, end: dict[str, Any]) -> None:
+        """A run stopped by a fault (not by its tree, nor by a tick or time limit) is a failure too."""
+        reason = str(end.get("reason", ""))
+        if end.get("status") != "FAILURE" or not self.ticks:
+            return
+        last = int(self.ticks[-1])
+        if any(f["tick"] == last for f in self.failures):
+            return  # the tree's own failure in the last tick
+        running = [i for i in self._leaves if self._status[i] == "RUNNING"]
+        halted = [s.node for s in self.spans if s.end == last and s.outcome == IDLE]
+        node = (running or halted or [0])[-1]
+        self.failures.append({"tick": last, "t": float(self.times[-1]), "node": node, "name": self._names[node],
+                              "message": f"the run was stopped: {reason}" if reason else "the run was stopped"})
 
     def _signal(self, key: str, value: Any, t: float) -> None:
         if isinstance(value, int | float):  # a bool is an int: 0 or 1
@@ -522,12 +540,74 @@ def frames(run_dir: Path, run_events: list[dict[str, Any]], run_wires: list[dict
                 continue
             if not isinstance(entry, dict) or not isinstance(entry.get("tick"), int):
                 continue
-            folder = Path("blackbox") / str(entry.get("dir", ""))
+            folder = _box_dir(entry)
             for f in entry.get("files", []) or []:
-                name = str(folder / str(f)) if not str(f).startswith("blackbox/") else str(f)
+                name = str(folder / str(f))
                 if name.endswith(".png") and (run_dir / name).is_file() and name not in seen:
                     seen.add(name)
                     out.append({"file": name, "tick": entry["tick"], "t": entry.get("t", 0.0),
                                 "wire": entry.get("wire"), "what": f"black box: {entry.get('node', '')}"})
     out.sort(key=lambda f: (f["tick"], f["file"]))
+    return out
+
+
+def _box_dir(entry: dict[str, Any]) -> Path:
+    """A black-box entry's folder, relative to the run directory."""
+    d = Path(str(entry.get("dir", "")))
+    return d if d.parts[:1] == ("blackbox",) else Path("blackbox") / d
+
+
+def blackbox_entries(run_dir: Path) -> list[dict[str, Any]]:
+    """The entries of ``blackbox/index.jsonl`` (one per failed skill), in order; [] when there is none."""
+    box = run_dir / "blackbox" / "index.jsonl"
+    if not box.is_file():
+        return []
+    out = []
+    for line in box.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            entry = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(entry, dict) and isinstance(entry.get("tick"), int):
+            out.append(entry)
+    return out
+
+
+def blackbox_signals(run_dir: Path) -> dict[str, list[tuple[float, float | None]]]:
+    """The black box's recordings (``signals.csv``: the last seconds before each failure), numeric columns only.
+
+    A column's empty cell means "unchanged"; a recording ends with a None point, so that a plot
+    leaves a gap until the next failure's recording.
+    """
+    out: dict[str, list[tuple[float, float | None]]] = {}
+    for entry in blackbox_entries(run_dir):
+        path = run_dir / _box_dir(entry) / "signals.csv"
+        if not path.is_file():
+            continue
+        with path.open(encoding="utf-8", errors="replace", newline="") as fh:
+            rows = csv.reader(fh)
+            names = next(rows, [])
+            if not names or names[0] != "t":
+                continue
+            last_t = None
+            touched: set[str] = set()
+            for row in rows:
+                try:
+                    t = float(row[0])
+                except (ValueError, IndexError):
+                    continue
+                last_t = t
+                for name, cell in zip(names[1:], row[1:], strict=False):
+                    if not cell:
+                        continue
+                    try:
+                        value = float(cell)
+                    except ValueError:
+                        continue  # a state ('moving', 'idle'): not plotted
+                    key = f"black box: {name}"
+                    out.setdefault(key, []).append((t, value))
+                    touched.add(key)
+            if last_t is not None:
+                for key in touched:
+                    out[key].append((last_t + 1e-6, None))
     return out

@@ -10,18 +10,40 @@ person can look at the result, and is stopped by Ctrl-C then.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import logging
+import signal
 import subprocess
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from types import FrameType
 
 from pinsert.app.commands.base import UsageError, fresh_dir
 
 log = logging.getLogger(__name__)
 
 _MAIN = "import sys; from pinsert.app.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def _stop(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _stopped_by_signals() -> Iterator[None]:
+    """SIGTERM and SIGHUP stop the wait for the page as Ctrl-C does (the viewer is then stopped too)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 def run_dir(target: Path, args: argparse.Namespace) -> Path:
@@ -71,7 +93,8 @@ def follow_run(target: Path, args: argparse.Namespace, run: Callable[[], int], s
     try:
         status = run()
         say(f"view: {url} stays up to look at the run; Ctrl-C to stop it")
-        proc.wait()
+        with _stopped_by_signals():
+            proc.wait()
     except KeyboardInterrupt:
         pass
     finally:

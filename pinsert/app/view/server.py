@@ -31,7 +31,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
-from pinsert.app.view.index import RunIndex, events, frames, wires
+from pinsert.app.view.index import RunIndex, blackbox_signals, events, frames, wires
 from pinsert.base import yamlio
 from pinsert.base.errors import PinsertError
 
@@ -241,7 +241,8 @@ class View:
             run_wires = wires(ix.run_dir)
             run_events = events(ix.run_dir)
             signals = sorted(ix.signals)
-            extra = _event_signals(run_events)
+            extra = {**_event_signals(run_events), **blackbox_signals(ix.run_dir)}
+            marks = [{"t": t, "label": f"detent at {v:.2f} mm"} for t, v in ix.signals.get("/wire/detent_depth", [])]
             nodes = []
             recovery = ix.recovery_nodes
             for i, n in enumerate(ix.nodes):
@@ -273,6 +274,7 @@ class View:
                 "frames": frames(ix.run_dir, run_events, run_wires),
                 "signals": signals + sorted(extra),
                 "limits": self.limits,
+                "marks": marks,
             })
             self._outline_version = ix.version
             return self._outline
@@ -283,7 +285,8 @@ class View:
         if ix is None:
             return {}
         out: dict[str, Any] = ix.signal_window(t0, t1)
-        for name, points in _event_signals(events(ix.run_dir)).items():
+        extra: dict[str, Any] = {**_event_signals(events(ix.run_dir)), **blackbox_signals(ix.run_dir)}
+        for name, points in extra.items():
             out[name] = [[t, v] for t, v in points if t0 <= t <= t1]
         return _finite(out)
 

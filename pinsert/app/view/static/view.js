@@ -466,7 +466,9 @@ function buildSignalChoices() {
     l.appendChild(document.createTextNode(" " + n));
     c.addEventListener("change", () => { if (c.checked) S.chosen.add(n); else S.chosen.delete(n); buildPlots(); });
   }
-  $("signals-note").textContent = "the tick log records no continuous force, axis, beam or light trace: plotted are the values the skills wrote to the blackboard and the records' events (steps)";
+  const box_ = S.meta.signals.some((n) => n.startsWith("black box:"));
+  $("signals-note").textContent = "The tick log records no continuous force, axis, beam or light trace: plotted are the values the skills wrote to the blackboard, the records' events" +
+    (box_ ? " and the black box's last seconds before each failure." : "; this run has no black box (no skill failed).");
   buildPlots();
 }
 async function buildPlots() {
@@ -521,6 +523,13 @@ function drawOverlay(u, lim) {
     ctx.beginPath(); ctx.moveTo(left, y); ctx.lineTo(left + width, y); ctx.stroke();
     ctx.fillStyle = color; ctx.font = `${11 * devicePixelRatio}px sans-serif`; ctx.fillText(label, left + 4, y - 4);
   };
+  for (const mk of lim.force_limit_n ? S.meta.marks || [] : []) {
+    const x = u.valToPos(mk.t, "x", true);
+    if (x < left || x > left + width) continue;
+    ctx.strokeStyle = "#7c3aed"; ctx.setLineDash([2, 3]); ctx.lineWidth = 1.5;
+    ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
+    ctx.fillStyle = "#7c3aed"; ctx.font = `${10 * devicePixelRatio}px sans-serif`; ctx.fillText(mk.label, x + 3, top + 12 * devicePixelRatio);
+  }
   if (lim.force_limit_n) {
     hline(lim.force_limit_n, "#dc2626", `force limit ${lim.force_limit_n} N`);
     if (lim.trip_fraction) hline(lim.force_limit_n * lim.trip_fraction, "#d97706", `watchdog trip ${(lim.force_limit_n * lim.trip_fraction).toFixed(1)} N`);

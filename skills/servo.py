@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from collections import deque
+from typing import Any
 
 import numpy as np
 
@@ -179,6 +180,25 @@ class _ServoSkill(CellSkill):
     def finished(self) -> Status:
         raise NotImplementedError
 
+    def measurements(self) -> dict[str, Any]:
+        """The servo's state: its last measured value and target (px), residual, frames used, corrections."""
+        servo = getattr(self, "servo", None)
+        if servo is None:
+            return {}
+        return {"servo_state": servo.state.value, "last_value_px": servo.last_value, "target_px": servo.target,
+                "residual_px": servo.residual, "frames": servo.frames, "corrections": servo.corrections,
+                "axis_start": servo.start_pos, "servo_reason": servo.reason}
+
+    def _strip_at(self, row: float) -> dict[str, Any]:
+        """Annotations: the 4 px strip centred on ``row``, the tip where the servo last saw it, the reference."""
+        ref, col, servo = getattr(self, "_ref", None), getattr(self, "_col", None), getattr(self, "servo", None)
+        out: dict[str, Any] = {"strips": [vision.Strip(y=row - 2.0, height=4.0, x0=0.0, x1=1e4)]}
+        if ref is not None:
+            out["reference"] = ref.image
+        if col is not None and servo is not None and servo.last_value is not None:
+            out["tip"] = (col, float(servo.last_value))
+        return out
+
     def end_point(self, tip: tuple[float, float], target: tuple[float, float], residual: float,
                   shoulder_offset_px: float = math.nan, band_x_px: float = math.nan) -> ServoPoint:
         return ServoPoint(
@@ -261,6 +281,11 @@ class DescendToStrip(_ServoSkill):
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
         return f"the tip never settled on strip 1: {reason}"
+
+    def annotations(self) -> dict[str, Any]:
+        """Strip 1, the tip as last seen, the reference."""
+        ref = getattr(self, "_ref", None)
+        return self._strip_at(ref.strip1_row) if ref is not None else {}
 
     def finished(self) -> Status:
         """Publish where the servo ended."""
@@ -382,6 +407,11 @@ class AdvanceToStrip(_ServoSkill):
         """Why the servo failed, as the skill reports it."""
         return f"the tip never settled on strip 2: {reason}"
 
+    def annotations(self) -> dict[str, Any]:
+        """Strip 2 above the hole, the tip as last seen, the reference."""
+        target = getattr(self, "_target", None)
+        return self._strip_at(target) if target is not None else {}
+
     def finished(self) -> Status:
         """Publish where the servo ended."""
         tip = (self._col, float(self.servo.last_value or math.nan))
@@ -476,6 +506,19 @@ class SidestepToHole(_ServoSkill):
     def servo_failure(self, reason: str) -> str:
         """Why the servo failed, as the skill reports it."""
         return f"the pin never lined up with the hole: {reason}"
+
+    def annotations(self) -> dict[str, Any]:
+        """The band the x centroid is measured in, the centroid as last seen, the reference."""
+        out: dict[str, Any] = {}
+        if getattr(self, "_strip", None) is not None:
+            out["strips"] = [self._strip]
+        servo = getattr(self, "servo", None)
+        if servo is not None and servo.last_value is not None:
+            out["centroid"] = float(servo.last_value)
+        ref = getattr(self, "_ref", None)
+        if ref is not None:
+            out["reference"] = ref.image
+        return out
 
     def finished(self) -> Status:
         """Publish where the servo ended."""

@@ -39,6 +39,9 @@ _TERMINAL = (SUCCESS, FAILURE)
 _PROBLEMS = ("WARNING", "ERROR", "CRITICAL")
 _ERRORS = ("ERROR", "CRITICAL")
 
+UNSET: Any = type("Unset", (), {"__repr__": lambda self: "UNSET"})()
+"""The value of an input port whose key was never written (the port takes its default)."""
+
 
 @dataclass
 class Recovery:
@@ -83,7 +86,7 @@ class Failure:
         count: How many times the same error was logged (``error`` entries are merged).
         last_tick: The tick of the last of them.
         blackbox: The black box entry of this failure (its ``dir`` and ``files``), when the run kept one.
-        instant: The node failed in the tick it started.
+        instant: The node, and the branch of the node that took it, failed in the tick they started.
         choice: A branch chosen, not a failure (``if not X: Y``): a fallback's child that failed
             in the tick it started, logging nothing (a check, not an attempt: a skill that tries
             and fails logs why), so the fallback went on to its next child. Its branch is not
@@ -210,7 +213,7 @@ class Analysis:
         self._pending: dict[int, Recovery] = {}  # branch node -> its recovery (not ended yet)
         self._pending_of: dict[int, int] = {}  # branch node -> the failure's number
         self._runs: dict[int, SkillRun] = {}  # skill node -> its open run
-        self._started: dict[int, int] = {}  # skill node -> the start tick of its last run
+        self._entered: dict[int, int] = {}  # node -> the tick its last run started
         self._errors: dict[tuple[str, str], Failure] = {}
         self._begin = {node["id"] for node in self.nodes if _skill_id(node) in ("begin_wire", "BeginWire")}
         self._inserted = {node["id"] for node in self.nodes if _skill_id(node) in ("record_inserted", "RecordInserted")}
@@ -248,8 +251,7 @@ class Analysis:
         keys = self.nodes[i].get("inputs")
         if not isinstance(keys, dict):
             return {}
-        unset = "(not set: the port's default)"
-        return {port: self.board.get(key, unset) for port, key in keys.items() if isinstance(key, str)}
+        return {port: self.board.get(key, UNSET) for port, key in keys.items() if isinstance(key, str)}
 
     def wire_at(self) -> int | None:
         """The wire being worked on now (1-based), or None."""
@@ -273,6 +275,10 @@ class Analysis:
         self.last_tick, self.last_t = tick, t
         n = len(self.nodes)
         changed = {int(k): v for k, v in rec.get("nodes", {}).items() if int(k) < n}
+        visited = [i for i in rec.get("visited", []) if 0 <= i < n]
+        for i in visited:  # a node not running before this tick started in it
+            if self.status[i] != RUNNING:
+                self._entered[i] = tick
         for i, st in changed.items():
             self.status[i] = st
         for k, v in rec.get("feedback", {}).items():
@@ -280,7 +286,6 @@ class Analysis:
                 self.feedback[int(k)] = v
         if rec.get("bb"):
             self.board.update(rec["bb"])
-        visited = [i for i in rec.get("visited", []) if 0 <= i < n]
         self.last_visited = visited
         vset = set(visited)
         every = rec.get("log", [])
@@ -338,7 +343,7 @@ class Analysis:
                 if self.wires:
                     self.wires[-1].end_tick, self.wires[-1].end_t = tick, t
                 hole = self.inputs_at(i).get("hole")
-                if hole is None or (isinstance(hole, str) and hole.startswith("(not set")):
+                if hole is None or hole is UNSET:
                     hole = self.feedback[i].rsplit(" ", 1)[-1] if self.feedback[i] else "?"
                 self.wires.append(Wire(len(self.wires) + 1, hole, tick, t, tick, t))
             elif self.wires and self.status[i] == SUCCESS and i in self._inserted:
@@ -361,7 +366,6 @@ class Analysis:
                 if self.wires:
                     self.wires[-1].skills.append(run)
             if self.status[i] in _TERMINAL:
-                self._started[i] = run.start_tick
                 run.end_tick, run.end_t, run.result, run.message = tick, t, self.status[i], self.feedback[i]
                 del self._runs[i]
         for i, st in changed.items():
@@ -403,7 +407,7 @@ class Analysis:
         f = Failure(len(self.failures) + 1, "failure", tick, t, c, self.feedback[c], inputs=self.inputs_at(c),
                     consequences=consequences, halted=halted, logged=entries, wire=self.wire_at(), last_tick=tick)
         f.within = self._within(c, pending)
-        f.instant = self._started.get(c) == tick
+        f.instant = self._entered.get(c) == tick == self._entered.get(on_path)
         f.recovery = self._recovery(a, on_path, vset, tick, t)
         own = f"pinsert.skills.{self.nodes[c].get('type', '')}"
         f.choice = (f.instant and not entries and not any(e[1] == own for e in every if len(e) == 3)

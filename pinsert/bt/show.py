@@ -17,7 +17,7 @@ from typing import Any
 from py_trees import display
 from py_trees.common import Status
 
-from pinsert.bt.failures import SUCCESS, Analysis, Failure, Problem, Wire, attach_run_files
+from pinsert.bt.failures import SUCCESS, UNSET, Analysis, Failure, Problem, Wire, attach_run_files
 from pinsert.bt.ticklog import TickLogData, TickState
 
 _SYMBOLS = {
@@ -196,10 +196,11 @@ def _wire_index(a: Analysis, wire: str) -> int | None:
     for w in a.wires:
         if w.name and w.name.lower() == wire.strip().lower():
             return w.index
-    return int(wire) if wire.strip().isdigit() else None
+    number = int(wire) if wire.strip().isdigit() else 0
+    return number if 0 < number <= len(a.wires) else None
 
 
-def _failure_lines(a: Analysis, f: Failure) -> list[str]:
+def _failure_lines(a: Analysis, f: Failure, flt: Filters | None = None) -> list[str]:
     within = f" (in the recovery of #{f.within})" if f.within else ""
     if f.kind == "failure" and f.node is not None:
         head = f"#{f.number}{within} failed at: {_where(a, f.node)}" + (f": {f.message}" if f.message else "")
@@ -214,8 +215,12 @@ def _failure_lines(a: Analysis, f: Failure) -> list[str]:
         lines.append(f"   while running: {_where(a, f.node)}")
     if f.node is not None:
         lines.append(f"   path: {a.path(f.node)}")
+    given = {k: v for k, v in f.inputs.items() if v is not UNSET}
+    unset = [k for k, v in f.inputs.items() if v is UNSET]
     if f.inputs:
-        lines.append("   inputs: " + "; ".join(f"{k} = {_short(v)}" for k, v in f.inputs.items()))
+        lines.append("   inputs: " + "; ".join(f"{k} = {_short(v)}" for k, v in given.items())
+                     + ("; " if given and unset else "") + (f"unset (the port's default): {', '.join(unset)}"
+                                                             if unset else ""))
     if f.consequences:
         lines.append("   failed because of it (not new failures): "
                      + ", ".join(_label(a.nodes[i]) for i in f.consequences))
@@ -230,7 +235,8 @@ def _failure_lines(a: Analysis, f: Failure) -> list[str]:
             end = ": still running when the log ends"
         lines.append(f"   then: {r.how}{end}")
     for level, name, text in f.logged:
-        lines.append(f"   logged: {level} {name}: {text}")
+        if not (flt is not None and flt.errors and level not in ("ERROR", "CRITICAL")):
+            lines.append(f"   logged: {level} {name}: {text}")
     if f.blackbox is not None:
         files = ", ".join(f.blackbox.get("files", [])) or "(no files listed)"
         lines.append(f"   black box: {f.blackbox['dir']}: {files}")
@@ -341,7 +347,7 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
         lines.append(f"what went wrong, first first ({len(failures)} of {len(a.failures)}):"
                      if len(failures) != len(a.failures) else f"what went wrong, first first ({len(failures)}):")
         for f in failures:
-            lines.extend("  " + line for line in _failure_lines(a, f))
+            lines.extend("  " + line for line in _failure_lines(a, f, flt))
     elif a.failures:
         lines.append(f"what went wrong: none of the {len(a.failures)} failures passes the filters")
     elif data.end is None:
@@ -455,7 +461,7 @@ def follow_lines(events: Iterable[tuple[str, dict[str, Any]]], path: Path,
         for f in new:
             if _keep_failure(a, f, flt, wire):
                 shown.append(f)
-                yield from _failure_lines(a, f)
+                yield from _failure_lines(a, f, flt)
         for f in shown:
             r = f.recovery
             if r is not None and r.outcome is not None and r.branch is not None and f.number not in told:

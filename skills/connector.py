@@ -124,6 +124,7 @@ class LocateHoles(CellSkill):
         if self._dark is not None:
             image = np.clip(image.astype(np.int16) - self._dark.astype(np.int16), 0, 255).astype(np.uint8)
         analysis = vision.analyse_backlit(image, self._layout, prior=self._prior, min_holes=self.params["min_found"])
+        self._analysis = analysis  # the skill's account (black box)
         enough = analysis.ok and len(analysis.found) >= self.params["min_found"]
         if enough:
             self.c.back_light.set(False)
@@ -141,6 +142,24 @@ class LocateHoles(CellSkill):
             return self.fail(f"holes not located: {reason}")
         self._begin_pair()
         return Status.RUNNING
+
+    def measurements(self) -> dict[str, object]:
+        """Frame pairs analysed, and the last analysis: holes found and missing, why it failed, fit residual."""
+        a = getattr(self, "_analysis", None)
+        out: dict[str, object] = {"pairs_analysed": getattr(self, "_tries", 0),
+                                  "frames_averaged": getattr(self, "_frames", 1)}
+        if a is not None:
+            out.update(found=sorted(a.found), missing=list(a.missing), analysis_ok=a.ok, analysis_reason=a.reason,
+                       residual_px=a.residual_px, rotation_deg=a.rotation_deg)
+        return out
+
+    def annotations(self) -> dict[str, object]:
+        """The last analysis: found holes, predicted ones, the window and the mark."""
+        a = getattr(self, "_analysis", None)
+        if a is None:
+            return {}
+        return {"holes": a.found, "predicted": {k: v for k, v in a.predicted.items() if k not in a.found},
+                "window": a.window, "mark": a.mark}
 
     def terminate(self, new_status: Status) -> None:
         """The back light is on only while the holes are analysed."""

@@ -26,6 +26,7 @@ a production pin is taken. No hole is ever entered twice.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,8 @@ class Plan:
     reference: dict[str, Any] | None = None
     holes: dict[str, Any] | None = None
     detent_felt: bool = False
+    aligned: bool = False
+    """The wire in progress had been aligned over its hole (its last phase): its insertion had begun."""
     pushed_home: float | None = None
     """The peak force (N) of the wire in progress when :func:`settle` pushed its pin home (None: it did not)."""
 
@@ -90,6 +93,9 @@ def plan(job: Any, run_dir: str | Path) -> Plan:
         in_progress = open_rows[-1]["hole"] if open_rows else None
         detent = bool(open_rows) and store.db.execute(
             "SELECT count(*) FROM events WHERE kind='peak' AND wire=?", (open_rows[-1]["seq"],)).fetchone()[0] > 0
+        phases = [json.loads(d).get("phase") for (d,) in store.db.execute(
+            "SELECT detail FROM events WHERE kind='phase' AND wire=? ORDER BY id", (open_rows[-1]["seq"],))
+        ] if open_rows else []
         store.db.execute("UPDATE wires SET state='done', inserted=0, reason=? WHERE state='in_progress'",
                          ("run stopped while this wire was in progress (resumed)",))
         todo = tuple(w.hole for w in job.wires if w.hole not in done)
@@ -98,7 +104,8 @@ def plan(job: Any, run_dir: str | Path) -> Plan:
         part = int(meta.get("resumed", 0)) + 1
         store.set_meta(resumed=part, state="resuming")
         return Plan(done, in_progress, todo, store.last_world(), int(meta.get("seed", 0)), part,
-                    store.last_taught("reference"), store.last_taught("holes"), detent)
+                    store.last_taught("reference"), store.last_taught("holes"), detent,
+                    aligned=bool(phases) and phases[-1] == "aligned")
     finally:
         store.close()
 
@@ -130,9 +137,11 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
       is done again;
     - its hole hidden, the fingers open and its detent recorded felt: the pin went in and was let
       go before the crash; the wire is recorded inserted;
-    - its hole hidden and the fingers still closed: the pin is in the hole, short of its detent or
-      at it; withdrawing it would enter the hole twice, so it is pushed home (:func:`push_home`:
-      slowly down until the detent is felt, then let go) and the wire recorded inserted;
+    - the fingers still closed and its hole hidden, or the wire recorded aligned over its hole
+      (its insertion had begun: the pin may be a fraction of a millimetre in, too little to hide
+      the hole's light): withdrawing it could enter the hole twice, so it is pushed home
+      (:func:`push_home`: slowly down until the detent is felt, then let go; with the detent
+      already recorded felt, only let go) and the wire recorded inserted;
     - its hole hidden, the fingers open and no detent recorded: the job stops (a pin may be in it
       short of its detent: pushing on blind is a guess).
 
@@ -155,28 +164,30 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
                             + " (nothing moved)")
     finished = None
     if p.in_progress is not None:
-        hidden = bool(check_connector(image, holes, set(), {p.in_progress}))
-        if hidden and closed:
-            held = ""  # the pin is in its hole: pushed home, never withdrawn (that would enter the hole twice)
-            peak = push_home(cell, p.in_progress)
-            finished = p.in_progress
-            p = dataclasses.replace(p, done=(*p.done, p.in_progress),
-                                    todo=tuple(h for h in p.todo if h != p.in_progress), pushed_home=peak)
+        hole = p.in_progress
+        hidden = bool(check_connector(image, holes, set(), {hole}))
+        if closed and (hidden or p.aligned or p.detent_felt):
+            # the pin is in its hole, or entering it: pushed home, never withdrawn (that would enter it twice)
+            held = ""
+            peak = push_home(cell, hole, descend=not p.detent_felt)
+            finished = hole
+            p = dataclasses.replace(p, done=(*p.done, hole),
+                                    todo=tuple(h for h in p.todo if h != hole), pushed_home=peak)
         elif hidden and not p.detent_felt:
             raise ResumeRefused(
-                f"resume refused: hole {p.in_progress} (the wire in progress) is hidden but no detent was recorded "
+                f"resume refused: hole {hole} (the wire in progress) is hidden but no detent was recorded "
                 f"for it: a pin may be in it short of its detent; check it by hand (nothing moved)")
         elif hidden:
-            finished = p.in_progress
-            p = dataclasses.replace(p, done=(*p.done, p.in_progress),
-                                    todo=tuple(h for h in p.todo if h != p.in_progress))
+            finished = hole
+            p = dataclasses.replace(p, done=(*p.done, hole),
+                                    todo=tuple(h for h in p.todo if h != hole))
     log.info("resume: the cell agrees with the records (%d in, %d to do%s)", len(p.done), len(p.todo),
              f", a {held} pin in the fingers to put away" if held else "")
     return Settled(p, held, finished)
 
 
-def push_home(cell: Any, hole: int, *, speed: float = 2.0, max_depth_mm: float = 12.0, detent_min_n: float = 1.5,
-              drop_fraction: float = 0.3, stop_force_n: float = 7.0) -> float:
+def push_home(cell: Any, hole: int, *, descend: bool = True, speed: float = 2.0, max_depth_mm: float = 16.0,
+              detent_min_n: float = 1.5, drop_fraction: float = 0.3, stop_force_n: float = 7.0) -> float:
     """Push a pin left in its hole (still in the fingers) down to its detent, let go, lift; the peak force, N.
 
     The robot goes down slowly (``speed``); the fingertip forces are watched every 2 ms: the
@@ -203,10 +214,11 @@ def push_home(cell: Any, hole: int, *, speed: float = 2.0, max_depth_mm: float =
     for f in cell.forces:
         f.tare()
     y0 = axis.position()
-    axis.move_to(y0 - max_depth_mm, speed)
-    peak, outcome = 0.0, ""
+    if descend:
+        axis.move_to(y0 - max_depth_mm, speed)
+    peak, outcome = 0.0, "" if descend else "detent"
     end = clock.now() + max_depth_mm / speed + 2.0
-    while clock.now() < end:
+    while descend and clock.now() < end:
         clock.wait_until(clock.now() + 0.002)
         force = float(sum(f.latest().force for f in cell.forces))
         peak = max(peak, force)

@@ -377,6 +377,19 @@ def test_btview_cli_snapshot_of_a_running_tree(held: Held) -> None:
     assert "IDLE" in lines["Recover"]
 
 
+def test_btview_reads_the_blackboard_of_a_running_tree(held: Held) -> None:
+    client_mod = pytest.importorskip("btview.client", reason="btview not installed")
+    client = client_mod.Groot2Client(port=held.pub.port, timeout_ms=3000)
+    try:
+        names = [p or str(tid) for tid, p, _ in blocks(client.fetch_tree_xml())]
+        got = client.fetch_blackboard(names)
+    finally:
+        client.close()
+    assert names == ["demo_main", "cycle::5"]
+    assert got == {"demo_main": {"cycles": 3, "cycle_time": 0.2, "armed": True}, "cycle::5": None}
+    # pinsert's constants (/_const/...) and other namespaces are not the main tree's entries
+
+
 def test_statuses_change_as_the_run_goes_on_and_end_with_it(held: Held) -> None:
     before = statuses(ask(held.pub.port, "S")[1])
     result = held.release()

@@ -115,6 +115,8 @@ class RunIndex:
         self._checkpoints: list[_Checkpoint] = []
         self._leaves: set[int] = set()
         self._recovery: set[int] = set()
+        self._parents: list[Any] = []
+        self._fallbacks: set[int] = set()
         self._names: list[str] = []
 
     # ------------------------------------------------------------------ reading
@@ -239,6 +241,8 @@ class RunIndex:
         parents = {n.get("parent") for n in nodes if isinstance(n, dict)}
         self._leaves = {i for i in range(len(nodes)) if i not in parents}
         kinds = [str(n.get("kind", "")) if isinstance(n, dict) else "" for n in nodes]
+        self._parents = [n.get("parent") if isinstance(n, dict) else None for n in nodes]
+        self._fallbacks = {i for i, k in enumerate(kinds) if "fallback" in k}
         first: dict[int, int] = {}
         for i, n in enumerate(nodes):  # a fallback's later children are its recovery branches
             parent = n.get("parent") if isinstance(n, dict) else None
@@ -313,8 +317,8 @@ class RunIndex:
         if new == "FAILURE":
             logs = [entry for entry in rec.get("log", []) if isinstance(entry, list) and len(entry) == 3]
             errors = [str(e[2]) for e in logs if e[0] in ("ERROR", "WARNING")]
-            if span.start == tick and not errors:
-                return  # a check that failed at once, logging nothing: a branch chosen, not a failure
+            if span.start == tick and not errors and self._parents[i] in self._fallbacks:
+                return  # a fallback's check that failed at once, logging nothing: a branch chosen, not a failure
             self.failures.append({"tick": tick, "t": t, "node": i, "name": self._names[i],
                                   "message": self._feedback.get(i, "") or (errors[0] if errors else "")})
 

@@ -132,6 +132,12 @@ class InsertToDetent(CellSkill):
         total = h1[-n:, 1] + h2[-n:, 1]
         return float(np.max(total))
 
+    def measurements(self) -> dict[str, object]:
+        """The face's height strip 1 gave, the peak force and where, the force now, the speed cap, the deepest y."""
+        return {"face_y": getattr(self, "_face_y", None), "peak_force_n": getattr(self, "_peak", None),
+                "peak_y": getattr(self, "_peak_y", None), "force_n": getattr(self, "_current", None),
+                "speed_cap_mm_s": getattr(self, "_speed_cap", None), "deepest_y": getattr(self, "_deepest_y", None)}
+
     def step(self) -> Status:
         """Watch the force every tick (fail at ``stop_force_n``); then the phase's handler."""
         robot_y = self.c.robot.y

@@ -228,6 +228,7 @@ class MeasureOrientation(CellSkill):
         if axis.state() is not MotionState.IDLE:
             return Status.RUNNING
         ev = self.c.platform.beam_events()
+        self._beams = ev  # the skill's account (black box)
         if ev.beam1 is None or ev.beam2 is None:
             return self.fail(
                 "a beam was never interrupted: no pin in the fingers, or it lies outside the beams' range"
@@ -242,6 +243,11 @@ class MeasureOrientation(CellSkill):
         self.motion.move_to(axis, self._start_angle + vertical, self.params["speed"])
         self.set_phase(self.Phase.VERTICAL, 10.0)
         return Status.RUNNING
+
+    def measurements(self) -> dict[str, object]:
+        """The platform's start angle, the beams' interruption angles, the grasp solved from them."""
+        return {"start_angle_deg": getattr(self, "_start_angle", None), "beams": getattr(self, "_beams", None),
+                "grasp": getattr(self, "_grasp", None)}
 
     def on_vertical(self) -> Status:
         """Publish the grasp once the pin is vertical."""

@@ -137,6 +137,17 @@ class LedTouch(CellSkill):
             total += float(np.mean(h[:, 1])) if len(h) else f.latest().force
         return total
 
+    def measurements(self) -> dict[str, object]:
+        """Where it touched (robot y), its stop time, the LED's image, the probe points, the reference once taught."""
+        return {"contact_y": getattr(self, "_contact_y", None), "stop_time_s": getattr(self, "_stop_time", None),
+                "led_image": getattr(self, "_ref_image", None), "probe": list(getattr(self, "_probe", [])),
+                "reference": getattr(self, "_reference", None)}
+
+    def annotations(self) -> dict[str, object]:
+        """The LED's image (the reference point), once seen."""
+        point = getattr(self, "_ref_image", None)
+        return {"reference": point} if point is not None else {}
+
     def on_moving_above(self) -> Status:
         """Walk the plan above the touch point, then start the approach."""
         robot = self.c.robot

@@ -530,12 +530,18 @@ def attach_run_files(analysis: Analysis, log_path: Path) -> dict[str, Any] | Non
     results = read_results(log_path)
     wires = results.get("wires") if results else None
     if isinstance(wires, list):
-        for wire, entry in zip(analysis.wires, wires, strict=False):
+        for k, entry in enumerate(wires):
             if not isinstance(entry, dict):
                 continue
+            if k >= len(analysis.wires):  # never begun (the run ended first): as the job recorded it
+                analysis.wires.append(Wire(k + 1, entry.get("hole"), 0, 0.0))
+            wire = analysis.wires[k]
             wire.name = str(entry.get("wire", ""))
+            wire.entered = entry.get("entered_hole")
             if entry.get("outcome"):
                 wire.outcome = str(entry["outcome"])
+            elif "inserted" in entry:
+                wire.outcome = "inserted" if entry["inserted"] else "skipped"
             if entry.get("reason"):
                 wire.reason = str(entry["reason"])
     box = read_blackbox(log_path)

@@ -363,7 +363,6 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
             end = f": {r.outcome} at tick {r.tick}" if r.outcome else ""
             lines.append(f"  tick {f.tick}: {_where(a, f.node)}" + (f": {f.message}" if f.message else "")
                          + f"; so {r.how[len('fallback '):]}{end}")
-    _entered(a, results)
     wires = [w for w in a.wires if (wire is None or w.index == wire)
              and (flt.start is None or flt.in_window(w.end_tick, w.end_t))
              and (flt.stop is None or flt.in_window(w.start_tick, w.start_t))]
@@ -385,25 +384,6 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
         lines.append(f"{what} logged: none")
     lines.extend(_run_lines(h))
     return "\n".join(lines)
-
-
-def _entered(a: Analysis, results: dict[str, Any] | None) -> None:
-    """The hole each wire entered (the simulator's truth, as ``results.json`` records it)."""
-    wires = results.get("wires") if isinstance(results, dict) else None
-    if not isinstance(wires, list):
-        return
-    for w, entry in zip(a.wires, wires, strict=False):
-        if isinstance(entry, dict) and entry.get("entered_hole") is not None:
-            w.entered = entry["entered_hole"]
-    if not a.wires:  # the log's wires are unknown (a cut log): list the job's as it recorded them
-        for k, entry in enumerate(wires, start=1):
-            if isinstance(entry, dict):
-                w = Wire(k, entry.get("hole"), 0, 0.0, name=str(entry.get("wire", k)),
-                         outcome=str(entry.get("outcome", "inserted" if entry.get("inserted") else "skipped")),
-                         reason=str(entry.get("reason") or ""))
-                if entry.get("entered_hole") is not None:
-                    w.entered = entry["entered_hole"]
-                a.wires.append(w)
 
 
 def _run_lines(h: dict[str, Any]) -> list[str]:

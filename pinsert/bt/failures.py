@@ -206,7 +206,7 @@ class Analysis:
         self.problems: list[Problem] = []
         self.end: dict[str, Any] | None = None
         self.choices: list[Failure] = []
-        """Branches chosen (see :attr:`Failure.choice`), once :meth:`counted` has set them apart."""
+        """Branches chosen (see :attr:`Failure.choice`): not failures, kept apart and not numbered."""
         self.last_tick = 0
         self.last_t = float(header.get("t0", 0.0) or 0.0)
         self.last_visited: list[int] = []
@@ -219,17 +219,6 @@ class Analysis:
         self._inserted = {node["id"] for node in self.nodes if _skill_id(node) in ("record_inserted", "RecordInserted")}
         self._skipped = {node["id"] for node in self.nodes if _skill_id(node) in ("skip_hole", "SkipHole")}
         self._skill = [_is_skill(node) for node in self.nodes]
-
-    def counted(self) -> tuple[list[Failure], list[Failure]]:
-        """(failures, branches chosen): the failures renumbered 1, 2, ... without the choices."""
-        real = [f for f in self.failures if not f.choice]
-        choices = [f for f in self.failures if f.choice]
-        number = {f.number: k for k, f in enumerate(real, start=1)}
-        for f in real:
-            f.number = number[f.number]
-            f.within = number.get(f.within) if f.within is not None else None
-        self.failures = real
-        return real, choices
 
     # -- names --------------------------------------------------------------------------
 
@@ -413,11 +402,15 @@ class Analysis:
         f.choice = (f.instant and not entries and not any(e[1] == own for e in every if len(e) == 3)
                     and f.recovery is not None and f.recovery.how.startswith("fallback")
                     and f.recovery.branch is not None)
+        if f.choice:  # not numbered among the failures; what fails in its branch is in no recovery
+            f.number, f.within = 0, None
+            self.choices.append(f)
+        else:
+            self.failures.append(f)
         if f.recovery is not None and f.recovery.branch is not None and f.recovery.outcome is None:
             self._pending[f.recovery.branch] = f.recovery
-            if not f.choice:  # what fails in a chosen branch is not in a recovery
+            if not f.choice:
                 self._pending_of[f.recovery.branch] = f.number
-        self.failures.append(f)
         return f
 
     def _below(self, i: int, top: int) -> bool:

@@ -200,7 +200,15 @@ def _wire_index(a: Analysis, wire: str) -> int | None:
     return number if 0 < number <= len(a.wires) else None
 
 
-def _failure_lines(a: Analysis, f: Failure, flt: Filters | None = None) -> list[str]:
+def _choice_line(a: Analysis, f: Failure) -> str:
+    r = f.recovery
+    assert r is not None and f.node is not None
+    end = f": {r.outcome} at tick {r.tick}" if r.outcome else ""
+    return (f"tick {f.tick}: {_where(a, f.node)}" + (f": {f.message}" if f.message else "")
+            + f"; so {r.how[len('fallback '):]}{end}")
+
+
+def _failure_lines(a: Analysis, f: Failure, flt: Filters | None = None, live: bool = False) -> list[str]:
     within = f" (in the recovery of #{f.within})" if f.within else ""
     if f.kind == "failure" and f.node is not None:
         head = f"#{f.number}{within} failed at: {_where(a, f.node)}" + (f": {f.message}" if f.message else "")
@@ -218,9 +226,11 @@ def _failure_lines(a: Analysis, f: Failure, flt: Filters | None = None) -> list[
     given = {k: v for k, v in f.inputs.items() if v is not UNSET}
     unset = [k for k, v in f.inputs.items() if v is UNSET]
     if f.inputs:
-        lines.append("   inputs: " + "; ".join(f"{k} = {_short(v)}" for k, v in given.items())
-                     + ("; " if given and unset else "") + (f"unset (the port's default): {', '.join(unset)}"
-                                                             if unset else ""))
+        parts = [f"{k} = {_short(v, 100)}" for k, v in given.items()]
+        if unset:
+            parts.append(f"unset (the port's default): {', '.join(unset)}")
+        one = "   inputs: " + "; ".join(parts)
+        lines.extend([one] if len(one) <= 120 else ["   inputs:", *(f"     {part}" for part in parts)])
     if f.consequences:
         lines.append("   failed because of it (not new failures): "
                      + ", ".join(_label(a.nodes[i]) for i in f.consequences))
@@ -232,7 +242,7 @@ def _failure_lines(a: Analysis, f: Failure, flt: Filters | None = None) -> list[
         if r.outcome is not None:
             end = f": {r.outcome} at tick {r.tick} (t = {r.t:.3f} s)"
         elif r.branch is not None:
-            end = ": still running when the log ends"
+            end = " (running)" if live else ": still running when the log ends"
         lines.append(f"   then: {r.how}{end}")
     for level, name, text in f.logged:
         if not (flt is not None and flt.errors and level not in ("ERROR", "CRITICAL")):
@@ -296,7 +306,6 @@ def analyse(data: TickLogData) -> tuple[Analysis, dict[str, Any] | None]:
     if data.end is not None:
         a.finish(data.end, data.end_log)
     results = attach_run_files(a, Path(data.path))
-    a.choices = a.counted()[1]
     return a, results
 
 
@@ -357,12 +366,7 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
             lines.append(f"  path: {a.path(running)}")
     if choices and not flt.errors:
         lines.append("branches chosen (a check that failed at once, logging nothing; not failures):")
-        for f in choices:
-            r = f.recovery
-            assert r is not None and f.node is not None
-            end = f": {r.outcome} at tick {r.tick}" if r.outcome else ""
-            lines.append(f"  tick {f.tick}: {_where(a, f.node)}" + (f": {f.message}" if f.message else "")
-                         + f"; so {r.how[len('fallback '):]}{end}")
+        lines.extend("  " + _choice_line(a, f) for f in choices)
     wires = [w for w in a.wires if (wire is None or w.index == wire)
              and (flt.start is None or flt.in_window(w.end_tick, w.end_t))
              and (flt.stop is None or flt.in_window(w.start_tick, w.start_t))]
@@ -439,9 +443,12 @@ def follow_lines(events: Iterable[tuple[str, dict[str, Any]]], path: Path,
             if wire is None or w.index == wire:
                 yield f"tick {w.start_tick} (t = {w.start_t:.3f} s): wire {w.index}, hole {w.hole}, begins"
         for f in new:
-            if _keep_failure(a, f, flt, wire):
+            if f.choice:
+                if not flt.errors and _keep_failure(a, f, flt, wire):
+                    yield "branch chosen (not a failure): " + _choice_line(a, f)
+            elif _keep_failure(a, f, flt, wire):
                 shown.append(f)
-                yield from _failure_lines(a, f, flt)
+                yield from _failure_lines(a, f, flt, live=True)
         for f in shown:
             r = f.recovery
             if r is not None and r.outcome is not None and r.branch is not None and f.number not in told:

@@ -217,13 +217,13 @@ class RunIndex:
                 self.end = rec["end"] if isinstance(rec["end"], dict) else {}
                 self._stopped(self.end)
                 continue
-            tick, t = rec.get("tick"), rec.get("t")
-            if isinstance(tick, bool) or not isinstance(tick, int) or not isinstance(t, int | float):
+            n, secs = rec.get("tick"), rec.get("t")
+            if isinstance(n, bool) or not isinstance(n, int) or not isinstance(secs, int | float):
                 continue
             offsets.append(at)
-            ticks.append(tick)
-            times.append(float(t))
-            self._change(rec, tick, float(t))
+            ticks.append(n)
+            times.append(float(secs))
+            self._change(rec, n, float(secs))
 
     def _begin(self, line: bytes) -> None:
         try:
@@ -246,8 +246,9 @@ class RunIndex:
         first: dict[int, int] = {}
         for i, n in enumerate(nodes):  # a fallback's later children are its recovery branches
             parent = n.get("parent") if isinstance(n, dict) else None
-            fallback = isinstance(parent, int) and 0 <= parent < len(nodes) and "fallback" in kinds[parent]
-            if fallback and first.setdefault(parent, i) != i:
+            if not isinstance(parent, int) or not 0 <= parent < len(nodes) or "fallback" not in kinds[parent]:
+                continue
+            if first.setdefault(parent, i) != i:
                 self._recovery.add(i)
         board = header.get("blackboard", {})
         self._board = dict(board) if isinstance(board, dict) else {}
@@ -378,27 +379,28 @@ class RunIndex:
             k = bisect.bisect_right([c.change for c in self._checkpoints], n) - 1
             cp = self._checkpoints[max(k, 0)]
             status, feedback, board = list(cp.status), dict(cp.feedback), dict(cp.board)
-            for rec in self.changes[cp.change:n]:
-                for key, v in rec.get("nodes", {}).items():
+            for change in self.changes[cp.change:n]:
+                for key, v in change.get("nodes", {}).items():
                     if key.isdigit() and int(key) < len(status):
                         status[int(key)] = v
-                for key, v in rec.get("feedback", {}).items():
+                for key, v in change.get("feedback", {}).items():
                     if key.isdigit():
                         feedback[int(key)] = v
-                board.update(rec.get("bb", {}))
+                board.update(change.get("bb", {}))
             i = bisect.bisect_right(self.ticks, tick) - 1
             t = float(self.times[i]) if i >= 0 else float(self.header.get("t0", 0.0) or 0.0)
             shown = int(self.ticks[i]) if i >= 0 else 0
-        rec = self.record(shown) if shown else None
+        current = self.record(shown) if shown else None
+        rec: dict[str, Any] = current or {}
         return {
             "tick": shown,
             "t": t,
             "status": status,
             "feedback": {str(k): v for k, v in feedback.items()},
             "blackboard": board,
-            "visited": rec.get("visited", []) if rec else [],
-            "written": sorted(rec.get("bb", {})) if rec else [],
-            "log": rec.get("log", []) if rec else [],
+            "visited": rec.get("visited", []),
+            "written": sorted(rec.get("bb", {})),
+            "log": rec.get("log", []),
             "running": [i for i, s in enumerate(status) if s == "RUNNING"],
         }
 

@@ -17,7 +17,10 @@ at most one row ``in_progress``, the world's pins agree with the wires recorded 
 
 Then ``pinsert run full13 --resume DIR`` continues it; the table shows its exit status, the
 wires inserted in ``results.json``, the pins in holes by the simulator's truth (the world's
-last state) and whether any hole holds two pins or was entered by two wires' records.
+last state), the most times any hole captured a pin (the world's ``in_hole`` records over
+both parts: 1 when no hole was entered twice), whether any hole holds two pins, was entered
+by two wires' records or captured a pin twice, and whether the records are complete (no wire
+left in progress, every hole of the job recorded inserted).
 """
 
 from __future__ import annotations
@@ -80,11 +83,20 @@ def resume_once(out: Path) -> dict[str, Any]:
     with sqlite3.connect(out / "run.db") as c:
         world = c.execute("SELECT state FROM world ORDER BY id DESC LIMIT 1").fetchone()
         entered = [json.loads(t).get("entered_hole") for (t,) in c.execute("SELECT truth FROM wires")]
+        # each time a pin was captured by a hole, the world's record of it (truth), over every part of the run
+        captures = [json.loads(d).get("in_hole") for (d,) in c.execute("SELECT detail FROM events WHERE kind='world'")]
+        open_rows = c.execute("SELECT count(*) FROM wires WHERE state='in_progress'").fetchone()[0]
+        recorded_in = {h for (h,) in c.execute("SELECT hole FROM wires WHERE state='done' AND inserted")}
     pins = [p["hole"] for p in json.loads(world[0])["pins"]] if world else []
     entered = [h for h in entered if h is not None]
+    captures = [h for h in captures if h is not None]
+    holes = {w["hole"] for w in res["wires"]} if res else set()
     return {"rc": proc.returncode, "inserted": res["summary"]["inserted"] if res else None,
             "total": res["summary"]["total"] if res else None, "pins": len(pins),
-            "twice": len(pins) != len(set(pins)) or len(entered) != len(set(entered)),
+            "entries": max((captures.count(h) for h in set(captures)), default=0),
+            "twice": len(pins) != len(set(pins)) or len(entered) != len(set(entered))
+            or len(captures) != len(set(captures)),
+            "complete": res is not None and open_rows == 0 and recorded_in == holes,
             "error": proc.stderr.strip().splitlines()[-1] if proc.returncode and proc.stderr.strip() else ""}
 
 
@@ -100,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     base = args.out or Path(tempfile.mkdtemp(prefix="kill_resume-"))
     base.mkdir(parents=True, exist_ok=True)
     print(f"{'kill at s':>9}  {'said ended':>10}  {'db done':>7}  {'db in progress':>14}  {'inserted':>8}  "
-          f"{'pins (world)':>12}  integrity  kept all  | resume: exit  inserted  pins (truth)  a hole twice")
+          f"{'pins (world)':>12}  integrity  kept all  | resume: exit  inserted  pins (truth)  entries a hole  "
+          f"a hole twice  records complete")
     bad = 0
     for i in range(args.runs):
         r = kill_once(base / f"run{i}", round(rng.uniform(5.0, 40.0), 1))
@@ -110,9 +123,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"{len(r['inserted']):>8}  {len(r['pins']):>12}  {r['integrity']:>9}  {'yes' if r['ok'] else 'NO':>8}")
         if not args.no_resume and not r["finished"]:
             z = resume_once(base / f"run{i}")
-            bad += z["rc"] != 0 or z["twice"] or z["inserted"] != z["total"]
-            line += (f"  | {z['rc']:>12}  {z['inserted']}/{z['total']:<6}  {z['pins']:>12}  "
-                     f"{'YES' if z['twice'] else 'no':>12}  {z['error']}")
+            bad += z["rc"] != 0 or z["twice"] or z["inserted"] != z["total"] or not z["complete"]
+            line += (f"  | {z['rc']:>12}  {z['inserted']}/{z['total']:<6}  {z['pins']:>12}  {z['entries']:>14}  "
+                     f"{'YES' if z['twice'] else 'no':>12}  {'yes' if z['complete'] else 'NO':>16}  {z['error']}")
         print(line + note, flush=True)
     print(f"runs in {base}")
     return 1 if bad else 0

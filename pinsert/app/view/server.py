@@ -306,6 +306,8 @@ def _event_signals(run_events: list[dict[str, Any]]) -> dict[str, list[tuple[flo
 
 class _Handler(BaseHTTPRequestHandler):
     server: _Server
+    disable_nagle_algorithm = True  # headers and body go out at once (no 40 ms delayed-ACK stall per answer)
+    protocol_version = "HTTP/1.1"  # keep-alive: the page's requests reuse a connection
 
     def log_message(self, format: str, *args: Any) -> None:
         log.debug("%s " + format, self.address_string(), *args)
@@ -370,6 +372,8 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_response(HTTPStatus.OK)
         self.send_header("Content-Type", "text/event-stream")
         self.send_header("Cache-Control", "no-store")
+        self.send_header("Connection", "close")
+        self.close_connection = True
         self.end_headers()
         view = self.server.view
         last = None

@@ -222,3 +222,37 @@ def test_a_job_log_without_an_end_and_a_corrupt_results_json(recovers: Path, tmp
     assert status == 0
     assert "outcome: tree unknown (the log has no end record: the run was killed?), 0/0 wires inserted" in out
     assert "#1 failed at: Level ok" in out
+
+
+def test_mutated_logs_show_or_give_a_located_error_never_a_traceback(recovers: Path, tmp_path: Path) -> None:
+    """Any value of any record replaced by a value of another type: a summary, or a ConfigError."""
+    import random
+
+    rng = random.Random(14)
+    values = [None, True, 3, -1, 10**9, 2.5, "x", "", [], [1, "a"], {}, {"a": 1}, "RUNNING", "FAILURE", "5",
+              [["ERROR", "a", "b"]], {"7": "FAILURE"}]
+    source = [json.loads(line) for line in recovers.read_text().splitlines()]
+    f = tmp_path / "ticks.jsonl"
+    for _ in range(60):
+        lines = json.loads(json.dumps(source))
+        obj: object = rng.choice(lines)
+        for _depth in range(rng.randint(1, 4)):  # down to a random place, then replace what is there
+            if isinstance(obj, dict) and obj:
+                key = rng.choice(list(obj))
+                if rng.random() < 0.5 or not isinstance(obj[key], dict | list) or not obj[key]:
+                    obj[key] = rng.choice(values)
+                    break
+                obj = obj[key]
+            elif isinstance(obj, list) and obj:
+                i = rng.randrange(len(obj))
+                if rng.random() < 0.5 or not isinstance(obj[i], dict | list) or not obj[i]:
+                    obj[i] = rng.choice(values)
+                    break
+                obj = obj[i]
+        f.write_text("".join(json.dumps(line) + "\n" for line in lines))
+        for flt in (Filters(), Filters(wire="1", node="Level ok", start=3, stop=0.03, errors=True)):
+            try:
+                summary(read(f), flt)
+                list(follow_lines(follow(f, poll=0.001, give_up=0.05), f, flt))
+            except (ConfigError, LookupError):
+                pass

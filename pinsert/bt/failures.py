@@ -523,11 +523,9 @@ def attach_run_files(analysis: Analysis, log_path: Path) -> dict[str, Any] | Non
     results = read_results(log_path)
     wires = results.get("wires") if results else None
     if isinstance(wires, list):
-        for k, entry in enumerate(wires):
-            if not isinstance(entry, dict):
-                continue
+        for k, entry in enumerate(e for e in wires if isinstance(e, dict)):
             if k >= len(analysis.wires):  # never begun (the run ended first): as the job recorded it
-                analysis.wires.append(Wire(k + 1, entry.get("hole"), 0, 0.0))
+                analysis.wires.append(Wire(len(analysis.wires) + 1, entry.get("hole"), 0, 0.0))
             wire = analysis.wires[k]
             wire.name = str(entry.get("wire", ""))
             wire.entered = entry.get("entered_hole")

@@ -58,6 +58,10 @@ class Wait(Skill):
         self.feedback_message = f"{remaining:.3f} s to go"
         return Status.RUNNING
 
+    def tick_needed(self) -> bool:
+        """Only once the time is up (until then a tick only rewrites the feedback message)."""
+        return self._until - _clock(self).now() <= 1e-12
+
 
 class Succeed(Skill):
     """Succeed at once (a placeholder, or the last resort of a fallback)."""

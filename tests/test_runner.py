@@ -177,3 +177,54 @@ def test_running_leaves_match_a_walk_of_the_tree_at_every_tick() -> None:
     result = Runner(root, SimClock(), 100, pre_tick=[check], post_tick=[check]).run()
     assert result.ok
     assert ["A", "B"] in seen and ["B"] in seen and ["E"] in seen
+
+
+class _Waiter(py_trees.behaviour.Behaviour):
+    """RUNNING until its clock reaches 'until' (declaring the wait), then SUCCESS; counts its updates."""
+
+    def __init__(self, name: str, clock: SimClock, until: float, declare: bool = True) -> None:
+        super().__init__(name=name)
+        self.clock, self.until, self.updates = clock, until, 0
+        if declare:
+            self.tick_needed = lambda: self.clock.now() >= self.until  # type: ignore[method-assign]
+
+    def update(self) -> Status:
+        self.updates += 1
+        BREADCRUMBS.append(f"{self.name}@{self.clock.now():.3f}")
+        return Status.SUCCESS if self.clock.now() >= self.until else Status.RUNNING
+
+
+def _skip_tree(clock: SimClock, declare: bool = True) -> py_trees.behaviour.Behaviour:
+    from pinsert.bt.nodes import Timeout
+
+    par = py_trees.composites.Parallel(name="P", policy=py_trees.common.ParallelPolicy.SuccessOnAll(), children=[
+        _Waiter("A", clock, 0.0305, declare), _Waiter("B", clock, 0.0512, declare)])
+    t = Timeout(name="T", child=_Waiter("C", clock, 1.0, declare), duration=0.0207)
+    t.clock = clock
+    sel = py_trees.composites.Selector(name="S", memory=True, children=[t, _Waiter("D", clock, 0.0900, declare)])
+    return seq(par, Scripted(name="E", script="RS"), sel)
+
+
+@pytest.mark.parametrize("declare", [True, False])
+def test_skipping_idle_ticks_changes_no_outcome_and_no_tick_number(declare: bool) -> None:
+    """Every handler call and every update that does something happens at the same tick and time in both modes."""
+    runs = []
+    for skip in (False, True):
+        BREADCRUMBS.clear()
+        clock = SimClock()
+        calls: list[tuple[str, int, float]] = []
+        runner = Runner(_skip_tree(clock, declare), clock, 1000, skip_idle=skip,
+                        pre_tick=[lambda r, c=calls: c.append(("pre", r.ticks, round(r.clock.now(), 6)))],
+                        post_tick=[lambda r, c=calls: c.append(("post", r.ticks, round(r.clock.now(), 6)))])
+        result = runner.run()
+        last: dict[str, str] = {}
+        for crumb in BREADCRUMBS:  # each waiter's last update, and every other crumb in order
+            name = crumb.split("@")[0]
+            last[name] = crumb
+        done = [c for c in BREADCRUMBS if "@" not in c]
+        runs.append((result, calls, done, sorted(last.values()), runner.skipped))
+    (r0, calls0, done0, last0, skipped0), (r1, calls1, done1, last1, skipped1) = runs
+    assert (r1.status, r1.ticks, r1.time, r1.reason) == (r0.status, r0.ticks, r0.time, r0.reason)
+    assert r0.ok and calls1 == calls0 and done1 == done0 and last1 == last0
+    assert skipped0 == 0
+    assert (skipped1 > 50) if declare else (skipped1 == 0)

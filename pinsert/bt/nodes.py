@@ -53,6 +53,14 @@ class Timeout(py_trees.decorators.Timeout):
         self.finish_time = self._now() + self.duration
         self.feedback_message = ""
 
+    def tick_needed(self) -> bool:
+        """Only once the time is up: until then the decorator passes its child's status on.
+
+        (Its feedback message, the time left, is then not rewritten: a tick log of a run with
+        skipped ticks shows it as of the last tick.)
+        """
+        return self._now() > self.finish_time
+
     def update(self) -> Status:
         """As py_trees' Timeout.update, on the tree's clock."""
         now = self._now()

@@ -11,6 +11,28 @@ as the device-health guard -- every motion of the cell is stopped first, ``cell.
 and the tree is not ticked again) so that every RUNNING behaviour's ``terminate(INVALID)`` runs (that is
 where a skill stops its motion), every behaviour's ``shutdown()`` runs, the tick log is
 closed, and then the cell is closed if the runner owns it.
+
+Skipping idle ticks (``skip_idle=True``): most of a run, the running skills only wait -- for
+an axis to stop, for the gripper, for a time. In this mode the runner still moves the clock
+one period at a time and calls every pre- and post-tick handler every period (the simulated
+world steps exactly as before, and the safety handlers watch every force sample), but it
+ticks the tree only when something in it may change. After each tick it keeps the behaviours
+the tick visited; if every one of them is RUNNING, and each is either a composite that only
+passes its children's statuses on (py_trees' Sequence, Selector, Parallel, Retry; pinsert's
+Guard, ForEach) or declares ``tick_needed()`` (:meth:`pinsert.bt.skill.Skill.tick_needed`,
+:meth:`pinsert.bt.nodes.Timeout.tick_needed`), then from the next period on the tree's tick
+is replaced by asking each declared behaviour whether it needs one; the first period at
+which one does is ticked. A behaviour without the declaration (the default) is ticked every
+period, so a tree of such behaviours runs exactly as without the mode.
+
+Why it is exact: a skipped tick is a tick in which every visited behaviour, asked at that
+very period, said its ``update()`` would return RUNNING and change nothing; the composites
+above them then return RUNNING too, and the next tick visits the same behaviours. Every
+handler, the clock and the world see the same calls at the same times; ``ticks`` counts
+periods in both modes, so tick numbers in records agree. Where it cannot hold: a declaration
+that is wrong (it must read what ``update()`` reads); a handler that writes a blackboard key
+a waiting skill would read (no handler of pinsert does); and the tick log, which shows a
+skipped tick with nothing visited and feedback messages as of the last real tick.
 """
 
 from __future__ import annotations
@@ -27,6 +49,7 @@ from py_trees.ports import NoDataAvailable
 
 from pinsert.base.clock import Clock
 from pinsert.base.errors import ConfigError, PinsertError
+from pinsert.bt.nodes import ForEach, Guard
 from pinsert.bt.ticklog import TickLog
 
 log = logging.getLogger(__name__)
@@ -77,6 +100,8 @@ class Runner:
         ticklog: Where to record every tick (None: no tick log).
         own_cell: Close ``cell`` when the run ends (default True).
         setup: Call ``setup(cell=..., clock=...)`` on every behaviour before the first tick.
+        skip_idle: Skip the tree's tick while every behaviour it visits only waits (see the
+            module docstring); the handlers still run every period.
 
     Raises:
         ConfigError: ``tick_hz`` or ``max_time`` is not a finite number > 0 (a NaN rate would
@@ -97,6 +122,7 @@ class Runner:
         ticklog: TickLog | None = None,
         own_cell: bool = True,
         setup: bool = True,
+        skip_idle: bool = False,
     ) -> None:
         if isinstance(tick_hz, bool) or not isinstance(tick_hz, int | float) or not 0 < tick_hz < math.inf:
             raise ConfigError(f"tick_hz must be > 0 and finite (ticks a second), got {tick_hz!r}")
@@ -117,6 +143,10 @@ class Runner:
         self.started = 0.0
         self._stop_reason: str | None = None
         self._leaves: list[py_trees.behaviour.Behaviour] | None = None
+        self.skip_idle = skip_idle
+        self.skipped = 0
+        """Ticks in which the tree was not ticked (``skip_idle``): nothing in it needed one."""
+        self._waiting: list[Callable[[], bool]] | None = None
 
     def running_leaves(self) -> list[py_trees.behaviour.Behaviour]:
         """The leaves of the tree that are RUNNING now, depth first (the skills running now).
@@ -218,7 +248,17 @@ class Runner:
                 return False
             self.ticks += 1
             ticked = True
-            if self.ticklog is not None:
+            waiting = self._waiting
+            if waiting is not None and not any(needed() for needed in waiting):
+                self.skipped += 1  # every visited behaviour said its tick would change nothing
+            elif self.skip_idle:
+                self._waiting = None
+                visited = list(self.root.tick())
+                if self.ticklog is not None:
+                    for node in visited:
+                        self.ticklog.visit(node)
+                self._waiting = _waits(visited)
+            elif self.ticklog is not None:
                 visit = self.ticklog.visit
                 for node in self.root.tick():
                     visit(node)
@@ -260,3 +300,35 @@ class Runner:
                 node.shutdown()
             except Exception:
                 log.exception("shutting down %s", node.name)
+
+
+_PASS_ON = (
+    py_trees.composites.Sequence,
+    py_trees.composites.Selector,
+    py_trees.composites.Parallel,
+    py_trees.decorators.Retry,
+    Guard,
+    ForEach,
+)
+"""Composites whose tick, when each child they tick returns RUNNING and changes nothing, returns
+RUNNING and changes nothing (exact types: a subclass may add work of its own)."""
+
+
+def _waits(visited: list[py_trees.behaviour.Behaviour]) -> list[Callable[[], bool]] | None:
+    """What to ask each period before ticking again, or None: the next tick is needed anyway.
+
+    None unless every visited behaviour is RUNNING and either passes its children's statuses
+    on or declares ``tick_needed()``.
+    """
+    waits: list[Callable[[], bool]] = []
+    running = Status.RUNNING
+    for node in visited:
+        if node.status is not running:
+            return None
+        if type(node) in _PASS_ON:
+            continue
+        needed = getattr(node, "tick_needed", None)
+        if needed is None:
+            return None
+        waits.append(needed)
+    return waits or None  # nothing declared a wait (composites only): ticked

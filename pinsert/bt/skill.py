@@ -194,6 +194,22 @@ class Skill(BehaviourWithPorts):
         """
         self._set_output(port_name, value)
 
+    def tick_needed(self) -> bool:
+        """Whether this skill's next tick may do anything but return RUNNING again (default: always).
+
+        Asked by a runner in its ``skip_idle`` mode (:class:`pinsert.bt.runner.Runner`), every
+        period, of each RUNNING skill the last tick visited: when none of the visited
+        behaviours needs its tick, the tree's tick is skipped (the clock, the simulated world
+        and the runner's handlers go on as before). A skill returns False only when it knows its
+        ``update()`` would return RUNNING and change nothing -- no command, no output, no
+        state of its own -- e.g. while it waits for an axis that is still moving or for a time
+        that has not come. It must then read whatever its ``update()`` would read (a device's
+        state, the clock): the answer is asked again every period, and the first True ticks it
+        at that very period, as if no tick had been skipped. The default (True) ticks every
+        period, the behaviour of a runner without the mode.
+        """
+        return True
+
     def now(self) -> float:
         """The cell clock's time."""
         assert self.clock is not None, f"{self.name}: setup(cell=...) was not called"

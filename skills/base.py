@@ -120,6 +120,8 @@ class CellSkill(Skill):
         self._phase_since = 0.0
         self._deadline = math.inf
         self.failure_reason = ""
+        self._ready: Callable[[], bool] | None = None
+        """What the last tick declared it waits for (:meth:`wait_until`); None: the next tick is needed."""
 
     # -- lifecycle -----------------------------------------------------------------------
     def setup(self, **kwargs: Any) -> None:
@@ -141,6 +143,7 @@ class CellSkill(Skill):
         self.motion = MotionOwner()
         self.failure_reason = ""
         self._deadline = math.inf
+        self._ready = None
         self.set_phase(SkillPhase.START)
         try:
             self.start()
@@ -153,10 +156,35 @@ class CellSkill(Skill):
         A FAILURE is told to the run's black box (``setup(blackbox=...)``), which keeps what
         the skill had seen and its :meth:`account`.
         """
+        self._ready = None  # a wait declared by the tick before holds only until this one
         status = self._update()
         if status is Status.FAILURE and self.blackbox is not None:
             self.blackbox.skill_failed(self)
         return status
+
+    def wait_until(self, ready: Callable[[], bool]) -> Status:
+        """Return RUNNING, declaring that until ``ready()`` the next ticks would return RUNNING and do nothing else.
+
+        For a phase that only waits (``if not self.robot_idle(): return self.wait_until(self.robot_idle)``):
+        ``ready`` must be exactly the condition under which the tick would do something, and
+        read what the tick reads. The declaration holds until the skill's next tick; a runner
+        that skips idle ticks (:meth:`tick_needed`) asks ``ready`` every period instead of ticking.
+        """
+        self._ready = ready
+        return Status.RUNNING
+
+    def tick_needed(self) -> bool:
+        """False while a :meth:`wait_until` declared by the last tick still holds and the phase has time left.
+
+        A ``ready`` that raises (a device fault) needs the tick: the tick meets the same error and fails.
+        """
+        ready = self._ready
+        if ready is None or self.failure_reason:
+            return True
+        try:
+            return self.now() > self._deadline or bool(ready())
+        except Exception:
+            return True
 
     def _update(self) -> Status:
         if self.failure_reason:

@@ -49,9 +49,12 @@ class Retract(CellSkill):
 
     def step(self) -> Status:
         """Nothing goes on until the robot and the wrist are at rest; then the phase's handler."""
-        if not self.robot_idle() or self.c.wrist.state() is not MotionState.IDLE:
-            return Status.RUNNING
+        if not self._at_rest():
+            return self.wait_until(self._at_rest)
         return super().step()
+
+    def _at_rest(self) -> bool:
+        return self.robot_idle() and self.c.wrist.state() is MotionState.IDLE
 
     def on_waiting(self) -> Status:
         """At rest: lift."""

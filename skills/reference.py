@@ -152,7 +152,7 @@ class LedTouch(CellSkill):
         """Walk the plan above the touch point, then start the approach."""
         robot = self.c.robot
         if not self.robot_idle():
-            return Status.RUNNING
+            return self.wait_until(self.robot_idle)
         if self._plan:
             nxt = self._plan.pop(0)
             robot.move_to(nxt)

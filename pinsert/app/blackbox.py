@@ -437,7 +437,7 @@ class Entry:
     """One written entry: its index line and the bytes its files take."""
 
     line: dict[str, Any]
-    bytes: int
+    size: int
 
 
 class BlackBox:
@@ -479,9 +479,9 @@ class BlackBox:
         return tap_cell(cell, self.tape)
 
     @property
-    def bytes(self) -> int:
+    def size(self) -> int:
         """Bytes the kept entries take."""
-        return sum(e.bytes for e in self.entries)
+        return sum(e.size for e in self.entries)
 
     # -- the skill's side -----------------------------------------------------------------------
     def skill_failed(self, skill: Any) -> None:
@@ -502,7 +502,7 @@ class BlackBox:
         if folder.exists():
             folder = self.folder / f"{name}-{node_id}"
             name = folder.name
-        budget = s.max_bytes - self.bytes + (replacing.bytes if replacing is not None else 0)
+        budget = s.max_bytes - self.size + (replacing.size if replacing is not None else 0)
         files = self._write(folder, skill, tick, t, node_id, path, budget)
         if files is None:
             self.dropped += 1
@@ -621,7 +621,7 @@ class BlackBox:
         """Say what was kept (the log)."""
         if self.failures:
             log.info("black box: %d skill failure(s), %d kept (%d bytes) in %s", self.failures, len(self.entries),
-                     self.bytes, self.folder)
+                     self.size, self.folder)
 
 
 def _call(skill: Any, method: str) -> dict[str, Any]:

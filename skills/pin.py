@@ -99,12 +99,22 @@ class _StationMove(CellSkill):
 
     def step(self) -> Status:
         """Nothing goes on while the platform or the wrist is moving; then the phase's handler."""
-        if self.c.platform.axis.state() is not MotionState.IDLE or self.c.wrist.state() is not MotionState.IDLE:
-            return Status.RUNNING
+        if not self._wrist_at_rest():
+            return self.wait_until(self._wrist_at_rest)
         return super().step()
+
+    def _wrist_at_rest(self) -> bool:
+        return self.c.platform.axis.state() is MotionState.IDLE and self.c.wrist.state() is MotionState.IDLE
+
+    def _busy(self) -> bool:
+        """The robot moving (not at rest, not faulted) or the fingers moving: :meth:`_step_moves` waits."""
+        return (self.c.robot.state() not in (MotionState.IDLE, MotionState.FAULT)
+                or self.c.gripper.state() is GripperState.MOVING)
 
     def _walk(self) -> Status:
         """The next step of the plan; :meth:`arrived` once it is done."""
+        if self._busy():
+            return self.wait_until(lambda: not self._busy())
         done = self._step_moves()
         return Status.RUNNING if done is None else self.arrived()
 

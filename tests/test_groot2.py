@@ -430,6 +430,16 @@ def test_hostile_requests_get_an_error_reply_and_the_server_goes_on(
     assert len(ask(ours.port, "S")[1]) == 3 * len(ours.live.order)
 
 
+def test_a_blackboard_value_that_cannot_be_shown_gets_an_error_reply(ours: Groot2Publisher) -> None:
+    class Hostile:
+        def __repr__(self) -> str:
+            raise RuntimeError("no repr for you")
+
+    py_trees.blackboard.Blackboard.set("/hostile", Hostile())
+    assert ask(ours.port, "B", b"top_main") == [b"error", b"no repr for you"]
+    assert len(ask(ours.port, "S")[1]) == 3 * len(ours.live.order)  # still serving
+
+
 def test_transitions_recorded_while_recording(ours: Groot2Publisher) -> None:
     assert ask(ours.port, "r", b"start")[1].isdigit()
     tree = load_tree(SHAPES)

@@ -58,6 +58,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import operator
 import struct
 import threading
 import time
@@ -96,6 +97,7 @@ IDLE, RUNNING, SUCCESS, FAILURE, SKIPPED = 0, 1, 2, 3, 4
 _CODES = {Status.RUNNING: RUNNING, Status.SUCCESS: SUCCESS, Status.FAILURE: FAILURE, Status.INVALID: IDLE}
 
 _HEADER = struct.Struct("<BBI")
+_STATUS = operator.attrgetter("status")
 _MAX_TRANSITIONS = 1000
 
 
@@ -382,15 +384,16 @@ class Groot2Publisher:
 
     def update(self) -> None:
         """Bring the status buffer up to the behaviours' statuses (cheap when nothing changed)."""
-        now = [b.status for b in self._behaviours]
-        if now == self._last:
+        now = list(map(_STATUS, self._behaviours))
+        last = self._last
+        if now == last:
             return
+        changed = [j for j, new, old in zip(range(len(now)), now, last, strict=True) if new is not old]
         t = time.time_ns() // 1000
         with self._lock:
             buf = self._buffer
-            for j, (new, old) in enumerate(zip(now, self._last, strict=True)):
-                if new is old:
-                    continue
+            for j in changed:
+                new, old = now[j], last[j]
                 code = 10 + _CODES[old] if new is Status.INVALID and old is not Status.INVALID else _CODES[new]
                 for off in self._offsets[j]:
                     buf[off] = code
@@ -416,7 +419,12 @@ class Groot2Publisher:
                 if not poller.poll(100):
                     continue
                 request = self._server.recv_multipart()
-                self._server.send_multipart(self.reply(request))
+                try:
+                    frames = self.reply(request)
+                except Exception as exc:  # a bug here must not leave the client without a reply
+                    log.exception("Groot2 publisher: answering a request")
+                    frames = [b"error", (str(exc) or "Unknown error while processing request").encode()]
+                self._server.send_multipart(frames)
             except zmq.ZMQError as exc:
                 if not self._stop.is_set():
                     log.error("Groot2 publisher stopped serving: %s", exc)

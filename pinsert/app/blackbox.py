@@ -498,10 +498,11 @@ class BlackBox:
         tick, t = int(self.tick()), float(self.clock.now())
         node_id, path = self._where(skill)
         name = f"{tick}-{_slug(skill.name)}"
-        folder = self.folder / name
-        if folder.exists():
-            folder = self.folder / f"{name}-{node_id}"
-            name = folder.name
+        folder, n = self.folder / name, 1
+        while folder.exists():  # the same node at the same tick of an earlier part of the run (a resume)
+            n += 1
+            folder = self.folder / f"{name}-{n}"
+        name = folder.name
         budget = s.max_bytes - self.size + (replacing.size if replacing is not None else 0)
         files = self._write(folder, skill, tick, t, node_id, path, budget)
         if files is None:

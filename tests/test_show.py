@@ -256,3 +256,28 @@ def test_mutated_logs_show_or_give_a_located_error_never_a_traceback(recovers: P
                 list(follow_lines(follow(f, poll=0.001, give_up=0.05), f, flt))
             except (ConfigError, LookupError):
                 pass
+
+
+def test_a_job_that_succeeded_as_a_tree_but_inserted_no_wire_never_reads_success_alone(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = _run(tmp_path, """pinsert_tree: 1
+root:
+  name: Job
+  sequence:
+    - {skill: wait, params: {seconds: 0.01}}
+""")
+    capsys.readouterr()
+    lines = log.read_text().splitlines(keepends=True)
+    header = json.loads(lines[0])
+    header["job"] = "demo"
+    log.write_text(json.dumps(header) + "\n" + "".join(lines[1:]))
+    wires = [{"wire": f"W{k}", "hole": k, "outcome": "skipped", "inserted": False, "reason": "bent pin"}
+             for k in (1, 2, 3)]
+    (log.parent / "results.json").write_text(json.dumps(
+        {"wires": wires, "summary": {"inserted": 0, "total": 3, "outcome": "SUCCESS", "reason": "success"}}))
+    status, out, _ = _show(capsys, str(log))
+    assert status == 0
+    assert "\noutcome: tree SUCCESS (success), 0/3 wires inserted\n" in out
+    assert "  wire W2: hole 2, entered -: skipped\n    reason: bent pin\n" in out
+    status, out, _ = _show(capsys, str(log), "--wire", "W3")
+    assert "wire W3" in out and "wire W2" not in out

@@ -170,6 +170,14 @@ class Problem:
     wire: int | None
 
 
+def label(node: dict[str, Any]) -> str:
+    """A node as ``pinsert show`` names it: ``name (kind)``, or the name alone when it says the kind."""
+    kind = str(node.get("kind", ""))
+    what = kind[6:] if kind.startswith("skill:") else kind
+    same = what.replace("_", "").lower() == str(node["name"]).replace("_", "").replace(" ", "").lower()
+    return node["name"] if same or not what else f"{node['name']} ({what})"
+
+
 def _is_skill(node: dict[str, Any]) -> bool:
     kind = str(node.get("kind", ""))
     return kind.startswith("skill:") or kind == "behaviour"

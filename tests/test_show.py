@@ -98,6 +98,8 @@ def test_filters(recovers: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert status == 0 and "#1 failed at: Level ok" in out and "#2" not in out  # taken by First's parent
     _, out, _ = _show(capsys, str(recovers), "--node", "Level right > Second")
     assert "#1 failed" not in out and "#2 (in the recovery of #1)" in out and "#3" in out
+    _, out, _ = _show(capsys, str(recovers), "--node", "log_message")  # a skill id: what it logged, no failure
+    assert "none of the 3 failures passes the filters" in out and "warnings and errors logged: 2" in out
     _, out, _ = _show(capsys, str(recovers), "--from", "23", "--to", "0.04s")
     assert "#1 failed" not in out and "#2 (in the recovery of #1)" in out and "#3" not in out
     assert "what went wrong, first first (1 of 3):" in out

@@ -214,6 +214,8 @@ class Analysis:
         self.problems: list[Problem] = []
         self.end: dict[str, Any] | None = None
         self.choices: list[Failure] = []
+        self.runs: list[SkillRun] = []
+        """Every run of every skill, in the order they started (a wire's are also in its ``skills``)."""
         """Branches chosen (see :attr:`Failure.choice`): not failures, kept apart and not numbered."""
         self.last_tick = 0
         self.last_t = float(header.get("t0", 0.0) or 0.0)
@@ -360,6 +362,7 @@ class Analysis:
             if run is None:
                 run = SkillRun(i, tick, t)
                 self._runs[i] = run
+                self.runs.append(run)
                 if self.wires:
                     self.wires[-1].skills.append(run)
             if self.status[i] in _TERMINAL:

@@ -179,6 +179,12 @@ def _wire_lines(a: Analysis, w: Wire, flt: Filters) -> list[str]:
     return lines
 
 
+def _node_ticks(a: Analysis, node: str) -> list[tuple[int, int]]:
+    """The tick spans of the runs of the skills ``node`` names (what was logged while they ran)."""
+    return [(r.start_tick, r.end_tick if r.end_tick is not None else a.last_tick)
+            for r in a.runs if _matches_node(a, r.node, node)]
+
+
 def analyse(data: TickLogData) -> tuple[Analysis, dict[str, Any] | None]:
     """The failures, wires and problems of a read tick log, with the files beside it attached."""
     a = Analysis(data.header)
@@ -257,9 +263,7 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
             lines.extend(_wire_lines(a, w, flt))
     node_ticks: list[tuple[int, int]] = []
     if flt.node:
-        node_ticks = [(r.start_tick, r.end_tick if r.end_tick is not None else a.last_tick)
-                      for w in a.wires for r in w.skills if _matches_node(a, r.node, flt.node)]
-        node_ticks += [(f.tick, f.tick) for f in failures]
+        node_ticks = _node_ticks(a, flt.node) + [(f.tick, f.tick) for f in failures]
     problems = [p for p in a.problems if _keep_problem(a, p, flt, wire, node_ticks)]
     what = "errors" if flt.errors else "warnings and errors"
     if problems:
@@ -335,11 +339,11 @@ def follow_lines(events: Iterable[tuple[str, dict[str, Any]]], path: Path,
             if r is not None and r.outcome is not None and r.branch is not None and f.number not in told:
                 told.add(f.number)
                 yield f"tick {r.tick} (t = {r.t:.3f} s): #{f.number}: {r.how}: {r.outcome}"
-        node_ticks = [(f.tick, f.tick) for f in shown]
+        node_ticks = (_node_ticks(a, flt.node) + [(f.tick, f.tick) for f in shown]) if flt.node else []
         while problems < len(a.problems):
             p = a.problems[problems]
             problems += 1
-            if _keep_problem(a, p, flt, wire, node_ticks if flt.node else []):
+            if _keep_problem(a, p, flt, wire, node_ticks):
                 yield f"tick {p.tick}: {p.level} {p.logger}: {p.text}"
         if kind == "end":
             yield "the run ended; its summary:"

@@ -453,6 +453,27 @@ def test_transitions_recorded_while_recording(ours: Groot2Publisher) -> None:
     assert len(ask(ours.port, "r", b"stop")) == 1
 
 
+def test_watching_changes_nothing_in_the_run() -> None:
+    def run(watch: bool) -> tuple[Any, list[str]]:
+        py_trees.blackboard.Blackboard.clear()
+        tree = load_tree(DEMO)
+        pub = publisher(DEMO) if watch else None
+        try:
+            result = Runner(tree.root, SimClock(), 1000.0, post_tick=[pub.on_tick] if pub else []).run()
+        finally:
+            if pub is not None:
+                pub.close()
+        return result, [f"{b.name}:{b.status.name}" for b in tree.root.iterate()]
+
+    assert run(True) == run(False)
+
+
+def test_without_pyzmq_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "zmq", None)
+    with pytest.raises(Groot2Error, match=r"pip install 'pinsert\[groot2\]'"):
+        Groot2Publisher(export_xml(SHAPES), 1667)
+
+
 def test_a_tree_of_another_shape_is_refused() -> None:
     pub = publisher(DEMO)
     try:

@@ -307,7 +307,7 @@ def _event_signals(run_events: list[dict[str, Any]]) -> dict[str, list[tuple[flo
 class _Handler(BaseHTTPRequestHandler):
     server: _Server
     disable_nagle_algorithm = True  # headers and body go out at once (no 40 ms delayed-ACK stall per answer)
-    protocol_version = "HTTP/1.1"  # keep-alive: the page's requests reuse a connection
+    # protocol_version stays HTTP/1.0: one connection per answer
 
     def log_message(self, format: str, *args: Any) -> None:
         log.debug("%s " + format, self.address_string(), *args)

@@ -280,7 +280,17 @@ function laneOf(ls, t) {
 function drawTimeline() {
   const box = $("timeline"), m = S.meta;
   if (!m) return;
-  const W = box.clientWidth || 1000, ls = lanes();
+  const W = box.clientWidth || 1000;
+  // Only the cursor moves when neither the window nor the run changed: the lanes are not drawn again.
+  const key = [W, ...S.view, m.last_tick, m.spans.length, m.failures.length].join(",");
+  const cursor = document.getElementById("tl-cursor");
+  if (cursor && S.tlKey === key) {
+    const cx = S.tlx.x(S.t);
+    cursor.setAttribute("x1", cx); cursor.setAttribute("x2", cx);
+    return;
+  }
+  S.tlKey = key;
+  const ls = lanes();
   const H = AXIS_H + ls.length * LANE_H + 4;
   const [v0, v1] = S.view;
   const x = (t) => LABEL_W + ((t - v0) / (v1 - v0)) * (W - LABEL_W - 8);
@@ -488,14 +498,14 @@ async function buildPlots() {
     const x = [...xs].sort((a, b) => a - b);
     const cols = g.names.map((n) => stepValues(x, data[n] || []));
     const series = [{}].concat(g.names.map((n, i) => ({ label: n.replace(/^\//, ""), stroke: PALETTE[i % PALETTE.length], width: 1.5,
-      paths: uPlot.paths.stepped({ align: 1 }), points: { show: true, size: 5 } })));
+      paths: uPlot.paths.stepped({ align: 1 }), points: { show: (data[n] || []).length < 300, size: 5 } })));
     const lim = g.limits ? S.meta.limits : {};
     const opts = {
       title: g.title, width, height: 150, series, scales: { x: { time: false } },
       legend: { live: false },
       axes: [{ size: 28 }, { size: 44 }],
       cursor: { drag: { x: false, y: false } },
-      hooks: { draw: [(u) => drawOverlay(u, lim)] },
+      hooks: { draw: [(u) => drawOverlay(u, lim)], setScale: [(u) => setTimeout(syncPlots, 0)] },
     };
     if (lim.force_limit_n) opts.scales.y = { range: (u, mn, mx) => [0, Math.max(mx || 0, lim.force_limit_n) * 1.08] };
     const div = el("div", { class: "plot" }, box);
@@ -534,15 +544,18 @@ function drawOverlay(u, lim) {
     hline(lim.force_limit_n, "#dc2626", `force limit ${lim.force_limit_n} N`);
     if (lim.trip_fraction) hline(lim.force_limit_n * lim.trip_fraction, "#d97706", `watchdog trip ${(lim.force_limit_n * lim.trip_fraction).toFixed(1)} N`);
   }
-  const cx = u.valToPos(S.t, "x", true);
-  ctx.setLineDash([]); ctx.strokeStyle = "#0f172a"; ctx.lineWidth = 1.5;
-  ctx.beginPath(); ctx.moveTo(cx, top); ctx.lineTo(cx, top + height); ctx.stroke();
   ctx.restore();
 }
 function syncPlots() {
+  // Redraw a plot only when the time window changed; the cursor is a line over it, moved alone.
+  const key = S.view ? S.view.join(",") : "";
   for (const p of S.plots) {
-    if (S.view) p.setScale("x", { min: S.view[0], max: S.view[1] });
-    else p.redraw(false);
+    if (S.view && p._viewKey !== key) { p._viewKey = key; p.setScale("x", { min: S.view[0], max: S.view[1] }); }
+    let line = p.over.querySelector(".plot-cursor");
+    if (!line) line = el("div", { class: "plot-cursor" }, p.over);
+    const x = p.valToPos(S.t, "x");
+    line.style.left = `${x}px`;
+    line.style.display = x >= 0 && x <= p.over.clientWidth ? "block" : "none";
   }
 }
 

@@ -285,6 +285,7 @@ def run_job(
     max_time: float | None = None,
     tick_hz: float | None = None,
     resume: str | Path | None = None,
+    skip_idle: bool = False,
     blackbox: bool | None = None,
 ) -> dict[str, Any]:
     """Run a harness job on a cell; return the results (also written to ``out_dir/results.json``).
@@ -296,6 +297,8 @@ def run_job(
     fault injection, a benchmark's probe). ``max_ticks`` and ``max_time`` (cell seconds) stop
     the run early (default: ``max_time_per_wire`` a wire plus 120 s); ``tick_hz`` replaces the
     cell's tick rate. The cell is a file or a name on the search path (default ``sim``).
+    ``skip_idle`` skips the tree's tick while every running skill only waits
+    (:class:`pinsert.bt.runner.Runner`: the same outcome, tick for tick).
     ``blackbox`` switches the black box of failed skills (:mod:`pinsert.app.blackbox`) on or
     off (default: as the cell config's ``options.blackbox`` says, on).
 
@@ -352,7 +355,8 @@ def run_job(
             runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
                             pre_tick=[health, watchdog, guard, witness, *check],
                             post_tick=[witness, count, store.watch, taught, *(post_tick or [])],
-                            max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False)
+                            max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False,
+                            skip_idle=skip_idle)
             if box is not None:
                 box.tick = lambda: runner.ticks
             result = runner.run()

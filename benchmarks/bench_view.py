@@ -32,7 +32,7 @@ from typing import Any
 CLI = [sys.executable, "-c", "import sys; from pinsert.app.cli import main; sys.exit(main(sys.argv[1:]))"]
 
 
-def browser(width: int = 1600, height: int = 1250) -> Any:
+def browser(width: int = 1600, height: int = 1500) -> Any:
     """A headless Chromium driven by Selenium."""
     from selenium import webdriver
     from selenium.webdriver.chrome.options import Options

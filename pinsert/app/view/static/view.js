@@ -533,12 +533,15 @@ function drawOverlay(u, lim) {
     ctx.beginPath(); ctx.moveTo(left, y); ctx.lineTo(left + width, y); ctx.stroke();
     ctx.fillStyle = color; ctx.font = `${11 * devicePixelRatio}px sans-serif`; ctx.fillText(label, left + 4, y - 4);
   };
+  let lastLabel = -Infinity;
   for (const mk of lim.force_limit_n ? S.meta.marks || [] : []) {
     const x = u.valToPos(mk.t, "x", true);
     if (x < left || x > left + width) continue;
     ctx.strokeStyle = "#7c3aed"; ctx.setLineDash([2, 3]); ctx.lineWidth = 1.5;
     ctx.beginPath(); ctx.moveTo(x, top); ctx.lineTo(x, top + height); ctx.stroke();
-    ctx.fillStyle = "#7c3aed"; ctx.font = `${10 * devicePixelRatio}px sans-serif`; ctx.fillText(mk.label, x + 3, top + 12 * devicePixelRatio);
+    ctx.fillStyle = "#7c3aed"; ctx.font = `${10 * devicePixelRatio}px sans-serif`;
+    const text = mk.label, w = ctx.measureText(text).width;
+    if (x - lastLabel > w + 8) { ctx.fillText(text, x + 3, top + 12 * devicePixelRatio); lastLabel = x; }
   }
   if (lim.force_limit_n) {
     hline(lim.force_limit_n, "#dc2626", `force limit ${lim.force_limit_n} N`);

@@ -361,7 +361,8 @@ def run_job(
                 box.tick = lambda: runner.ticks
             result = runner.run()
             latch.armed = False  # a stop signal from here on is noted: the records are being written
-            reason = _close_journal(journal, result.reason, health.tripped or guard.tripped, witness.first)
+            reason = _close_journal(journal, result.reason, health.tripped or guard.tripped or witness.tripped,
+                                    witness.first)
         finally:
             latch.armed = False
             bar.close()

@@ -482,7 +482,11 @@ function buildSignalChoices() {
   buildPlots();
 }
 async function buildPlots() {
-  const data = await getJSON(`/api/signals?t0=${S.meta.t0}&t1=${S.meta.last_t + 1}`);
+  // the signals of the window shown, with half a window to spare on each side
+  const [v0, v1] = S.view || [S.meta.t0, S.meta.last_t];
+  const spare = (v1 - v0) / 2;
+  S.sigRange = [v0 - spare, v1 + spare];
+  const data = await getJSON(`/api/signals?t0=${S.sigRange[0]}&t1=${S.sigRange[1]}`);
   S.signalData = data;
   const box = $("plots");
   for (const p of S.plots) p.destroy();
@@ -493,7 +497,7 @@ async function buildPlots() {
   const width = Math.max(300, box.clientWidth - 8);
   for (const g of groups) {
     if (!g.names.length && !(g.limits && S.meta.limits.force_limit_n)) continue;
-    const xs = new Set([S.meta.t0, S.meta.last_t]);
+    const xs = new Set([Math.max(S.meta.t0, S.sigRange[0]), Math.min(S.meta.last_t, S.sigRange[1])]);
     for (const n of g.names) for (const [t] of data[n] || []) xs.add(t);
     const x = [...xs].sort((a, b) => a - b);
     const cols = g.names.map((n) => stepValues(x, data[n] || []));
@@ -552,6 +556,11 @@ function drawOverlay(u, lim) {
 function syncPlots() {
   // Redraw a plot only when the time window changed; the cursor is a line over it, moved alone.
   const key = S.view ? S.view.join(",") : "";
+  if (S.view && S.sigRange && (S.view[0] < S.sigRange[0] || S.view[1] > S.sigRange[1] ||
+      S.view[1] - S.view[0] < (S.sigRange[1] - S.sigRange[0]) / 8)) {
+    clearTimeout(S.sigTimer);
+    S.sigTimer = setTimeout(buildPlots, 150);  // a window outside (or far inside) what was fetched
+  }
   for (const p of S.plots) {
     if (S.view && p._viewKey !== key) { p._viewKey = key; p.setScale("x", { min: S.view[0], max: S.view[1] }); }
     let line = p.over.querySelector(".plot-cursor");

@@ -311,3 +311,29 @@ def test_black_frames_leave_an_entry_and_the_black_box_does_not_change_the_run(t
     assert times == sorted(times) and times[-1] <= entry["t"] + 1e-9 and times[0] >= entry["t"] - 2.0 - 1e-9
     z = [r[header.index("wrist.z")] for r in rows if r[header.index("wrist.z")]]
     assert z, "the wrist's z, read by the servo, is in the signals"
+
+
+@pytest.mark.parametrize(("keep", "outcomes", "calls"), [
+    ("all", ["failed"], [(True, None)]),
+    ("none", ["failed"], [(False, False)]),
+    ("failures", ["inserted"], [(False, False)]),
+    ("failures", ["failed", "failed"], [(False, False), (True, None)]),  # the rerun keeps it, as the cell says
+])
+def test_trials_keep_the_black_box_of_the_trials_they_keep(tmp_path, monkeypatch, keep, outcomes, calls):
+    from pinsert.app import jobs
+    from pinsert.app.trials import make_specs, run_trial
+
+    seen: list[tuple[bool, Any]] = []
+    answers = iter(outcomes)
+
+    def fake_run_job(*args: Any, ticklog: bool, blackbox: Any = "missing", **kw: Any) -> dict[str, Any]:
+        seen.append((ticklog, blackbox))
+        inserted = next(answers) == "inserted"
+        return {"wires": [{"inserted": inserted, "lateral_error_mm": 0.01 if inserted else None, "peak_force_n": 4.0,
+                           "reason": None if inserted else "on purpose", "cycle_time_s": 1.0, "outcome": "x"}],
+                "summary": {"reason": "success", "true_peak_force_n": 4.0, "cell_time_s": 2.0}}
+
+    monkeypatch.setattr(jobs, "run_job", fake_run_job)
+    [spec] = make_specs(1, 0, [], tmp_path, keep=keep)
+    run_trial(spec)
+    assert seen == calls

@@ -44,7 +44,7 @@ from py_trees.ports import BehaviourWithPorts, PortInformation
 from pinsert.base.clock import Clock
 from pinsert.base.errors import ConfigError
 
-__all__ = ["REQUIRED", "Param", "PortInformation", "Skill", "Status"]
+__all__ = ["EVERY_RESOURCE", "REQUIRED", "RESOURCES", "Param", "PortInformation", "Skill", "Status"]
 
 
 class _Required:
@@ -54,6 +54,25 @@ class _Required:
 
 REQUIRED: Any = _Required()
 """Marks a parameter that has no default and must be given in the tree."""
+
+RESOURCES: frozenset[str] = frozenset({
+    "robot.x", "robot.y", "robot.z",  # the arm's axes (a coordinated move or a stop commands all three)
+    "wrist.x", "wrist.z",  # the wrist's two lead screws
+    "platform",  # the fingertip platform: its turn, zero and beam arming
+    "gripper",  # open, close
+    "light.front", "light.back",  # on, off, level
+    "camera",  # exposure, gain (reading a frame is free)
+    "forces",  # tare of the fingertip force sensors (reading a force is free)
+    "stations.feeder", "stations.fixture",  # present a pin, load a connector
+})
+"""What a skill can command: the names a :attr:`Skill.COMMANDS` declaration may hold.
+
+Each is one thing of the cell that two behaviours must not command at the same time; reading
+a device (a position, a frame, a force) commands nothing.
+"""
+
+EVERY_RESOURCE: frozenset[str] = RESOURCES
+"""The declaration of a skill that owns the whole cell (the default of a cell skill that declares nothing)."""
 
 
 @dataclass(frozen=True)
@@ -142,6 +161,27 @@ class Skill(BehaviourWithPorts):
     """Base of every pinsert skill (see the module docstring)."""
 
     PARAMETERS: ClassVar[dict[str, Param]] = {}
+    COMMANDS: ClassVar[frozenset[str]] = frozenset()
+    """What the skill commands (names of :data:`RESOURCES`), not what it only reads.
+
+    The loader refuses a ``parallel`` two of whose branches hold skills commanding a common
+    one. A plain skill (wait, fail, check_value...) commands nothing; a cell skill that declares
+    nothing owns :data:`EVERY_RESOURCE` (``pinsert.skills.base.CellSkill``), so it never runs
+    beside anything. A name outside :data:`RESOURCES` is a TypeError when the class is defined.
+    """
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Check the class's :attr:`COMMANDS` declaration (a frozenset of names of :data:`RESOURCES`)."""
+        super().__init_subclass__(**kwargs)
+        declared = cls.__dict__.get("COMMANDS")
+        if declared is None:
+            return
+        if not isinstance(declared, frozenset) or not all(isinstance(r, str) for r in declared):
+            raise TypeError(f"{cls.__qualname__}.COMMANDS must be a frozenset of resource names, not {declared!r}")
+        unknown = sorted(declared - RESOURCES)
+        if unknown:
+            raise TypeError(f"{cls.__qualname__}.COMMANDS: unknown resource(s) {', '.join(unknown)}; "
+                            f"known: {', '.join(sorted(RESOURCES))}")
 
     def __init__(self, name: str = "", **params: Any) -> None:
         super().__init__(name=name or type(self).__name__)

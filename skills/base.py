@@ -42,7 +42,7 @@ from collections.abc import Callable
 from typing import Any, ClassVar
 
 from pinsert.base.errors import HalError
-from pinsert.bt.skill import PortInformation, Skill, Status
+from pinsert.bt.skill import EVERY_RESOURCE, PortInformation, Skill, Status
 from pinsert.hal.interfaces import Cell, Frame, MotionState
 from pinsert.hal.safety import CONTACT_THRESHOLD_N, approach_speed_limit
 from pinsert.skills.support import FrameGate, MotionOwner
@@ -103,6 +103,9 @@ class CellSkill(Skill):
     """Whether the skill touches something on purpose. While none running does, any fingertip force
     above the contact guard's threshold stops all motion and ends the run
     (:class:`pinsert.hal.safety.ContactGuard`)."""
+    COMMANDS: ClassVar[frozenset[str]] = EVERY_RESOURCE
+    """What the skill commands (see :attr:`pinsert.bt.skill.Skill.COMMANDS`). A cell skill that declares
+    nothing owns every resource of the cell: the loader never lets it run beside another branch."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Check that every phase of ``cls.Phase`` has exactly one handler (see the module docstring)."""

@@ -91,7 +91,8 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
     try:
         res = run_job(job_file, spec.cell, spec.seed, job_file.parent, progress=False, overrides={"sim": sim},
                       ticklog=ticklog, post_tick=trial_post_tick(spec),
-                      blackbox=None if ticklog else False)  # a kept run keeps its black box (as the cell says)
+                      blackbox=None if ticklog else False,  # a kept run keeps its black box (as the cell says)
+                      skip_idle=True)  # the same outcome tick for tick: tests/test_skip_idle_trials.py
     except ConfigError:
         raise  # a broken tree or cell is not an outcome of the trial: the run stops
     except PinsertError as exc:

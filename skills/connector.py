@@ -26,6 +26,7 @@ def resolve_connector(name_or_path: str) -> ConnectorLayout:
 # --------------------------------------------------------------------------------------
 class PlaceConnector(CellSkill):
     """Have the robot place a connector in its fixture and wait until it is seated."""
+    COMMANDS = frozenset({"stations.fixture"})
 
     PARAMETERS = {"timeout_s": Param(float, 5.0, "how long seating may take, s", min=0.1)}
     INPUT_PORTS = {"connector": port(str, "connector type name or layout file")}
@@ -64,6 +65,7 @@ class LocateHoles(CellSkill):
     remains. When an earlier analysis of the same connector is given (``previous``, e.g.
     from before wires hid some holes), its homography is where the matching starts.
     """
+    COMMANDS = frozenset({"light.back"})
 
     PARAMETERS = {
         "attempts": Param(int, 3, "frame pairs to try before failing", min=1),

@@ -54,6 +54,7 @@ __all__ = ["InsertToDetent"]
 # --------------------------------------------------------------------------------------
 class InsertToDetent(CellSkill):
     """Servo down until the insertion detent is felt; stop well below the cell's force limit."""
+    COMMANDS = frozenset({"forces", "robot.y"})
 
     EXPECTS_CONTACT = True
     """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""

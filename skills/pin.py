@@ -127,6 +127,7 @@ class _StationMove(CellSkill):
 
 class AcquirePin(_StationMove):
     """Grasp a pin: the LED pin from its rest, or a production pin from the feeder."""
+    COMMANDS = frozenset({"gripper", "platform", "robot.x", "robot.y", "robot.z", "stations.feeder", "wrist.x", "wrist.z"})
 
     PARAMETERS = {
         "which": Param(str, "production", "which pin", choices=("production", "led")),
@@ -165,6 +166,7 @@ class AcquirePin(_StationMove):
 
 class ReturnPin(_StationMove):
     """Put the held pin back: the LED pin on its rest, a production pin into the feeder's reject."""
+    COMMANDS = frozenset({"gripper", "platform", "robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z"})
 
     PARAMETERS = {"which": Param(str, "led", "which pin", choices=("production", "led"))}
     INPUT_PORTS: dict[str, PortInformation] = {}
@@ -184,6 +186,7 @@ class ReturnPin(_StationMove):
 # --------------------------------------------------------------------------------------
 class MeasureOrientation(CellSkill):
     """Turn the platform through the beams, compute the pin's grasp angle and offset, turn it vertical."""
+    COMMANDS = frozenset({"platform"})
 
     PARAMETERS = {
         "which": Param(str, "production", "which pin is held", choices=("production", "led")),
@@ -271,6 +274,7 @@ class MeasureOrientation(CellSkill):
 
 class ReleasePin(CellSkill):
     """Open the fingers, leaving the pin in its hole, and lift to the safe height."""
+    COMMANDS = frozenset({"gripper", "robot.y"})
 
     EXPECTS_CONTACT = True
     """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""

@@ -22,6 +22,7 @@ __all__ = ["AdjustLighting", "BeginWire", "CheckDetentDepth", "CheckLighting", "
 
 class Retract(CellSkill):
     """Stop the wrist and lift the robot straight up to the safe height (recovery)."""
+    COMMANDS = frozenset({"robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z"})
 
     EXPECTS_CONTACT = True
     """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""
@@ -71,6 +72,7 @@ class Retract(CellSkill):
 
 class SetLight(CellSkill):
     """Switch a light on or off (the front light is on for the whole procedure)."""
+    COMMANDS = frozenset({"light.back", "light.front"})
 
     PARAMETERS = {
         "light": Param(str, "front", "which light", choices=("front", "back")),
@@ -91,6 +93,7 @@ class SetLight(CellSkill):
 
 class CheckLighting(CellSkill):
     """Condition: is the pin bright enough against its background to servo on?"""
+    COMMANDS = frozenset[str]()
 
     PARAMETERS = {"min_contrast": Param(float, 0.0, "override the vision's contrast threshold (0: its own)",
                                         min=0.0)}
@@ -124,6 +127,7 @@ class CheckLighting(CellSkill):
 
 class AdjustLighting(CellSkill):
     """Raise the front light or the camera's exposure until the pin stands out (recovery)."""
+    COMMANDS = frozenset({"camera", "light.front"})
 
     PARAMETERS = {
         "attempts": Param(int, 4, "adjustments before giving up", min=1),
@@ -173,6 +177,7 @@ class AdjustLighting(CellSkill):
 
 class CheckDetentDepth(CellSkill):
     """Condition: was the detent felt at the connector's nominal depth? If not, the reference is suspect."""
+    COMMANDS = frozenset[str]()
 
     PARAMETERS = {"tolerance_mm": Param(float, 1.5, "allowed difference from the layout's detent depth, mm",
                                         min=0.1)}
@@ -198,6 +203,7 @@ class CheckDetentDepth(CellSkill):
 
 class BeginWire(CellSkill):
     """Start the record of one wire (for the job report)."""
+    COMMANDS = frozenset[str]()
 
     PARAMETERS: ClassVar[dict[str, Param]] = {}
     INPUT_PORTS = {"hole": port(int, "the wire's hole")}
@@ -213,6 +219,7 @@ class BeginWire(CellSkill):
 
 class RecordInserted(CellSkill):
     """Close the wire's record: inserted; add its hole to the holes that hold a wire."""
+    COMMANDS = frozenset[str]()
 
     PARAMETERS: ClassVar[dict[str, Param]] = {}
     INPUT_PORTS = {
@@ -236,6 +243,7 @@ class RecordInserted(CellSkill):
 
 class SkipHole(CellSkill):
     """Give up on this wire: record the hole as skipped, and why (the last failure seen)."""
+    COMMANDS = frozenset[str]()
 
     PARAMETERS = {"reason": Param(str, "", "why, if not the last failure recorded")}
     INPUT_PORTS: dict[str, PortInformation] = {}

@@ -65,6 +65,7 @@ class LedTouch(CellSkill):
     during the last millimetres of the descent, the wrist gains from two short moves after
     the touch.
     """
+    COMMANDS = frozenset({"forces", "robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z"})
 
     EXPECTS_CONTACT = True
     """It touches on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""
@@ -404,6 +405,7 @@ class MoveAboveReference(CellSkill):
     ``safety.surface_zone_mm`` of the descent, where a pin longer than the job says could meet
     the face, go at most at the cell's contact speed limit (:meth:`CellSkill.contact_speed_limit`).
     """
+    COMMANDS = frozenset({"robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z"})
 
     PARAMETERS = {
         "margin_mm": Param(float, 3.0, "extra height above strip 1 for the longest pin, mm", min=0.0),

@@ -222,6 +222,7 @@ _SERVO_PARAMS = {
 
 class DescendToStrip(_ServoSkill):
     """Servo down (-yw) until the pin's tip sits on strip 1, a known height above the face."""
+    COMMANDS = frozenset({"forces", "robot.y"})
 
     PARAMETERS = {
         "seek_speed": Param(float, 12.0, "descent speed while the tip is not yet in view, mm/s", min=0.1),
@@ -347,6 +348,7 @@ _PERSPECTIVE = Param(str, "full", "strip-2 rule: none (the report's), depth, or 
 
 class AdvanceToStrip(_ServoSkill):
     """Servo forward (-zw) until the tip sits on strip 2 above the target hole: the tip then has the hole's zw."""
+    COMMANDS = frozenset({"forces", "wrist.z"})
 
     PARAMETERS = {
         "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),
@@ -426,6 +428,7 @@ class AdvanceToStrip(_ServoSkill):
 
 class SidestepToHole(_ServoSkill):
     """Servo sideways (xw) until the pin's x centroid in strip 2 lines up with the hole's image x."""
+    COMMANDS = frozenset({"forces", "wrist.x"})
 
     PARAMETERS = {
         "fast_speed": Param(float, 15.0, "wrist approach speed, mm/s", min=0.1),

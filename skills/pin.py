@@ -127,7 +127,8 @@ class _StationMove(CellSkill):
 
 class AcquirePin(_StationMove):
     """Grasp a pin: the LED pin from its rest, or a production pin from the feeder."""
-    COMMANDS = frozenset({"gripper", "platform", "robot.x", "robot.y", "robot.z", "stations.feeder", "wrist.x", "wrist.z"})
+    COMMANDS = frozenset({"gripper", "platform", "robot.x", "robot.y", "robot.z", "stations.feeder",
+                          "wrist.x", "wrist.z"})
 
     PARAMETERS = {
         "which": Param(str, "production", "which pin", choices=("production", "led")),

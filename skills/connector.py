@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 
 import numpy as np
 
@@ -64,13 +65,28 @@ class LocateHoles(CellSkill):
     adds to the holes' walls and chamfers cancels, and only the light through the holes
     remains. When an earlier analysis of the same connector is given (``previous``, e.g.
     from before wires hid some holes), its homography is where the matching starts.
+
+    The light it needs is adjusted from what the difference shows
+    (:func:`pinsert.perception.vision.backlit_signal`: the lit openings' contrast against
+    the frame's noise), never from a setting: while that ratio is below ``target_snr`` the
+    back light is raised (the signal grows with it, the read noise does not), and once it is
+    at full, several frames of each kind are averaged (the noise falls with the square root
+    of their number), up to ``max_frames``. A weak difference is brought up to the analysis'
+    8-bit range (:func:`pinsert.perception.vision.stretched`). None of this relaxes what a
+    numbering must show to be accepted (:func:`pinsert.perception.vision.analyse_backlit`).
     """
     COMMANDS = frozenset({"light.back"})
 
     PARAMETERS = {
-        "attempts": Param(int, 3, "frame pairs to try before failing", min=1),
+        "attempts": Param(int, 3, "frame pairs analysed before failing (adjustments of the light not counted)",
+                          min=1),
         "min_found": Param(int, 5, "fewest holes that must be seen to fit the layout (4 fit any numbering)", min=5),
         "difference": Param(bool, True, "analyse back-lit minus front-lit (else the back-lit frame alone)"),
+        "target_snr": Param(float, 25.0, "lit openings' contrast over the noise the light is adjusted for "
+                            "(0: no adjustment)", min=0.0),
+        "max_frames": Param(int, 16, "most frames of each kind averaged when the signal is weak", min=1),
+        "min_snr": Param(float, 5.0, "below this the openings are not told from the noise: the analysis is "
+                         "not tried", min=0.0),
     }
     INPUT_PORTS = {
         "connector": port(str, "connector type name or layout file"),
@@ -78,8 +94,11 @@ class LocateHoles(CellSkill):
     }
     OUTPUT_PORTS = {"holes": port(vision.HoleAnalysis, "hole images, found and predicted")}
 
+    MAX_ADJUSTMENTS = 6
+    """Adjustments of the back light and of the frames averaged, at most, in one run of the skill."""
+
     class Phase(enum.Enum):
-        """Which frame of the pair the skill waits for."""
+        """Which frames of the pair the skill waits for."""
 
         FRONT_LIT = "waiting for a front-lit frame"
         BACK_LIT = "waiting for a back-lit frame"
@@ -90,50 +109,78 @@ class LocateHoles(CellSkill):
         previous = self.optional_input("previous")
         self._prior = previous.homography if previous is not None and previous.ok else None
         self._tries = 0
+        self._adjustments = 0
+        self._frames = 1
         self._dark: np.ndarray | None = None
+        self._sum: np.ndarray | None = None
+        self._count = 0
         self._begin_pair()
 
     def _begin_pair(self) -> None:
+        self._sum, self._count = None, 0
+        timeout = 2.0 + self._frames / self.c.camera.frame_rate
         if self.params["difference"]:
             self.c.back_light.set(False)
             # a frame exposed right after a switch may still show the light as it was (a repeat pair
             # after a failed analysis compared two back-lit frames: 'dark or flat'): one a period later
             self.want_frame_after(self.now() + 1.0 / self.c.camera.frame_rate)
-            self.set_phase(self.Phase.FRONT_LIT, 2.0)
+            self.set_phase(self.Phase.FRONT_LIT, timeout)
         else:
             self.c.back_light.set(True)
             self.want_frame_after()
-            self.set_phase(self.Phase.BACK_LIT, 2.0)
+            self.set_phase(self.Phase.BACK_LIT, timeout)
+
+    def _accumulate(self, image: np.ndarray) -> bool:
+        """Add a frame to the running sum; True when ``self._frames`` of them are in."""
+        a = image.astype(np.float64)
+        self._sum = a if self._sum is None else self._sum + a
+        self._count += 1
+        return self._count >= self._frames
 
     def on_front_lit(self) -> Status:
-        """Keep the front-lit frame, switch the back light on."""
+        """Keep the front-lit frames' mean, switch the back light on."""
         frame = self.fresh_frame()
         if frame is None:
             return Status.RUNNING
-        self._dark = frame.image
+        if not self._accumulate(frame.image):
+            return Status.RUNNING
+        assert self._sum is not None
+        self._dark = self._sum / self._count
+        self._sum, self._count = None, 0
         self.c.back_light.set(True)
         self.want_frame_after(self.now() + 1.0 / self.c.camera.frame_rate)  # as after switching it off
-        self.set_phase(self.Phase.BACK_LIT, 2.0)
+        self.set_phase(self.Phase.BACK_LIT, 2.0 + self._frames / self.c.camera.frame_rate)
         return Status.RUNNING
 
     def on_back_lit(self) -> Status:
-        """Analyse the back-lit frame (minus the front-lit one); repeat until a good fit."""
+        """Analyse the back-lit frames (minus the front-lit ones); adjust the light, repeat until a good fit."""
         frame = self.fresh_frame()
         if frame is None:
             return Status.RUNNING
-        self._tries += 1
-        image = frame.image
+        if not self._accumulate(frame.image):
+            return Status.RUNNING
+        assert self._sum is not None
+        lit = self._sum / self._count
         if self._dark is not None:
-            image = np.clip(image.astype(np.int16) - self._dark.astype(np.int16), 0, 255).astype(np.uint8)
+            lit = lit - self._dark
+        signal = vision.backlit_signal(lit)  # before clipping: the noise is measured whole
+        lit = np.clip(lit, 0.0, None)
+        if self._adjust(signal):
+            self._begin_pair()
+            return Status.RUNNING
+        self._tries += 1
+        image = vision.stretched(lit, signal.contrast) if signal.snr >= self.params["min_snr"] else \
+            np.clip(np.rint(lit), 0, 255).astype(np.uint8)
         analysis = vision.analyse_backlit(image, self._layout, prior=self._prior, min_holes=self.params["min_found"])
         self._analysis = analysis  # the skill's account (black box)
         enough = analysis.ok and len(analysis.found) >= self.params["min_found"]
+        light = f"snr {signal.snr:.1f}, back light {self.c.back_light.level():.2f}, {self._frames} frame(s)"
         if enough:
             self.c.back_light.set(False)
             self.set_output("holes", analysis)
             self.feedback_message = (
                 f"{len(analysis.found)} holes found, missing {list(analysis.missing)}, "
-                f"rms {analysis.residual_px:.3f} px"
+                f"rms {analysis.residual_px:.3f} px ({light})"
             )
             if self.journal is not None:
                 self.journal.debug_frame("locate_holes", frame.image, holes=analysis)
@@ -141,9 +188,36 @@ class LocateHoles(CellSkill):
         reason = analysis.reason or f"only {len(analysis.found)} holes found"
         if self._tries >= self.params["attempts"]:
             self.c.back_light.set(False)
-            return self.fail(f"holes not located: {reason}")
+            return self.fail(f"holes not located: {reason} ({light})")
         self._begin_pair()
         return Status.RUNNING
+
+    def _adjust(self, signal: vision.BacklitSignal) -> bool:
+        """Raise the back light, else average more frames, when the openings are weak against the noise.
+
+        Returns whether anything was changed (then the frames are taken again).
+        """
+        target = self.params["target_snr"]
+        if target <= 0 or signal.snr >= target or self._adjustments >= self.MAX_ADJUSTMENTS:
+            return False
+        need = target / max(signal.snr, 1.0)
+        back = self.c.back_light
+        level = back.level()
+        if level < 0.99:
+            new = min(1.0, max(level, 0.05) * max(need, 1.5))
+            back.set(True, new)
+            what = f"back light {level:.2f} -> {new:.2f}"
+        elif self._frames < self.params["max_frames"]:
+            frames = min(self.params["max_frames"], max(self._frames + 1, math.ceil(self._frames * need**2)))
+            what = f"frames averaged {self._frames} -> {frames}"
+            self._frames = frames
+        else:
+            return False
+        self._adjustments += 1
+        self.log.info("%s: openings' contrast %.1f over noise %.2f (snr %.1f < %.1f): %s", self.name,
+                      signal.contrast, signal.noise, signal.snr, target, what)
+        self.feedback_message = f"weak back-lit signal (snr {signal.snr:.1f}): {what}"
+        return True
 
     def measurements(self) -> dict[str, object]:
         """Frame pairs analysed, and the last analysis: holes found and missing, why it failed, fit residual."""

@@ -18,7 +18,9 @@ Functions (one module each; every public name is re-exported here, so
   on the pin near its tip.
 - :func:`find_pin` (:mod:`.pin`): the pin anywhere in a region: tip, x centroid, lean.
 - :func:`lighting_quality` (:mod:`.lighting`): is the frame usable, and what exposure change
-  would make it so.
+  would make it so; :func:`backlit_signal`: the lit openings' contrast against the noise of
+  a back-lit frame (what the back light or the number of frames averaged must raise), and
+  :func:`stretched`, its 8-bit copy with weak openings brought up.
 
 Shared pieces (the error, :class:`Window`, noise and level estimates) are in :mod:`._common`.
 See ``docs/vision.md``.
@@ -29,7 +31,7 @@ from __future__ import annotations
 from pinsert.perception.vision._common import FloatArray, Image, Point, VisionError, Window
 from pinsert.perception.vision.backlit import HoleAnalysis, analyse_backlit, opening_offset_px
 from pinsert.perception.vision.led import LedBlob, find_led
-from pinsert.perception.vision.lighting import Lighting, lighting_quality
+from pinsert.perception.vision.lighting import BacklitSignal, Lighting, backlit_signal, lighting_quality, stretched
 from pinsert.perception.vision.pin import PinObservation, find_pin
 from pinsert.perception.vision.strips import (
     MARGIN_ABOVE,
@@ -43,6 +45,7 @@ from pinsert.perception.vision.strips import (
 __all__ = [
     "MARGIN_ABOVE",
     "MARGIN_BELOW",
+    "BacklitSignal",
     "FloatArray",
     "HoleAnalysis",
     "Image",
@@ -55,10 +58,12 @@ __all__ = [
     "VisionError",
     "Window",
     "analyse_backlit",
+    "backlit_signal",
     "find_led",
     "find_pin",
     "lighting_quality",
     "measure_strip",
     "opening_offset_px",
     "pin_shoulder",
+    "stretched",
 ]

@@ -1,13 +1,15 @@
-"""Is a frame's lighting usable, and what exposure change would make it so."""
+"""Is a frame's lighting usable, and what exposure change would make it so; a back-lit frame's signal."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 
-from pinsert.perception.vision._common import Image, Window, _check_image, _roi
+from pinsert.perception.vision._common import Image, VisionError, Window, _check_image, _roi
 from pinsert.perception.vision.pin import find_pin
 
 
@@ -92,3 +94,61 @@ def lighting_quality(
         gain = min(target_contrast / contrast, max(headroom, 1.0), 8.0)
     gain = float(max(gain, 0.125))
     return Lighting(contrast=contrast, ok=ok, suggested_gain=gain, saturated_fraction=sat, dark=dark, level=level)
+
+
+@dataclass(frozen=True)
+class BacklitSignal:
+    """How well the lit openings of a back-lit (difference) frame stand out of its noise.
+
+    Attributes:
+        contrast: Level of the brightest lit openings above their local surroundings, grey
+            levels (a horizontal top-hat, smoothed over 3 x 3 px, at its 99.9th percentile).
+        noise: The frame's noise, grey levels (sigma, from adjacent rows).
+        snr: ``contrast / noise`` (``inf`` in a noiseless frame with a signal).
+    """
+
+    contrast: float
+    noise: float
+    snr: float
+
+
+def backlit_signal(image: npt.ArrayLike, *, kernel_px: int = 31) -> BacklitSignal:
+    """Measure the lit openings' contrast against the noise in a back-lit frame.
+
+    Works on any frame (the back-lit minus front-lit difference, an average of several, in
+    floating point): what it measures is only what the image shows, the openings against
+    the face beside them and the frame's own noise. The top-hat (``kernel_px`` wide, wider
+    than a hole, narrower than the face) takes away the face's and the panel's level; the
+    3 x 3 smoothing keeps a hole's core and divides the noise by three, so that a frame of
+    noise alone measures a contrast of about its noise (``snr`` near 1).
+
+    Args:
+        image: Grey frame, 2-D (any numeric type).
+        kernel_px: Width of the top-hat, px.
+
+    Returns:
+        The measurement.
+    """
+    a = np.asarray(image, dtype=np.float32)
+    if a.ndim != 2 or a.shape[0] < 4 or a.shape[1] < 4:
+        raise VisionError(f"expected a 2-D grey frame of at least 4 x 4 px, got shape {a.shape}")
+    tophat = cv2.morphologyEx(a, cv2.MORPH_TOPHAT, np.ones((1, kernel_px | 1), np.uint8))
+    smooth = cv2.blur(tophat, (3, 3))
+    contrast = float(np.percentile(smooth, 99.9))
+    d = np.abs(a[1:, ::3] - a[:-1, ::3])
+    noise = float(d.mean()) / 1.128
+    snr = contrast / noise if noise > 0 else (math.inf if contrast > 0 else 0.0)
+    return BacklitSignal(contrast=contrast, noise=noise, snr=snr)
+
+
+def stretched(image: npt.ArrayLike, contrast: float, *, level: float = 160.0) -> Image:
+    """An 8-bit copy of a back-lit frame, its openings brought to about ``level`` when weaker.
+
+    A weak back light leaves openings a few tens of grey levels above the face, and an
+    average of frames carries levels between the integers: rounding it to 8 bits would lose
+    them. The gain is ``level / contrast`` when that is more than 1 (at most 16), else 1;
+    the frame is clipped to 0..255.
+    """
+    a = np.asarray(image, dtype=np.float64)
+    gain = min(level / contrast, 16.0) if contrast > 0 and contrast < level else 1.0
+    return np.clip(np.rint(a * gain), 0.0, 255.0).astype(np.uint8)

@@ -2,7 +2,8 @@
 
     python -m benchmarks.accuracy_vision [--n 500] [--servo 1000] [--empty 10000] [--seed 1] [--json]
         [--shading 40] [--sections backlit,backlit_wires,backlit_wires_prior,servo,servo_tip_lit,no_pin,
-                    strip_rule,tip_vs_background,x_bias_vs_light,holes_face_plane] [--depths 40]
+                    strip_rule,tip_vs_background,x_bias_vs_light,holes_face_plane,pin_noise] [--depths 40]
+        [--noise-frames 60]
 
 Figures (issue 4):
 
@@ -26,7 +27,10 @@ Figures (issue 4):
   chamfer's bottom or deeper); hole centroid error against the true *face-plane* hole centre
   by opening depth (0-1 mm), as seen, shifted by the opening's depth times the vertical image
   gain, and corrected by ``vision.opening_offset_px`` (the part of the opening the hole's top
-  lets the camera see) with the image gains the cell measures at the LED teach.
+  lets the camera see) with the image gains the cell measures at the LED teach;
+- the pin under noise and defocus (``pin_noise``, issue 17): tip row, shoulder, band x
+  centroid and ``find_pin``'s tip against the exact projection, silver and gold, read noise
+  0.8-4 grey levels and defocus 0-1.5 px; and how often each measurement returns nothing.
 
 Ground truth is the simulator's exact camera model; the vision code never sees it.
 """
@@ -469,6 +473,81 @@ def holes_face_plane(cam: CameraModel, ren: Renderer, layout: ConnectorLayout, n
     return out
 
 
+NOISE_CASES = ((0.8, 0.0), (2.0, 0.75), (4.0, 0.0), (0.0, 1.5), (4.0, 1.5))
+"""(read noise sigma, defocus sigma px) of ``pin_noise``: the cell's default, then the trials' range."""
+
+
+def _err_stats(errs: list[float], tried: int, tag: str) -> dict[str, float]:
+    a = np.array(errs) if errs else np.array([np.nan])
+    return {f"{tag}_p50_px": float(np.median(a)), f"{tag}_abs_p99_px": float(np.percentile(np.abs(a), 99)),
+            f"{tag}_spread_p99_px": float(np.percentile(np.abs(a - np.median(a)), 99)),
+            f"{tag}_missed": float(1.0 - len(errs) / max(tried, 1))}
+
+
+def pin_noise(cam: CameraModel, layout: ConnectorLayout, n: int, rng: np.random.Generator) -> dict[str, Any]:
+    """The pin's tip, shoulder and band x centroid against the exact projection, by finish, noise and defocus.
+
+    Per case ``n`` frames of a vertical pin whose tip is 30 px (+-0.5) above the image of a
+    point, over the dark background above the reference (strip 1) and over the lit face
+    above a hole (strip 2, the sidestep's band): front light level 0.25-1, azimuth +-30 deg.
+    ``tip``: the strip's tip row minus the projected tip's row; ``shoulder``: the shoulder
+    plus the tip-to-shoulder offset measured in the same frame over the dark background
+    (strip 1; the servo's strip-2 reading) minus the tip's row; ``band_x``: the x centroid of
+    the band :data:`SIDESTEP_GAP_PX` rows above the tip minus the projected axis at the
+    band's centre; ``find_pin``: its tip row minus the projected one. ``missed``: frames in
+    which the measurement returned nothing (the servo counts those as a lost feature).
+    """
+    con = ConnectorState(layout, centre=(0.0, 12.0, 0.0), rotation_deg=0.0)
+    holes_uv = [[h.u, h.v] for h in layout.holes if h.number in (1, 3, 5, 7, 9, 11)]
+    out: dict[str, Any] = {}
+    gap = 3.0  # skills.servo.SIDESTEP_GAP_PX (the benchmarks do not import the skills)
+    band = 4.0
+    for noise, blur in NOISE_CASES:
+        ren = Renderer(cam, {"read_noise": noise, "blur": blur})
+        for finish in ("silver", "gold"):
+            tip_e: dict[str, list[float]] = {"dark": [], "face": []}
+            sh_e: list[float] = []
+            band_e: list[float] = []
+            find_e: list[float] = []
+            for i in range(n):
+                level = float(rng.uniform(0.25, 1.0))
+                az = float(rng.uniform(-30.0, 30.0))
+                offsets: list[float] = []
+                for place in ("dark", "face"):
+                    uv = layout.reference_touch if place == "dark" else holes_uv[i % len(holes_uv)]
+                    tip, t = _pin_over(cam, con, uv, 30.0 + float(rng.uniform(-0.5, 0.5)))
+                    tip = tip + np.array([float(rng.uniform(-0.05, 0.05)), 0.0, 0.0])
+                    t = cam.project([tip])[0]
+                    s = Setup(con, level, (0.0, 0.0), ())
+                    scene = pin_scene(s, tip, finish, 25.0, 2 * i + (place == "face"))
+                    img = ren.render(replace(scene, lights=replace(scene.lights, front_azimuth_deg=az)))
+                    r = vision.measure_strip(img, vision.Strip(y=t[1] - 4.0, height=8.0, x0=t[0] - 12.0,
+                                                               x1=t[0] + 12.0))
+                    if r.tip_y is not None:
+                        tip_e[place].append(r.tip_y - t[1])
+                    end = r.tip_y if r.tip_y is not None else t[1]
+                    xc = r.x_centroid if r.x_centroid is not None else t[0]
+                    sh = vision.pin_shoulder(img, xc, end, below=6.0)
+                    if place == "dark" and sh is not None and r.tip_y is not None:
+                        offsets.append(r.tip_y - sh)
+                    if place == "face":
+                        if sh is not None and offsets:
+                            sh_e.append(sh + offsets[0] - t[1])
+                        axis_x = float(cam.project([tip + np.array([0.0, 0.6, 0.0])])[0][0])
+                        rb = vision.measure_strip(img, vision.Strip(y=t[1] - band - gap, height=band, x0=0.0,
+                                                                    x1=cam.width - 1.0))
+                        if rb.x_centroid is not None:
+                            band_e.append(rb.x_centroid - axis_x)
+                        obs = vision.find_pin(img, roi=vision.Window(t[0] - 12.0, 0.0, t[0] + 12.0, t[1] + 25.0))
+                        if obs is not None:
+                            find_e.append(obs.tip[1] - t[1])
+            tag = f"noise_{noise:g}_blur_{blur:g}_{finish}"
+            out[tag] = {**_err_stats(tip_e["dark"], n, "tip_dark"), **_err_stats(tip_e["face"], n, "tip_face"),
+                        **_err_stats(sh_e, n, "shoulder_face"), **_err_stats(band_e, n, "band_x"),
+                        **_err_stats(find_e, n, "find_pin_face")}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=500, help="back-lit frames (each: without and with wires)")
@@ -477,6 +556,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--study", type=int, default=200, help="connector poses for the strip-rule study")
     ap.add_argument("--shading", type=int, default=40, help="frames per case of the shading studies")
     ap.add_argument("--depths", type=int, default=40, help="frames per opening depth of holes_face_plane")
+    ap.add_argument("--noise-frames", type=int, default=60, help="frames per finish and case of pin_noise")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--json", action="store_true", help="print JSON")
     ap.add_argument("--sections", default="", help="comma-separated sections to run (default: all)")
@@ -497,6 +577,7 @@ def main(argv: list[str] | None = None) -> int:
         ("tip_vs_background", lambda: tip_vs_background(cam, ren, layout, args.shading, rng)),
         ("x_bias_vs_light", lambda: x_bias_vs_light(cam, ren, layout, args.shading, rng)),
         ("holes_face_plane", lambda: holes_face_plane(cam, ren, layout, args.depths, rng)),
+        ("pin_noise", lambda: pin_noise(cam, layout, args.noise_frames, rng)),
     ]
     wanted = {v.strip() for v in args.sections.split(",") if v.strip()}
     unknown = wanted - {name for name, _ in sections}
@@ -510,7 +591,12 @@ def main(argv: list[str] | None = None) -> int:
         if not args.json:
             print(f"[{name}]")
             for k, v in out[name].items():
-                print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}", flush=True)
+                if isinstance(v, dict):
+                    print(f"  {k}:")
+                    for k2, v2 in v.items():
+                        print(f"    {k2}: {v2:.4g}" if isinstance(v2, float) else f"    {k2}: {v2}", flush=True)
+                else:
+                    print(f"  {k}: {v:.4g}" if isinstance(v, float) else f"  {k}: {v}", flush=True)
     out["seconds"] = round(time.time() - t0, 1)
     if args.json:
         print(json.dumps(out, indent=2))

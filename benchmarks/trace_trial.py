@@ -1,6 +1,6 @@
 """Rerun trials and split their error with the simulator's truth at the end of each servo.
 
-    python -m benchmarks.trace_trial --seed 2026 --only 30,73,236 [--vary finish]
+    python -m benchmarks.trace_trial --seed 2026 --only 30,73,236 [--vary finish] [--frames DIR]
 
 For each trial (the same one ``pinsert trials --seed S --only N`` runs), it prints where
 the taught reference point lies against the face point under the LED (the LED's radius
@@ -10,6 +10,10 @@ against the true tip's image row, and at the end of ``sidestep_to_hole`` the tru
 the hole in world ``xw`` and ``zw``. A fixed offset between reading and truth is harmless
 when both strips show the same one (the procedure needs a fixed point of the pin); a
 difference between them is a ``zw`` error at the hole.
+
+With ``--frames DIR`` the raw camera frames each servo saw (its last 240) are written to
+``DIR/trialN-K-Skill.npz`` with, per frame, the true tip's image and the servo's reading, to
+run the vision on them again.
 
 The truth comes from :mod:`pinsert.hal.sim.oracle`, which the skills cannot reach.
 """
@@ -33,17 +37,55 @@ from pinsert.hal.sim.oracle import oracle_for
 SERVOS = ("DescendToStrip", "AdvanceToStrip", "SidestepToHole")
 
 
-def trace(spec: trials.TrialSpec) -> dict[str, Any]:
-    """Run one trial; the truth at the end of each servo skill."""
+KEEP_FRAMES = 240
+"""Frames kept per servo run with ``--frames`` (the last ones)."""
+
+
+def _save_frames(frames_dir: Path, index: int, runs: list[tuple[str, list[dict[str, Any]]]]) -> None:
+    """Write each servo run's frames, true tip images and readings (``--frames``)."""
+    frames_dir.mkdir(parents=True, exist_ok=True)
+    for k, (name, recs) in enumerate(runs):
+        if not recs:
+            continue
+        np.savez_compressed(
+            frames_dir / f"trial{index}-{k}-{name}.npz",
+            images=np.stack([r["image"] for r in recs]),
+            numbers=np.array([r["number"] for r in recs]),
+            tip=np.array([r["tip"] for r in recs]),
+            reading=np.array([np.nan if r["reading"] is None else r["reading"] for r in recs]),
+        )
+
+
+def trace(spec: trials.TrialSpec, frames_dir: Path | None = None) -> dict[str, Any]:
+    """Run one trial; the truth at the end of each servo skill (and, with ``frames_dir``, its frames)."""
     job, sim = trials.prepare_trial(spec)
     ends: list[dict[str, Any]] = []
     taught: dict[str, Any] = {}
     last: dict[int, py_trees.common.Status] = {}
+    runs: list[tuple[str, list[dict[str, Any]]]] = []
+    current: dict[int, list[dict[str, Any]]] = {}
+
+    def keep_frame(runner: Any, oracle: Any, node: Any, name: str) -> None:
+        if frames_dir is None:
+            return
+        if last.get(id(node)) is not py_trees.common.Status.RUNNING or id(node) not in current:
+            current[id(node)] = []
+            runs.append((name, current[id(node)]))
+        recs = current[id(node)]
+        frame = runner.cell.camera.latest()
+        if recs and recs[-1]["number"] == frame.number:
+            return
+        servo = getattr(node, "servo", None)
+        recs.append({"image": frame.image.copy(), "number": frame.number, "tip": oracle.tip_image(),
+                     "reading": None if servo is None else servo.last_value})
+        del recs[:-KEEP_FRAMES]
 
     def probe(runner: Any) -> None:
         oracle = oracle_for(runner.cell)
         for node in runner.root.iterate():
             name = type(node).__name__
+            if name in SERVOS and node.status is py_trees.common.Status.RUNNING:
+                keep_frame(runner, oracle, node, name)
             if name == "LedTouch" and node.status is py_trees.common.Status.SUCCESS and "reference" not in taught:
                 # The LED pin is back at the touch's xw, zw; the face's height is the holes'.
                 ref = node.get_last_output("reference")
@@ -76,6 +118,8 @@ def trace(spec: trials.TrialSpec) -> dict[str, Any]:
     res = run_job(job, spec.cell, spec.seed, job.parent, progress=False, overrides={"sim": sim}, ticklog=False,
                   post_tick=[probe, *(trial_post_tick(spec) or [])])  # a bent pin, as the trial runs it
     wire = res["wires"][0]
+    if frames_dir is not None:
+        _save_frames(frames_dir, spec.index, runs)
     return {"index": spec.index, "hole": spec.hole, "values": spec.values, "inserted": wire["inserted"],
             "lateral_error_mm": wire["lateral_error_mm"], "servos": ends, **taught}
 
@@ -85,12 +129,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--only", required=True, help="comma-separated trial indices")
     ap.add_argument("--vary", default=None, help="as pinsert trials --vary (default: every variation)")
+    ap.add_argument("--frames", type=Path, default=None, help="write each servo's raw frames here (npz)")
     args = ap.parse_args(argv)
     indices = [int(v) for v in args.only.split(",") if v.strip()]
     vary = trials.parse_vary(args.vary)
     with TemporaryDirectory() as tmp:
         for spec in trials.make_specs(max(indices) + 1, args.seed, vary, Path(tmp), only=indices):
-            r = trace(spec)
+            r = trace(spec, args.frames)
             lat = r["lateral_error_mm"]
             print(f"trial {r['index']} hole {r['hole']} {r['values']}: inserted {r['inserted']}, lateral "
                   f"{'-' if lat is None else f'{lat:.3f}'} mm")

@@ -17,6 +17,7 @@ from pinsert.base.errors import Location
 from pinsert.base.yamlio import LocDict, LocList, did_you_mean, kind
 from pinsert.bt.loader.model import COMPOSITES, DECORATORS, KINDS, NODE_KEYS, Scope, key_name
 from pinsert.bt.loader.porttypes import Unknown
+from pinsert.bt.loader.resources import branch_use, parallel_conflicts
 from pinsert.bt.loader.subtrees import SubtreeBuilder
 from pinsert.bt.nodes import ForEach, Guard, NodeInfo, Timeout
 
@@ -103,12 +104,19 @@ class Builder(SubtreeBuilder):
             policy = self.parallel_policy(node, children)
             if children is None or policy is None:
                 return None
+            self.check_parallel_branches(children, node.where(k, value=False))
             return py_trees.composites.Parallel(name=title, policy=policy, children=children)
         if children is None:
             return None
         if k in ("sequence", "reactive_sequence"):
             return py_trees.composites.Sequence(name=title, memory=memory and k == "sequence", children=children)
         return py_trees.composites.Selector(name=title, memory=memory and k == "fallback", children=children)
+
+    def check_parallel_branches(self, children: list[py_trees.behaviour.Behaviour], loc: Location) -> None:
+        """An error for each pair of the parallel's branches that command a common resource (:mod:`.resources`)."""
+        uses = [branch_use(c, self.nodes, self.skill_classes) for c in children]
+        for message in parallel_conflicts(uses):
+            self.error(message, loc)
 
     def parallel_policy(
         self, node: LocDict, children: list[py_trees.behaviour.Behaviour] | None

@@ -81,10 +81,10 @@ def _first(branch: BranchUse, resource: str) -> SkillUse:
 
 
 def _where(skill: SkillUse) -> str:
-    text = f"{skill.label} ({skill.location})" if skill.location is not None else skill.label
+    notes = [str(skill.location)] if skill.location is not None else []
     if skill.undeclared:
-        text += ", which declares no COMMANDS and so owns every resource"
-    return text
+        notes.append("it declares no COMMANDS, so it owns every resource")
+    return f"{skill.label} ({'; '.join(notes)})" if notes else skill.label
 
 
 def parallel_conflicts(branches: Sequence[BranchUse]) -> list[str]:

@@ -373,6 +373,7 @@ def run_job(
                        str(result.status.value), reason)
     if peak_truth is not None:
         results["summary"]["true_peak_force_n"] = peak_truth
+        results["summary"]["rejected_pins"] = len(getattr(oracle.world, "rejected", ()))  # in the reject bin (truth)
     return _save(store, out, results)
 
 

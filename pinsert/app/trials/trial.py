@@ -119,5 +119,6 @@ def _run_once(spec: TrialSpec, job_file: Path, sim: dict[str, Any], *, ticklog: 
         outcome, cause = "inserted", ""
     row.update(outcome=outcome, cause=cause, entered_hole=wire.get("entered_hole"), lateral_error_mm=lat,
                peak_force_n=peak,
-               cycle_time_s=wire["cycle_time_s"], cell_time_s=summ["cell_time_s"], wall_time_s=wall)
+               cycle_time_s=wire["cycle_time_s"], cell_time_s=summ["cell_time_s"], wall_time_s=wall,
+               rejected_pins=summ.get("rejected_pins", ""))
     return row

@@ -255,13 +255,10 @@ class Runner:
                 self._waiting = None
                 visited = list(self.root.tick())
                 if self.ticklog is not None:
-                    for node in visited:
-                        self.ticklog.visit(node)
+                    self.ticklog.visit_all(visited)
                 self._waiting = _waits(visited)
             elif self.ticklog is not None:
-                visit = self.ticklog.visit
-                for node in self.root.tick():
-                    visit(node)
+                self.ticklog.visit_all(list(self.root.tick()))
             else:
                 for _ in self.root.tick():
                     pass

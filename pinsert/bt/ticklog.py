@@ -192,6 +192,8 @@ class TickLog:
         self._root: py_trees.behaviour.Behaviour | None = None
         self.visit = self._visited.append
         """Called by the runner with each behaviour the tick visits."""
+        self.visit_all = self._visited.extend
+        """Called by the runner with the list of behaviours the tick visited (one call a tick)."""
 
     def __enter__(self) -> TickLog:
         return self

@@ -178,21 +178,24 @@ def render_bent_pin(
 
     The body's straight end would be at ``tip - bend``; the kink lies ``section`` mm up the
     body from there, and the tip section runs straight from the kink to ``tip`` (the true tip,
-    where the contact physics and the camera see it). Each part is a :func:`render_cylinder`
-    (the body's rounded end sits in the kink, hidden by the tip section's joint).
+    where the contact physics and the camera see it). Each part is a :func:`render_cylinder`:
+    the tip section from the tip (its rounded end) on past the kink by a radius, the body
+    drawn from its far end down (its rounded end, where the straight pin's flat end is, lies
+    at the fingers) to a flat end at the kink, so that no rounded, darker end shows at the bend.
     """
     a = _unit(axis)
-    kink = tip - bend + section * a
+    straight = tip - bend
+    kink = straight + section * a
     to_kink = kink - tip
     tip_len = float(np.linalg.norm(to_kink))
     parts = []
     tip_part = render_cylinder(cam, tip, to_kink, radius, tip_len + radius, finish, light, ambient)
     if tip_part is not None:
         parts.append(tip_part)
-    body = render_cylinder(cam, kink - radius * a, a, radius, max(length - section, 0.0) + radius, finish, light,
-                           ambient)
-    if body is not None:
-        parts.append(body)
+    if length > section:
+        body = render_cylinder(cam, straight + length * a, -a, radius, length - section, finish, light, ambient)
+        if body is not None:
+            parts.append(body)
     return parts
 
 

@@ -17,7 +17,7 @@ _MODULES: dict[str, tuple[str, ...]] = {
     "base": ("CellSkill", "SkillPhase", "port"),
     "common": ("CheckValue", "Count", "Fail", "LogMessage", "SetValue", "Succeed", "Wait"),
     "connector": ("LocateHoles", "PlaceConnector"),
-    "pin": ("AcquirePin", "MeasureOrientation", "ReleasePin", "ReturnPin"),
+    "pin": ("AcquirePin", "CheckBend", "MeasureOrientation", "RejectPin", "ReleasePin", "ReturnPin"),
     "reference": ("LedTouch", "MoveAboveReference"),
     "servo": ("AdvanceToStrip", "DescendToStrip", "SidestepToHole"),
     "insert": ("InsertToDetent",),
@@ -35,6 +35,7 @@ __all__ = [
     "AdvanceToStrip",
     "BeginWire",
     "CellSkill",
+    "CheckBend",
     "CheckDetentDepth",
     "CheckLighting",
     "CheckValue",
@@ -52,6 +53,7 @@ __all__ = [
     "PlaceConnector",
     "RecordInserted",
     "Reference",
+    "RejectPin",
     "ReleasePin",
     "Retract",
     "ReturnPin",
@@ -71,7 +73,7 @@ if TYPE_CHECKING:  # what the names are, for type checkers (at run time they loa
     from pinsert.skills.common import CheckValue, Count, Fail, LogMessage, SetValue, Succeed, Wait
     from pinsert.skills.connector import LocateHoles, PlaceConnector
     from pinsert.skills.insert import InsertToDetent
-    from pinsert.skills.pin import AcquirePin, MeasureOrientation, ReleasePin, ReturnPin
+    from pinsert.skills.pin import AcquirePin, CheckBend, MeasureOrientation, RejectPin, ReleasePin, ReturnPin
     from pinsert.skills.recovery import (
         AdjustLighting,
         BeginWire,

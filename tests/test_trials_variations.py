@@ -106,11 +106,10 @@ def test_the_job_of_a_trial_names_its_layout(tmp_path: Path) -> None:
     assert load_job(job).connector == str((job.parent / "connector.yaml").resolve())
 
 
-def test_a_bent_pin_is_a_post_tick_handler_only_when_bent(tmp_path: Path) -> None:
-    assert variations.trial_post_tick(_spec(tmp_path)) is None
-    assert variations.trial_post_tick(_spec(tmp_path, bent_pin=0.0)) is None
-    handlers = variations.trial_post_tick(_spec(tmp_path, bent_pin=0.3))
-    assert handlers is not None and len(handlers) == 1
+def test_a_bent_pin_is_a_pin_of_the_world_not_a_post_tick_handler(tmp_path: Path) -> None:
+    assert variations.trial_post_tick(_spec(tmp_path, bent_pin=0.3)) is None
+    sim, _ = variations.trial_overrides(_spec(tmp_path, bent_pin=0.3))
+    assert sim["bent_pins"] == {"first": 0.3, "rate": variations.BENT_PIN_RATE}
 
 
 def test_the_renderer_defocuses_before_the_noise() -> None:

@@ -119,13 +119,35 @@ subtrees:
                   params: {which: production}
                 - {subtree: acquire, autoremap: true}
                 - {subtree: to_strip1, autoremap: true}
+        # A bent pin's tip lies off the body's line the beams measured: measured on strip 1, above
+        # the reference point (clear of every hole). Within what the hole can capture the tip is
+        # aimed (the wrist moves it over the reference, strip 1 is servoed again); beyond it the
+        # pin goes into the reject bin and another is acquired. After 3 rejected pins the wire
+        # fails: "bent pin".
+        - name: Straight enough
+          retry: 2
+          child:
+            name: Aim the tip or reject the pin
+            fallback:
+              - name: Aim the tip
+                sequence:
+                  - {skill: check_bend, autoremap: true}
+                  - {skill: descend_to_strip, autoremap: true}
+              - name: Reject it, acquire another
+                sequence:
+                  - skill: retract
+                  - skill: reject_pin
+                  - {subtree: acquire, autoremap: true}
+                  - {subtree: to_strip1, autoremap: true}
+                  - skill: fail
+                    params: {message: "bent pin: rejected into the bin, another acquired"}
         - name: Over the hole and in
           fallback:
             - {subtree: over_hole_and_in, autoremap: true}
             - name: Re-servo once
               sequence:
                 - skill: retract
-                - {subtree: to_strip1, autoremap: true}
+                - {subtree: to_strip1, autoremap: true, remap: {grasp: "{aimed_grasp}"}}
                 - {subtree: over_hole_and_in, autoremap: true}
         - skill: release_pin
 
@@ -147,6 +169,7 @@ subtrees:
       pin_length_min: {type: float, direction: in}
       pin_length_max: {type: float, direction: in}
       strip1: {type: ServoPoint, direction: out}
+      descent_dx: {type: float, direction: out}
     root:
       sequence:
         - {skill: move_above_reference, autoremap: true}

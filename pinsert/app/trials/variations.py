@@ -63,8 +63,16 @@ def _apply_layout(key: str) -> Callable[[Any, dict[str, Any], dict[str, Any]], N
     return apply
 
 
+BENT_PIN_RATE = 0.1
+"""With ``bent_pin`` varied, the fraction of the other pins the feeder presents bent (a bent pin is a
+defect of that pin: its replacement is usually straight)."""
+
+
 def _apply_bend(value: Any, sim: dict[str, Any], job: dict[str, Any]) -> None:
-    job["bend_mm"] = float(value)
+    # the first pin's bend, along the grasp plane's normal (zw once vertical: the direction no image
+    # of the pin shows across); the pins after it are bent at the feeder's rate, in any direction
+    _set(sim, ("bent_pins", "first"), float(value))
+    _set(sim, ("bent_pins", "rate"), BENT_PIN_RATE)
 
 
 def _sample_chamfer(r: np.random.Generator) -> float:
@@ -115,8 +123,9 @@ VARIATIONS: dict[str, Variation] = {
                   edges=(0.0, 0.25, 0.5, 0.75, 1.0)),
         Variation("chamfer", "hole lead-in chamfer (45 deg), mm 0-0.3 (none in 1 of 5)",
                   _sample_chamfer, _apply_layout("chamfer"), edges=(0.0, 0.0, 0.1, 0.2, 0.3)),
-        Variation("bent_pin", "bent pin: tip off the axis the beams measure, mm -0.5..+0.5 (toward the camera "
-                  "when vertical)", lambda r: float(r.uniform(-0.5, 0.5)), _apply_bend,
+        Variation("bent_pin", "bent pin: the first pin's tip off its body's axis, mm -0.5..+0.5 (along zw once "
+                  "vertical; the pins after it bent at the feeder's rate)", lambda r: float(r.uniform(-0.5, 0.5)),
+                  _apply_bend,
                   edges=(-0.5, -0.25, -0.1, 0.1, 0.25, 0.5)),
     )
 }
@@ -127,7 +136,7 @@ HOLES = tuple(range(1, 14))
 
 CSV_COLUMNS = [
     "index", "seed", "hole", *VARIATIONS, "outcome", "cause", "entered_hole", "lateral_error_mm", "peak_force_n",
-    "cycle_time_s", "cell_time_s", "wall_time_s", "rerun_differs",
+    "cycle_time_s", "cell_time_s", "wall_time_s", "rerun_differs", "rejected_pins",
 ]
 """The columns of ``trials.csv`` (a variation not varied is left empty)."""
 
@@ -304,30 +313,8 @@ def trial_connector(spec: TrialSpec) -> str:
 
 
 def trial_post_tick(spec: TrialSpec) -> list[Callable[[Any], None]] | None:
-    """The trial's post-tick handlers: a bent pin (``bent_pin``), else None.
-
-    A bent pin's tip lies off the axis the beams measure: when ``move_above_reference``
-    starts (the beams are read, the pin is vertical) the world's pin moves by the bend
-    across its axis (a ``pin_slip`` fault of that ``offset``, as the bent pin of
-    ``benchmarks/adversarial.py``), unseen by the beams.
-    """
-    bend = _applied(spec)[1].get("bend_mm")
-    if not bend:
-        return None
-    fault = {"kind": "pin_slip", "offset": float(bend)}
-    state = {"done": False}
-
-    def bent_pin(runner: Any) -> None:
-        from pinsert.hal.safety import ContactGuard
-        from pinsert.hal.sim.oracle import oracle_for
-
-        if state["done"]:
-            return
-        if any(n.name == "move_above_reference" for n in ContactGuard.running_skills(runner)):
-            oracle_for(runner.cell).inject(dict(fault))
-            state["done"] = True
-
-    return [bent_pin]
+    """The trial's post-tick handlers: none (a bent pin is a pin of the simulated world, ``bent_pins``)."""
+    return None
 
 
 def spec_dict(spec: TrialSpec) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """The black box's cost in a campaign of trials: disk and time per trial, with it on and off.
 
-    python -m benchmarks.bench_blackbox [--n N] [--seed S] [--workers K] [--json]
+    python -m benchmarks.bench_blackbox [--n N] [--seed S] [--json] [--keep-dir DIR]
 
 Three campaigns of the same ``N`` trials (same seed, so the same trials), side by side:
 
@@ -10,11 +10,13 @@ Three campaigns of the same ``N`` trials (same seed, so the same trials), side b
 * ``failures, on``: the default ``--keep failures`` (a failed trial runs again with its tick
   log and black box; the others keep nothing).
 
-For each: the wall time per trial (mean of ``trials.csv``'s ``wall_time_s``, and the
-campaign's wall time over N), the bytes on disk per trial (everything under ``trials/``, and
-the black box alone), how many trials failed, black box entries and the largest black box.
-The outcomes of the two ``all`` campaigns must be identical (the black box must not change a
-run): the script says whether they are. Speeds are measured, never asserted.
+The three run trial by trial in turn, in this one process (``run_trial``), so all three run
+the same code even while the working tree changes. For each: the wall time per trial (mean of
+the rows' ``wall_time_s``, one ``run_job``; and per trial including a failure's rerun), the
+bytes on disk per trial (everything under ``trials/``, and the black box alone), how many
+trials failed, black box entries and the largest black box. The outcomes of the two ``all``
+campaigns must be identical (the black box must not change a run): the script says whether
+they are. Speeds are measured, never asserted.
 """
 
 from __future__ import annotations
@@ -48,33 +50,54 @@ def _du(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) if path.exists() else 0
 
 
-def _campaign(name: str, n: int, seed: int, workers: int, keep: str, cell: Path | None, out: Path,
-              tree: Path) -> dict[str, Any]:
-    import csv
-
-    from pinsert.app.trials import run_trials
-
-    summary = run_trials(n, seed, workers=workers, out_dir=out, progress=False, plots=False, keep=keep, cell=cell,
-                         tree=tree)
-    rows = list(csv.DictReader((out / "trials.csv").open()))
+def _summary(name: str, keep: str, rows: list[dict[str, Any]], out: Path) -> dict[str, Any]:
     trials = out / "trials"
     boxes = [d / "blackbox" for d in trials.iterdir() if (d / "blackbox").is_dir()] if trials.exists() else []
     entries = sum(len((b / "index.jsonl").read_text().splitlines()) for b in boxes if (b / "index.jsonl").exists())
-    walls = [float(r["wall_time_s"]) for r in rows if r.get("wall_time_s")]
+    walls = [float(r["wall_time_s"]) for r in rows if r.get("wall_time_s") not in ("", None)]
     box_bytes = [_du(b) for b in boxes]
+    n = max(len(rows), 1)
     return {
         "campaign": name,
         "keep": keep,
         "trials": len(rows),
         "failed": sum(1 for r in rows if r["outcome"] != "inserted"),
         "wall_per_trial_s": sum(walls) / len(walls) if walls else None,
-        "campaign_wall_per_trial_s": float(summary["wall_time_s"]) / max(len(rows), 1),
-        "disk_per_trial_bytes": _du(trials) / max(len(rows), 1),
-        "blackbox_per_trial_bytes": sum(box_bytes) / max(len(rows), 1),
+        "run_wall_per_trial_s": sum(float(r["bench_wall_s"]) for r in rows) / n,
+        "disk_per_trial_bytes": _du(trials) / n,
+        "blackbox_per_trial_bytes": sum(box_bytes) / n,
         "blackbox_entries": entries,
         "largest_blackbox_bytes": max(box_bytes, default=0),
-        "outcomes": [(r["index"], r["outcome"], r["cause"]) for r in rows],
+        "outcomes": [(r["index"], r["outcome"], r["cause"], r["cell_time_s"]) for r in rows],
     }
+
+
+def _campaigns(n: int, seed: int, base: Path) -> list[dict[str, Any]]:
+    """The three campaigns, trial by trial in turn, in this process (so all three run the same code)."""
+    import time
+
+    from pinsert.app.trials import make_specs, run_trial
+    from pinsert.app.trials.variations import parse_vary
+    from pinsert.base import resources
+
+    off = _cell_without_blackbox(base)
+    tree = resources.find("tree", "harness")  # one copy of the trees for all three: the same trials
+    shutil.copytree(tree.parent, base / "trees", dirs_exist_ok=True)
+    tree = base / "trees" / tree.name
+    names = parse_vary(None)
+    configs = [("all, on", "all", None, base / "all-on"), ("all, off", "all", off, base / "all-off"),
+               ("failures, on", "failures", None, base / "failures-on")]
+    specs = {name: make_specs(n, seed, names, out, cell=cell, tree=tree, keep=keep)
+             for name, keep, cell, out in configs}
+    rows: dict[str, list[dict[str, Any]]] = {name: [] for name, *_ in configs}
+    for i in range(n):
+        for name, *_ in configs:
+            t0 = time.perf_counter()
+            row = run_trial(specs[name][i])
+            row["bench_wall_s"] = time.perf_counter() - t0  # with a failure's rerun under --keep failures
+            rows[name].append(row)
+            print(f"trial {i} {name}: {row['outcome']} {row['cause'][:80]}", file=sys.stderr)
+    return [_summary(name, keep, rows[name], out) for name, keep, _, out in configs]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,41 +105,30 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.bench_blackbox", description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=20, help="trials per campaign (default 20)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--keep-dir", metavar="DIR", help="run in DIR and leave it (default: a temporary folder)")
     args = ap.parse_args(argv)
     base = Path(args.keep_dir) if args.keep_dir else Path(tempfile.mkdtemp(prefix="bench_blackbox_"))
     base.mkdir(parents=True, exist_ok=True)
     try:
-        off = _cell_without_blackbox(base)
-        from pinsert.base import resources
-
-        tree = resources.find("tree", "harness")  # one copy of the trees for all three: the same trials
-        shutil.copytree(tree.parent, base / "trees", dirs_exist_ok=True)
-        tree = base / "trees" / tree.name
-        results = [
-            _campaign("all, on", args.n, args.seed, args.workers, "all", None, base / "all-on", tree),
-            _campaign("all, off", args.n, args.seed, args.workers, "all", off, base / "all-off", tree),
-            _campaign("failures, on", args.n, args.seed, args.workers, "failures", None, base / "failures-on", tree),
-        ]
+        results = _campaigns(args.n, args.seed, base)
     finally:
         if not args.keep_dir:
             shutil.rmtree(base, ignore_errors=True)
     same = results[0]["outcomes"] == results[1]["outcomes"]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     if args.json:
-        print(json.dumps({"n": args.n, "seed": args.seed, "workers": args.workers, "load_avg_1min_at_end": load,
+        print(json.dumps({"n": args.n, "seed": args.seed, "load_avg_1min_at_end": load,
                           "same_outcomes_on_and_off": same, "campaigns": results}, indent=1))
         return 0
-    print(f"{args.n} trials a campaign, seed {args.seed}, {args.workers} worker(s); load average {load}")
-    head = ("campaign", "failed", "wall s/trial", "campaign s/trial", "disk KB/trial", "black box KB/trial",
-            "entries", "largest box KB")
+    print(f"{args.n} trials a campaign, seed {args.seed}, in one process; load average {load}")
+    head = ("campaign", "failed", "wall s/trial (run_job)", "wall s/trial (with rerun)", "disk KB/trial",
+            "black box KB/trial", "entries", "largest box KB")
     print(" | ".join(head))
     for r in results:
         print(" | ".join([
             r["campaign"], f"{r['failed']}/{r['trials']}", f"{r['wall_per_trial_s']:.2f}",
-            f"{r['campaign_wall_per_trial_s']:.2f}", f"{r['disk_per_trial_bytes'] / 1e3:.1f}",
+            f"{r['run_wall_per_trial_s']:.2f}", f"{r['disk_per_trial_bytes'] / 1e3:.1f}",
             f"{r['blackbox_per_trial_bytes'] / 1e3:.1f}", str(r["blackbox_entries"]),
             f"{r['largest_blackbox_bytes'] / 1e3:.1f}",
         ]))

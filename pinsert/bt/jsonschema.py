@@ -21,6 +21,7 @@ from pinsert.base.registry import Registry, RegistryError
 from pinsert.bt.loader.model import FORMAT_VERSION
 from pinsert.bt.loader.porttypes import type_name, type_names
 from pinsert.bt.registry import SKILLS
+from pinsert.bt.skill import EVERY_RESOURCE
 
 __all__ = ["KEY_PATTERN", "SCHEMA_ID", "tree_schema"]
 
@@ -59,6 +60,17 @@ def _param_schema(param: Any) -> dict[str, Any]:
     return out
 
 
+def _commands_text(cls: Any) -> str:
+    """What a skill commands, for an editor's hover (a parallel's branches must command different things)."""
+    commands = getattr(cls, "COMMANDS", frozenset())
+    summary = cls.summary() if hasattr(cls, "summary") else ""
+    if commands is EVERY_RESOURCE:
+        owned = "commands: everything (it declares nothing; it runs beside no branch that commands something)"
+    else:
+        owned = f"commands: {', '.join(sorted(commands)) or 'nothing'}"
+    return f"{summary} ({owned})".strip()
+
+
 def _skill_rule(name: str, cls: Any) -> dict[str, Any]:
     """``if skill == name then`` its parameters and ports."""
     params = getattr(cls, "PARAMETERS", {})
@@ -72,6 +84,7 @@ def _skill_rule(name: str, cls: Any) -> dict[str, Any]:
     for port, info in outs.items():
         ports[port] = {**_KEY, "description": f"out, {type_name(info.data_type)}: {info.description}"}
     then: dict[str, Any] = {"properties": {
+        "skill": {"description": _commands_text(cls)},
         "params": {"type": "object", "properties": {p: _param_schema(d) for p, d in params.items()},
                    "additionalProperties": False},
         "ports": {"type": "object", "properties": ports, "additionalProperties": False},
@@ -103,7 +116,8 @@ def _nodes(skills: dict[str, Any]) -> dict[str, Any]:
         _kind("fallback", children, "children in order until one succeeds", memory=memory),
         _kind("reactive_sequence", children, "a sequence without memory"),
         _kind("reactive_fallback", children, "a fallback without memory"),
-        _kind("parallel", children, "ticks every child every tick", policy=policy, synchronise={"type": "boolean"}),
+        _kind("parallel", children, "ticks every child every tick; no two branches command the same thing",
+              policy=policy, synchronise={"type": "boolean"}),
         _kind("retry", {"anyOf": [{"type": "integer", "minimum": 0}, _KEY]}, "retries after a failure", **child),
         _kind("timeout", number_or_key, "seconds of the tree's clock", **child),
         _kind("repeat", {"anyOf": [{"type": "integer", "minimum": -1}, _KEY]}, "successes to run (-1: for ever)",

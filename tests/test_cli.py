@@ -47,7 +47,7 @@ def test_skills_lists_summaries_parameters_and_ports(capsys: pytest.CaptureFixtu
 def test_skills_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["skills", "--json"]) == 0
     skills = json.loads(capsys.readouterr().out)
-    assert all(set(s) == {"name", "summary", "parameters", "inputs", "outputs"} for s in skills)
+    assert all(set(s) == {"name", "summary", "commands", "parameters", "inputs", "outputs"} for s in skills)
     by_name = {s["name"]: s for s in skills}
     assert by_name["wait"]["parameters"] == [
         {

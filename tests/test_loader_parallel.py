@@ -7,6 +7,7 @@ decorators, subtrees, sequences and fallbacks change nothing.
 
 from __future__ import annotations
 
+import json
 import textwrap
 from pathlib import Path
 
@@ -229,3 +230,16 @@ def test_every_shipped_tree_and_job_still_loads(capsys: pytest.CaptureFixture[st
     files = sorted(str(p) for p in [*(ROOT / "trees").glob("*.yaml"), *(ROOT / "configs" / "jobs").glob("*.yaml")])
     assert len(files) >= 8
     assert main(["validate", *files]) == 0, capsys.readouterr()
+
+
+def test_pinsert_skills_shows_what_each_skill_commands(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["skills"]) == 0
+    text = capsys.readouterr().out
+    assert "retract - Stop the wrist" in text
+    assert "\n    commands: robot.x, robot.y, robot.z, wrist.x, wrist.z\n" in text
+    assert "wait - " in text and "\n    commands: nothing\n" in text
+    assert main(["skills", "--json"]) == 0
+    by_name = {s["name"]: s for s in json.loads(capsys.readouterr().out)}
+    assert by_name["measure_orientation"]["commands"] == ["platform"]
+    assert by_name["locate_holes"]["commands"] == ["light.back"]
+    assert by_name["wait"]["commands"] == []

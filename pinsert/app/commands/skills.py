@@ -1,4 +1,4 @@
-"""``pinsert skills [--json]``: every registered skill, with its parameters and ports."""
+"""``pinsert skills [--json]``: every registered skill, with its parameters, ports and what it commands."""
 
 from __future__ import annotations
 
@@ -47,11 +47,20 @@ def _ports(table: dict[str, Any], direction: str) -> list[dict[str, Any]]:
     return out
 
 
+def _commands(cls: Any) -> list[str] | str:
+    """What the skill commands (``Skill.COMMANDS``): resource names, or ``"everything"`` when it declares nothing."""
+    from pinsert.bt.skill import EVERY_RESOURCE
+
+    commands = getattr(cls, "COMMANDS", frozenset())
+    return "everything" if commands is EVERY_RESOURCE else sorted(commands)
+
+
 def describe_skill(name: str, cls: Any) -> dict[str, Any]:
     """What ``pinsert skills --json`` prints for one skill."""
     return {
         "name": name,
         "summary": cls.summary() if hasattr(cls, "summary") else "",
+        "commands": _commands(cls),
         "parameters": _parameters(cls),
         "inputs": _ports(cls.input_ports(), "in"),
         "outputs": _ports(cls.output_ports(), "out"),
@@ -61,6 +70,11 @@ def describe_skill(name: str, cls: Any) -> dict[str, Any]:
 def _print_text(described: list[dict[str, Any]]) -> None:
     for d in described:
         print(f"{d['name']} - {d['summary']}")
+        commands = d["commands"]
+        if commands == "everything":
+            print("    commands: everything (it declares no COMMANDS: it runs beside no branch that commands)")
+        else:
+            print(f"    commands: {', '.join(commands) or 'nothing'}")
         for p in d["parameters"]:
             default = "required" if p["required"] else f"= {p['default']!r}"
             doc = f"  {p['doc']}" if p.get("doc") else ""

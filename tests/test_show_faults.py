@@ -27,8 +27,8 @@ pytestmark = pytest.mark.slow
 
 
 def _entries(text: str) -> list[str]:
-    """The failure entries of a summary (each entry's lines joined), first first."""
-    body = text.split("what went wrong, first first", 1)[1].split("\nwires", 1)[0]
+    """The failure entries of a summary (each entry's lines joined), in causal order."""
+    body = text.split("what went wrong, in causal order", 1)[1].split("\nwires", 1)[0]
     out: list[str] = []
     for line in body.splitlines()[1:]:
         if line.startswith("  #"):
@@ -86,17 +86,15 @@ def test_a_stalled_wrist_axis_and_pinsert_run_exits_1(tmp_path: Path, capsys: py
     shown = capsys.readouterr().out
     print(shown)
     entries = _entries(shown)
-    assert entries[0].startswith("#1 error logged: pinsert.app.witness: device fault: wrist.x fault at 2.001 s")
-    assert "\ntick 2002, t = 2.001 s" in entries[0] and "\nwhile running: acquire_pin" in entries[0]
-    # then what it led to, in order: the skill that timed out, the recovery the tree tried, its outcome
-    assert entries[1].startswith("#2 failed at: acquire_pin"), entries[1]
-    assert "\nthen: fallback 'LED touch' tried its next child 'Touch again': FAILURE at tick" in entries[1]
-    assert entries[2].startswith("#3 (in the recovery of #2) failed at: retract")
-    if (out / "blackbox" / "index.jsonl").is_file():  # the black box names the failure's files
-        assert "\nblack box: blackbox/" in entries[1]
-    assert "outcome: tree FAILURE (failure), 0/3 wires inserted" in shown
+    # an axis in FAULT ends the job at once (pinsert.app.witness): no recovery branch drives around it
+    assert entries[0].startswith("#1 the run was stopped: device fault: wrist.x faulted (axis in FAULT) at 2.001 s")
+    assert "\ntick 2001, t = 2.00" in entries[0] and "\nwhile running: acquire_pin" in entries[0]
+    assert "logged: ERROR pinsert.app.witness: device fault: wrist.x fault at 2.001 s" in entries[0]
+    assert len(entries) == 1, entries  # nothing ran after it
+    assert "outcome: tree FAILURE (device fault: wrist.x faulted" in shown and "0/3 wires inserted" in shown
     assert "branches chosen" in shown  # harness.yaml's 'Carried over' check: not a failure
     capsys.readouterr()
-    assert main(["show", str(out / "ticks.jsonl"), "--errors", "--node", "retract"]) == 0
+    assert main(["show", str(out / "ticks.jsonl"), "--errors", "--node", "acquire_pin"]) == 0
     only = capsys.readouterr().out
-    assert "#3 (in the recovery of #2) failed at: retract" in only and "#2 failed" not in only
+    print(only)
+    assert "#1 the run was stopped: device fault: wrist.x faulted" in only

@@ -3,7 +3,7 @@
 :class:`Analysis` reads a tick log's records one at a time (so ``pinsert show --follow`` can
 feed it a log as it is written) and keeps:
 
-* the **failures**, first first. A *cause* is a node that returned FAILURE in a tick while no
+* the **failures**, in causal order. A *cause* is a node that returned FAILURE in a tick while no
   child of it did (a skill, or a decorator such as a timeout that fails on its own); its
   ancestors that failed in the same tick failed *because of it* (consequences, not new
   failures); the first ancestor that did not fail is the one that took it (a fallback that

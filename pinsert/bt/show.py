@@ -3,7 +3,7 @@
 Pure functions returning strings (as :mod:`py_trees.display`), drawn with py_trees' own
 symbols for composites and statuses, from the structure and statuses the tick log recorded.
 The summary (:mod:`pinsert.bt.show_summary`, re-exported here) leads with what went wrong,
-first first (:mod:`pinsert.bt.failures` finds it), then each wire of a job with the skills it
+in causal order (:mod:`pinsert.bt.failures` finds it), then each wire of a job with the skills it
 went through, then every warning and error.
 """
 

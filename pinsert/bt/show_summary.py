@@ -1,4 +1,4 @@
-"""``pinsert show``'s summary: the outcome, what went wrong first first, the wires, every warning and error.
+"""``pinsert show``'s summary: the outcome, what went wrong in causal order, the wires, every warning and error.
 
 Text from an :class:`pinsert.bt.failures.Analysis` of a tick log, with :class:`Filters`; and
 :func:`follow_lines`, the same for a log as it is written (``pinsert show --follow``).
@@ -240,8 +240,8 @@ def summary(data: TickLogData, filters: Filters | None = None) -> str:
     failures = [f for f in a.failures if _keep_failure(a, f, flt, wire)]
     choices = [f for f in a.choices if _keep_failure(a, f, flt, wire)]
     if failures:
-        lines.append(f"what went wrong, first first ({len(failures)} of {len(a.failures)}):"
-                     if len(failures) != len(a.failures) else f"what went wrong, first first ({len(failures)}):")
+        lines.append(f"what went wrong, in causal order ({len(failures)} of {len(a.failures)}):"
+                     if len(failures) != len(a.failures) else f"what went wrong, in causal order ({len(failures)}):")
         for f in failures:
             lines.extend("  " + line for line in _failure_lines(a, f, flt))
     elif a.failures:

@@ -1,4 +1,4 @@
-"""``pinsert show LOG``: what went wrong in a run, first first; or the tree at one tick; or a run as it goes."""
+"""``pinsert show LOG``: what went wrong in a run, in causal order; or the tree at one tick; or a run as it goes."""
 
 from __future__ import annotations
 
@@ -85,7 +85,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
 
 COMMAND = Command(
     name="show",
-    help="what went wrong in a run (first first), or the tree at one tick",
+    help="what went wrong in a run (in causal order), or the tree at one tick",
     description="Summarise a tick log: the outcome, then what went wrong in causal order (the first failure "
     "with its tick, node, FILE:LINE, message and input values, what the tree did about it, then the next), "
     "each wire of a job with the skills it went through, and every warning and error. --tick N prints the "

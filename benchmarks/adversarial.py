@@ -56,8 +56,10 @@ CASES = (
     Case("offset_5mm", "the connector 5 mm (xw) from where the cell expects it",
          faults=({"kind": "fixture_offset", "dx": 5.0},)),
     Case("no_connector", "no connector in the fixture", faults=({"kind": "connector_missing"},)),
-    Case("bent_pin", "the tip 0.5 mm off the axis the beams measured (each wire)",
-         inject=(("move_above_reference", {"kind": "pin_slip", "offset": 0.5}),)),
+    Case("bent_pin", "every pin bent: its tip 0.5 mm off its body's axis, along zw once vertical (unseen across "
+         "the image)", faults=({"kind": "bent_pin", "bend": 0.5},)),
+    Case("bent_pin_side", "every pin bent: its tip 0.5 mm off its body's axis, along xw (seen across the image)",
+         faults=({"kind": "bent_pin", "bend": 0.5, "direction": 90.0},)),
     Case("slip_descent", "the pin slips 2 mm further out of the grasp during the descent (each wire)",
          inject=(("advance_to_strip", {"kind": "pin_slip", "protrusion": 2.0}),)),
 )
@@ -109,15 +111,15 @@ def run_case(case: Case, seed: int) -> dict[str, Any]:
                                overrides={"sim": {"faults": list(case.faults)}},
                                post_tick=[_injector(case)] if case.inject else None)
         except ConfigError as exc:
-            row.update(inserted=0, total=len(jobs.load_job(DEMO).wires), wrong_hole=0, true_peak_n=0.0, exit=2,
-                       reason=f"refused: {exc}")
+            row.update(inserted=0, total=len(jobs.load_job(DEMO).wires), wrong_hole=0, true_peak_n=0.0, rejected=0,
+                       exit=2, reason=f"refused: {exc}")
             return row
         finally:
             jobs.check_job_against_cell = saved
     s = res["summary"]
     failed = [w["reason"] for w in res["wires"] if not w["inserted"] and w["reason"]]
     row.update(inserted=s["inserted"], total=s["total"], wrong_hole=s["wrong_hole"],
-               true_peak_n=float(s.get("true_peak_force_n", 0.0)),
+               true_peak_n=float(s.get("true_peak_force_n", 0.0)), rejected=int(s.get("rejected_pins", 0)),
                exit=0 if s["inserted"] == s["total"] else 1,
                reason=failed[0] if failed else s["reason"],
                entered=[(w["hole"], w["entered_hole"]) for w in res["wires"]])

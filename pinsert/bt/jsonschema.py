@@ -62,7 +62,7 @@ def _param_schema(param: Any) -> dict[str, Any]:
 
 def _commands_text(cls: Any) -> str:
     """What a skill commands, for an editor's hover (a parallel's branches must command different things)."""
-    commands = getattr(cls, "COMMANDS", frozenset())
+    commands: frozenset[str] = getattr(cls, "COMMANDS", frozenset())
     summary = cls.summary() if hasattr(cls, "summary") else ""
     if commands is EVERY_RESOURCE:
         owned = "commands: everything (it declares nothing; it runs beside no branch that commands something)"

@@ -51,7 +51,7 @@ def _commands(cls: Any) -> list[str] | str:
     """What the skill commands (``Skill.COMMANDS``): resource names, or ``"everything"`` when it declares nothing."""
     from pinsert.bt.skill import EVERY_RESOURCE
 
-    commands = getattr(cls, "COMMANDS", frozenset())
+    commands: frozenset[str] = getattr(cls, "COMMANDS", frozenset())
     return "everything" if commands is EVERY_RESOURCE else sorted(commands)
 
 

@@ -1,9 +1,11 @@
 """kill -9 in the middle of the 13-wire job, then ``--resume``: what the records kept, and the end.
 
-    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR] [--no-resume]
+    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR] [--no-resume] [--by-wire]
 
 Each run starts ``pinsert run full13`` in a subprocess, waits a random time (5-40 s of wall
-time, drawn from ``--seed``), sends SIGKILL, and then reads what is on disk:
+time, drawn from ``--seed``; with ``--by-wire``, 0-8 s after a random wire, 1-13, began: on a
+loaded machine 40 s of wall time may cover only the first wires), sends SIGKILL, and then
+reads what is on disk:
 
 - ``said ended``: the wires the progress lines on stderr reported ended before the kill
   (a wire's end is committed to ``run.db`` before its progress line is written);
@@ -56,11 +58,29 @@ def _read(db: Path) -> dict[str, Any]:
     }
 
 
-def kill_once(out: Path, after_s: float) -> dict[str, Any]:
-    """Run full13 into ``out``, SIGKILL it after ``after_s`` s of wall time; what the records kept."""
+def _wait_for_wire(proc: subprocess.Popen[bytes], db: Path, wire: int) -> None:
+    """Until the ``wire``-th wire's row is in ``db`` (or the run ended)."""
+    while proc.poll() is None:
+        try:
+            with sqlite3.connect(db) as c:
+                if c.execute("SELECT count(*) FROM wires").fetchone()[0] >= wire:
+                    return
+        except sqlite3.Error:
+            pass
+        time.sleep(0.01)
+
+
+def kill_once(out: Path, after_s: float, wire: int | None = None) -> dict[str, Any]:
+    """Run full13 into ``out``, SIGKILL it after ``after_s`` s of wall time; what the records kept.
+
+    With ``wire``, the ``after_s`` count from the moment the ``wire``-th wire began (a kill moment
+    that a loaded machine does not move).
+    """
     cmd = [sys.executable, "-m", "pinsert.app.cli", "run", "full13", "--out", str(out), "--no-log"]
     with (out.parent / f"{out.name}.stderr").open("w+") as err:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
+        if wire is not None:
+            _wait_for_wire(proc, out / "run.db", wire)
         time.sleep(after_s)
         finished = proc.poll() is not None
         if not finished:
@@ -69,7 +89,7 @@ def kill_once(out: Path, after_s: float) -> dict[str, Any]:
         err.seek(0)
         said = len(re.findall(r"^wire \d+/\d+: hole \d+", err.read(), flags=re.M))
     rec = _read(out / "run.db")
-    rec.update(after_s=after_s, said=said, finished=finished, rc=proc.returncode)
+    rec.update(after_s=after_s, wire=wire, said=said, finished=finished, rc=proc.returncode)
     rec["ok"] = (len(rec["done"]) >= said and len(rec["in_progress"]) <= 1 and rec["integrity"] == "ok"
                  and set(rec["inserted"]) <= set(rec["pins"]) and len(rec["pins"]) <= len(rec["inserted"]) + 1)
     return rec
@@ -107,19 +127,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-resume", action="store_true", help="only kill and read the records")
+    ap.add_argument("--by-wire", action="store_true",
+                    help="kill 0-8 s of wall time after a random wire (1-13) began, not 5-40 s after the start")
     args = ap.parse_args(argv)
     rng = random.Random(args.seed)
     base = args.out or Path(tempfile.mkdtemp(prefix="kill_resume-"))
     base.mkdir(parents=True, exist_ok=True)
-    print(f"{'kill at s':>9}  {'said ended':>10}  {'db done':>7}  {'db in progress':>14}  {'inserted':>8}  "
+    print(f"{'wire':>4}  {'kill at s':>9}  "
+          f"{'said ended':>10}  {'db done':>7}  {'db in progress':>14}  {'inserted':>8}  "
           f"{'pins (world)':>12}  integrity  kept all  | resume: exit  inserted  pins (truth)  entries a hole  "
           f"a hole twice  records complete")
     bad = 0
     for i in range(args.runs):
-        r = kill_once(base / f"run{i}", round(rng.uniform(5.0, 40.0), 1))
+        if args.by_wire:
+            wire = rng.randint(1, 13)
+            r = kill_once(base / f"run{i}", round(rng.uniform(0.0, 8.0), 1), wire)
+        else:
+            r = kill_once(base / f"run{i}", round(rng.uniform(5.0, 40.0), 1))
         bad += not r["ok"]
         note = " (ended before the kill)" if r["finished"] else ""
-        line = (f"{r['after_s']:>9.1f}  {r['said']:>10}  {len(r['done']):>7}  {r['in_progress'] or '-'!s:>14}  "
+        line = (f"{r['wire'] or '-'!s:>4}  {r['after_s']:>9.1f}  "
+                f"{r['said']:>10}  {len(r['done']):>7}  {r['in_progress'] or '-'!s:>14}  "
                 f"{len(r['inserted']):>8}  {len(r['pins']):>12}  {r['integrity']:>9}  {'yes' if r['ok'] else 'NO':>8}")
         if not args.no_resume and not r["finished"]:
             z = resume_once(base / f"run{i}")

@@ -195,6 +195,7 @@ class RejectPin(_StationMove):
     mm above the feeder's height, and the pin falls out of them. A rejected pin never goes
     back into the feeder, so the next one acquired is another pin.
     """
+    COMMANDS = frozenset({"gripper", "platform", "robot.x", "robot.y", "robot.z", "wrist.x", "wrist.z"})
 
     PARAMETERS = {
         "bin_dx": Param(float, 40.0, "the reject bin's offset from the feeder along xw, mm"),
@@ -422,6 +423,7 @@ class CheckBend(CellSkill):
     the body, where the servo aims (``descend_to_strip`` must then servo strip 1 again). Beyond
     it the pin is lifted back to strip 1 and the skill fails with ``bent pin: ...``.
     """
+    COMMANDS = frozenset({"forces", "robot.y", "wrist.x", "wrist.z"})
 
     EXPECTS_CONTACT = True
     """It touches the face on purpose: the contact guard lets it (:class:`pinsert.hal.safety.ContactGuard`)."""

@@ -127,13 +127,14 @@ def _reference() -> Any:
 
 ON_THE_SIM = ("led_touch", "acquire_pin", "measure_orientation", "return_pin", "move_above_reference",
               "descend_to_strip", "advance_to_strip", "sidestep_to_hole", "insert_to_detent", "release_pin",
-              "locate_holes", "place_connector")
+              "locate_holes", "place_connector", "check_bend")
 """Skills the simulated run of trees/insert_pin.yaml makes command something (its test checks it)."""
 
 SCENARIOS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     # skill name -> (parameters, inputs); each is run to its end, then again pre-empted half-way
     "acquire_pin": ({"which": "production"}, {"pin_type": "silver_064"}),
     "return_pin": ({"which": "led"}, {}),
+    "reject_pin": ({}, {}),
     "measure_orientation": ({}, {}),
     "release_pin": ({}, {}),
     "retract": ({}, {}),

@@ -169,3 +169,37 @@ def test_the_tolerance_is_what_the_hole_still_captures() -> None:
     import dataclasses
 
     assert bend_tolerance(dataclasses.replace(layout, chamfer=0.0), 0.64, 0.05, 0.08) == pytest.approx(0.05)
+
+
+def _trial(tmp_path, index: int, bend: float) -> dict:
+    """Trial ``index`` of seed 2026 with its first pin bent ``bend`` mm along zw (the others at the feeder's rate)."""
+    import dataclasses
+
+    from pinsert.app.trials import variations
+    from pinsert.app.trials.trial import _run_once, prepare_trial
+
+    spec = variations.make_specs(0, 2026, ["bent_pin"], tmp_path, only=[index], keep="none")[0]
+    spec = dataclasses.replace(spec, values={"bent_pin": bend})
+    job, sim = prepare_trial(spec)
+    return _run_once(spec, job, sim, ticklog=False)
+
+
+@pytest.mark.slow
+def test_a_pin_bent_within_the_tolerance_goes_in_aimed_by_its_tip(tmp_path) -> None:
+    """0.2 mm away from the camera: unaimed, the tip would miss the hole's centre by about 0.2 mm (and the 28 bent-pin
+    failures of the 60-trial campaign were such pins); aimed by its measured tip it goes in within 0.1 mm."""
+    row = _trial(tmp_path, 12, 0.2)
+    assert row["outcome"] == "inserted", row
+    assert row["rejected_pins"] == 0 and row["peak_force_n"] <= 10.0
+    assert abs(float(row["lateral_error_mm"])) < 0.1, row
+
+
+@pytest.mark.slow
+def test_a_pin_bent_beyond_the_tolerance_is_rejected_before_it_goes_near_a_hole(tmp_path) -> None:
+    """0.45 mm toward the camera: into the reject bin, another pin acquired and inserted (truth: the right hole)."""
+    row = _trial(tmp_path, 12, -0.45)
+    assert row["rejected_pins"] >= 1, row
+    assert row["peak_force_n"] <= 10.0 and row["outcome"] != "wrong_hole", row
+    assert row["outcome"] == "inserted" or "bent pin" in row["cause"], row
+    if row["outcome"] == "inserted":
+        assert int(row["entered_hole"]) == int(row["hole"])

@@ -118,7 +118,8 @@ class WorldHandling(WorldContact):
     @property
     def rejected(self) -> list[Grasp]:
         """The pins dropped into the feeder's reject bin."""
-        return self._bends()["rejected"]  # type: ignore[no-any-return]
+        rejected: list[Grasp] = self._bends()["rejected"]
+        return rejected
 
     def _bends(self) -> dict[str, Any]:
         """The bent pins' own state: their random stream (apart from the world's), the count gripped."""

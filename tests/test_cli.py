@@ -247,3 +247,18 @@ def test_a_job_names_its_tree_beside_it_or_on_the_search_path(
     assert main(["validate", str(jobs / "typo.yaml")]) == 2
     err = capsys.readouterr().err
     assert f"{jobs / 'typo.yaml'}:" in err and "unknown tree 'harnes'" in err and "harness" in err
+
+
+@pytest.mark.parametrize("command", [["skills"], ["schema"], ["validate", "trees/harness.yaml"]])
+def test_output_cut_short_by_a_pipe_is_no_error(command: list[str]) -> None:
+    """``pinsert skills | head -1``: the reader has closed the pipe; pinsert ends quietly with 0."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # closed before pinsert writes a byte: its first write meets EPIPE, every time
+    try:
+        proc = subprocess.run([sys.executable, "-m", "pinsert.app.cli", *command], stdout=write_end,
+                              stderr=subprocess.PIPE, cwd=REPO, timeout=120)
+    finally:
+        os.close(write_end)
+    err_text = proc.stderr.decode()
+    assert proc.returncode == 0, err_text
+    assert "internal error" not in err_text and "Traceback" not in err_text and "Exception" not in err_text

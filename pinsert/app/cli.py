@@ -90,12 +90,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         err("pinsert: interrupted")
         return EXIT_FAILED
+    except BrokenPipeError:  # `pinsert skills | head`: the reader has seen enough; say nothing more
+        _quiet_stdout()
+        return EXIT_OK
     except Exception as exc:
         if os.environ.get("PINSERT_DEBUG"):
             raise
         err(f"pinsert: internal error: {type(exc).__name__}: {exc}")
         err("this is a bug in pinsert; run again with PINSERT_DEBUG=1 to see where")
         return EXIT_BUG
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at /dev/null, so that flushing it at exit raises no second BrokenPipeError."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no real file descriptor (a test's captured stdout)
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import sys
 from pathlib import Path
 
 from pinsert.app.commands.base import EXIT_OK, Command, UsageError
@@ -27,15 +25,7 @@ def when(text: str) -> int | float:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Summarise a tick log, print the tree at one tick, or follow a log as it is written."""
-    try:
-        return _show(args)
-    except BrokenPipeError:  # `pinsert show LOG | head`: the reader has seen enough
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
-
-
-def _show(args: argparse.Namespace) -> int:
+    """Summarise a tick log, print the tree at one tick, or follow a log as it is written (``| head``: cli.main)."""
     from pinsert.bt.show import Filters, follow_lines, render_tree, summary
     from pinsert.bt.ticklog import follow, read
 

@@ -120,21 +120,52 @@ def open_and_scrub(run_dir: Path, scrubs: int, shots: Path | None) -> None:
         proc.stdout.close()
 
 
-def _job(job: str, out: Path, view: bool) -> float:
+def _cpu(pid: int) -> float:
+    """User plus system CPU seconds of a live process (Linux /proc)."""
+    import os
+
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _children(pid: int) -> list[int]:
+    """The children of every thread of ``pid`` (a thread's ``children`` lists only those it started)."""
+    out: list[int] = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(p) for p in (task / "children").read_text().split()]
+        except OSError:
+            continue
+    return out
+
+
+def _descendants(pid: int) -> list[int]:
+    out = []
+    for child in _children(pid):
+        out += [child, *_descendants(child)]
+    return out
+
+
+def _job(job: str, out: Path, view: bool, page: bool = True) -> tuple[float, float, float, float]:
     cmd = [*CLI, "run", job, "--out", str(out), "-q", *(["--view", "0"] if view else [])]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     driver = None
     wall = None
+    run_cpu = viewer_cpu = browser_cpu = 0.0
     try:
         for line in proc.stdout:
-            if view and line.startswith("view: http") and driver is None:
+            if view and page and line.startswith("view: http") and driver is None:
                 driver = browser()
                 driver.get(line.split()[1])
             found = re.search(r"wall time ([0-9.]+) s", line)
             if found:
                 wall = float(found.group(1))
             if line.startswith("wrote "):
+                run_cpu = _cpu(proc.pid)
+                viewer_cpu = sum(_cpu(c) for c in _children(proc.pid))
+                if driver is not None:
+                    browser_cpu = sum(_cpu(c) for c in _descendants(driver.service.process.pid))
                 break
         if driver is not None:
             wait_for(driver, "return document.getElementById('outcome').dataset.end", timeout=120)
@@ -146,21 +177,26 @@ def _job(job: str, out: Path, view: bool) -> float:
         proc.stdout.close()
     if wall is None:
         raise RuntimeError(f"{' '.join(cmd)}: no wall time in its output")
-    return wall
+    return wall, run_cpu, viewer_cpu, browser_cpu
 
 
-def live_overhead(job: str, repeat: int) -> None:
-    """Figure 3."""
-    rows: dict[bool, list[float]] = {False: [], True: []}
+def live_overhead(job: str, repeat: int, page: bool = True) -> None:
+    """Figure 3 (``page`` False: the viewer follows the run with no browser on it)."""
+    rows: dict[bool, list[tuple[float, float, float, float]]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeat):
             for view in (False, True):
-                wall = _job(job, Path(tmp) / f"{k}-{int(view)}", view)
-                rows[view].append(wall)
-                print(f"live: {job} run {k + 1} {'with' if view else 'without'} --view: wall time {wall:.1f} s")
-    off, on = statistics.median(rows[False]), statistics.median(rows[True])
-    print(f"live: median wall time without --view {off:.1f} s, with --view and the page following {on:.1f} s "
-          f"({100 * (on - off) / off:+.1f} %)")
+                wall, cpu, viewer, chromium = _job(job, Path(tmp) / f"{k}-{int(view)}", view, page)
+                rows[view].append((wall, cpu, viewer, chromium))
+                print(f"live: {job} run {k + 1} {'with' if view else 'without'} --view: wall time {wall:.1f} s, "
+                      f"the run's CPU {cpu:.1f} s" + (f", the viewer's CPU {viewer:.1f} s" if view else "")
+                      + (f", Chromium's CPU {chromium:.1f} s" if view and page else ""))
+    for i, what in ((0, "wall time"), (1, "the run's own CPU time")):
+        off, on = (statistics.median(r[i] for r in rows[v]) for v in (False, True))
+        how = "with --view and the page following" if page else "with --view, no page open"
+        print(f"live: median {what} without --view {off:.1f} s, {how} {on:.1f} s "
+              f"({100 * (on - off) / off:+.1f} %)")
+    print(f"live: median CPU time of the viewer process {statistics.median(r[2] for r in rows[True]):.1f} s")
 
 
 def main() -> None:
@@ -171,11 +207,12 @@ def main() -> None:
     p.add_argument("--shots", type=Path)
     p.add_argument("--live", metavar="JOB")
     p.add_argument("--repeat", type=int, default=2)
+    p.add_argument("--no-page", action="store_true", help="--live: open no browser on the viewer")
     args = p.parse_args()
     if args.run_dir is not None:
         open_and_scrub(args.run_dir, args.scrubs, args.shots)
     if args.live:
-        live_overhead(args.live, args.repeat)
+        live_overhead(args.live, args.repeat, not args.no_page)
 
 
 if __name__ == "__main__":

@@ -253,7 +253,9 @@ function renderFailures() {
     if (f.message) el("span", { class: "msg" }, li, f.message);
   }
 }
+function stopFollowing() { $("follow").checked = false; }  // a person chose a tick: the live run no longer moves it
 async function gotoFailure(k) {
+  stopFollowing();
   const f = S.meta.failures[k];
   await seek(f.tick);
   selectNode(f.node, true);
@@ -364,6 +366,7 @@ function timelineEvents() {
     if (drag && !drag.moved && ev.target.closest && ev.target.closest("#timeline") && !ev.target.classList.contains("fail-mark")) {
       const t = tAt(ev);
       const { tick } = await getJSON(`/api/tick?t=${t}`);
+      stopFollowing();
       seek(tick);
     }
     drag = null;
@@ -556,7 +559,7 @@ function drawOverlay(u, lim) {
 function syncPlots() {
   // Redraw a plot only when the time window changed; the cursor is a line over it, moved alone.
   const key = S.view ? S.view.join(",") : "";
-  if (S.view && S.sigRange && (S.view[0] < S.sigRange[0] || S.view[1] > S.sigRange[1] ||
+  if (S.view && S.sigRange && !(S.live && !S.zoomed && !S.meta.end) && (S.view[0] < S.sigRange[0] || S.view[1] > S.sigRange[1] ||
       S.view[1] - S.view[0] < (S.sigRange[1] - S.sigRange[0]) / 8)) {
     clearTimeout(S.sigTimer);
     S.sigTimer = setTimeout(buildPlots, 150);  // a window outside (or far inside) what was fetched
@@ -636,29 +639,46 @@ function keys(ev) {
   else if (ev.key === "Home") seek(S.meta.first_tick);
   else if (ev.key === "End") seek(S.meta.last_tick);
   else done = false;
-  if (done) ev.preventDefault();
+  if (done) { ev.preventDefault(); if (ev.key !== " ") stopFollowing(); }
 }
 
 // ------------------------------------------------------------------ live
 
+// A live run is shown once a second (the newest tick), its outline fetched again every 2 s and
+// its plots every 5 s: the page must not take the machine from the run it watches.
+const LIVE_SHOW_MS = 1000, LIVE_META_MS = 2000, LIVE_PLOTS_MS = 5000;
 function followLive() {
   const es = new EventSource("/api/live");
-  es.onmessage = async (ev) => {
-    const d = JSON.parse(ev.data);
+  let latest = null, busy = false, lastPlots = performance.now();
+  const show = async () => {
+    if (busy || latest === null) return;
+    busy = true;
+    const d = latest;
+    latest = null;
+    try {
+      S.meta.last_tick = d.tick; S.meta.last_t = d.t;
+      $("scrubber").max = d.tick;
+      if (d.end || performance.now() - S.lastMeta > LIVE_META_MS) await loadMeta();
+      if (!S.zoomed) S.view = [S.meta.t0, Math.max(S.meta.last_t, S.meta.t0 + 1)];
+      if (d.end || performance.now() - lastPlots > LIVE_PLOTS_MS) { lastPlots = performance.now(); await buildPlots(); }
+      if ($("follow").checked) await seek(d.tick); else drawTimeline();
+      if (d.end) { es.close(); outcome(); clearInterval(timer); }
+    } finally {
+      busy = false;
+    }
+  };
+  const timer = setInterval(show, LIVE_SHOW_MS);
+  es.onmessage = (ev) => {
     if (!S.meta) return;
-    S.meta.last_tick = d.tick; S.meta.last_t = d.t;
-    $("scrubber").max = d.tick;
-    if (d.end || performance.now() - S.lastMeta > 1000) await loadMeta();
-    if (!S.zoomed) S.view = [S.meta.t0, Math.max(S.meta.last_t, S.meta.t0 + 1)];
-    if ($("follow").checked) await seek(d.tick); else drawTimeline();
-    if (d.end) { es.close(); outcome(); buildPlots(); }
+    latest = JSON.parse(ev.data);
+    if (latest.end) show();
   };
 }
 
 // ------------------------------------------------------------------ start
 
 function wire() {
-  $("scrubber").addEventListener("input", (ev) => { $("follow").checked = false; seek(+ev.target.value); });
+  $("scrubber").addEventListener("input", (ev) => { stopFollowing(); seek(+ev.target.value); });
   $("prev-tick").onclick = () => seek(S.tick - 1);
   $("next-tick").onclick = () => seek(S.tick + 1);
   $("prev-skill").onclick = () => stepSkill(-1);

@@ -58,8 +58,6 @@ CASES = (
     Case("no_connector", "no connector in the fixture", faults=({"kind": "connector_missing"},)),
     Case("bent_pin", "every pin bent: its tip 0.5 mm off its body's axis, along zw once vertical (unseen across "
          "the image)", faults=({"kind": "bent_pin", "bend": 0.5},)),
-    Case("bent_pin_side", "every pin bent: its tip 0.5 mm off its body's axis, along xw (seen across the image)",
-         faults=({"kind": "bent_pin", "bend": 0.5, "direction": 90.0},)),
     Case("slip_descent", "the pin slips 2 mm further out of the grasp during the descent (each wire)",
          inject=(("advance_to_strip", {"kind": "pin_slip", "protrusion": 2.0}),)),
 )

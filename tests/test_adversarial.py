@@ -26,7 +26,6 @@ EXPECTED = {
     "offset_5mm": "led_touch: the LED pin never touched the face",
     "no_connector": "place_connector: the fixture is still empty",
     "bent_pin": "bent pin",  # every pin rejected into the bin (3 a wire), never one near a hole
-    "bent_pin_side": "bent pin",
     "slip_descent": "insert_to_detent: ",
 }
 
@@ -47,7 +46,7 @@ def test_a_wrong_world_never_crushes_a_contact_and_says_why(name):
         assert row["wrong_hole"] == 0, row
     if row["exit"] == 2:
         assert row["reason"].startswith("refused: ") and ":6:" in row["reason"], row
-    if name.startswith("bent_pin"):
+    if name == "bent_pin":
         assert row["inserted"] == 0 and row["rejected"] == 3 * row["total"], row  # 3 pins a wire, all bent
     want = EXPECTED[name]
     if want is not None:

@@ -305,7 +305,7 @@ class MeasureOrientation(CellSkill):
     def on_vertical(self) -> Status:
         """Publish the grasp once the pin is vertical."""
         if self.c.platform.axis.state() is not MotionState.IDLE:
-            return Status.RUNNING
+            return self.wait_until(lambda: self.c.platform.axis.state() in (MotionState.IDLE, MotionState.FAULT))
         self.set_output("grasp", self._grasp)
         self.feedback_message = f"theta {self._grasp.theta_deg:+.2f} deg, offset {self._grasp.offset_mm:+.3f} mm"
         return Status.SUCCESS
@@ -338,7 +338,7 @@ class ReleasePin(CellSkill):
         """Once the fingers are open, lift to the safe height."""
         state = self.c.gripper.state()
         if state is GripperState.MOVING:
-            return Status.RUNNING
+            return self.wait_until(lambda: self.c.gripper.state() is not GripperState.MOVING)
         if state is not GripperState.OPEN:
             return self.fail("the fingers did not open")
         safe = self.c.stations.poses().safe_height
@@ -349,7 +349,7 @@ class ReleasePin(CellSkill):
     def on_lifting(self) -> Status:
         """SUCCESS once the robot is at rest."""
         if not self.robot_idle():
-            return Status.RUNNING
+            return self.wait_until(self.robot_idle)
         return Status.SUCCESS
 
 

@@ -99,8 +99,9 @@ def test_records_that_disagree_with_the_cell_stop_the_job_before_a_pin_is_taken(
     assert main(["run", "demo", "--resume", str(out), "-q", "--no-log"]) == 1
     results = json.loads((out / "results.json").read_text())
     reason = results["summary"]["reason"]
-    assert reason.startswith("resume refused: the records say holes [9] hold a wire, but the back-lit image "
-                             "shows them open"), reason
+    # checked against the carried-over hole analysis before anything moved
+    assert reason == ("resume refused: the connector is not as the records have it: hole 9 is recorded holding a "
+                      "wire but is seen open (nothing moved)"), reason
     pins_after, _ = _truth(out)
     assert pins_after == pins_before  # nothing was inserted
 

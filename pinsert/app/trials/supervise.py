@@ -86,6 +86,20 @@ def classify(row: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def _preload() -> None:
+    """Import what every trial imports, once, before the first fork (each forked trial then starts with it).
+
+    About 0.3 s of CPU a trial otherwise. Importing runs no trial and draws no random number:
+    the trials' outcomes do not change (``benchmarks/bench_throughput.py`` compares rows).
+    """
+    import pinsert.app.jobs
+    import pinsert.bt.loader
+    import pinsert.bt.runner
+    import pinsert.hal.cellconfig
+    import pinsert.hal.sim.backend
+    import pinsert.skills  # noqa: F401
+
+
 def _context() -> Any:
     methods = multiprocessing.get_all_start_methods()
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
@@ -107,6 +121,8 @@ def run_supervised(
         KeyboardInterrupt: Ctrl-C (the running workers are killed first).
     """
     ctx = _context()
+    if ctx.get_start_method() == "fork":
+        _preload()
     pending = list(specs)
     running: list[_Running] = []
     try:

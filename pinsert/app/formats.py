@@ -64,5 +64,17 @@ def write(path: str | Path) -> Path:
     return p
 
 
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pinsert.app.formats [FILE]``: write the page (default: docs/formats.md of this checkout)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m pinsert.app.formats", description=main.__doc__)
+    parser.add_argument("out", nargs="?", default=str(Path(__file__).resolve().parents[2] / "docs" / "formats.md"),
+                        help="where to write the page (default: docs/formats.md)")
+    args = parser.parse_args(argv)
+    write(args.out)
+    return 0
+
+
 if __name__ == "__main__":  # pragma: no cover - the regeneration command
-    write(sys.argv[1] if len(sys.argv) > 1 else Path(__file__).resolve().parents[2] / "docs" / "formats.md")
+    sys.exit(main())

@@ -94,3 +94,13 @@ def test_the_procedure_tree_on_the_simulated_cell_replays_to_its_own_state(tmp_p
         ticks = _check_log_against_truth(tree.root, cell.clock, tmp_path / "p.jsonl", cell=cell, max_ticks=2500,
                                          own_cell=False)
     assert ticks == 2500
+
+
+def test_a_second_log_of_the_same_tree_sees_its_stops_and_close_unwraps(tmp_path: Path) -> None:
+    root = py_trees.composites.Selector(name="root", memory=False, children=[
+        Scripted(name="hi", script="FFS"), Scripted(name="lo", script="RRRR")])
+    first = TickLog(tmp_path / "a.jsonl")
+    first.begin(root)  # never closed: a run that died
+    _check_log_against_truth(root, SimClock(), tmp_path / "b.jsonl", max_ticks=5, setup=False)
+    first.close()
+    assert all("stop" not in node.__dict__ for node in root.iterate())

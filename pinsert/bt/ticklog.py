@@ -314,9 +314,9 @@ class TickLog:
             stop.ticklog_watch = True  # type: ignore[attr-defined]
             return stop
 
+        self._unwatch_stops()  # a log begun on a tree another log still watches takes the watch over
         for i, node in enumerate(self._order):
-            if not getattr(node.stop, "ticklog_watch", False):
-                node.stop = watch(i, node.stop)  # type: ignore[method-assign]
+            node.stop = watch(i, node.stop)  # type: ignore[method-assign]
 
     def _unwatch_stops(self) -> None:
         for node in self._order:

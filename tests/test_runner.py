@@ -228,3 +228,19 @@ def test_skipping_idle_ticks_changes_no_outcome_and_no_tick_number(declare: bool
     assert r0.ok and calls1 == calls0 and done1 == done0 and last1 == last0
     assert skipped0 == 0
     assert (skipped1 > 50) if declare else (skipped1 == 0)
+
+
+def test_a_wait_declaration_that_raises_ticks_the_tree_instead_of_ending_the_run() -> None:
+    """A declaration is only a question: its error is the tick's to meet (the run does not stop on it)."""
+    clock = SimClock()
+    boom = _Waiter("W", clock, 1.0)
+
+    def raising() -> bool:
+        if clock.now() >= 0.0205:
+            raise SafetyStop("axis", "lost")
+        return False
+
+    boom.tick_needed = raising  # type: ignore[method-assign]
+    result = Runner(seq(boom), clock, 1000, skip_idle=True, max_ticks=40).run()
+    assert result.reason == "tick limit"
+    assert boom.updates == 1 + (40 - 21)  # tick 1; ticks 2-21 (t < 0.0205) skipped; every tick from 22 on

@@ -249,7 +249,7 @@ class Runner:
             self.ticks += 1
             ticked = True
             waiting = self._waiting
-            if waiting is not None and not any(needed() for needed in waiting):
+            if waiting is not None and not _any_needed(waiting):
                 self.skipped += 1  # every visited behaviour said its tick would change nothing
             elif self.skip_idle:
                 self._waiting = None
@@ -329,3 +329,11 @@ def _waits(visited: list[py_trees.behaviour.Behaviour]) -> list[Callable[[], boo
             return None
         waits.append(needed)
     return waits or None  # nothing declared a wait (composites only): ticked
+
+
+def _any_needed(waiting: list[Callable[[], bool]]) -> bool:
+    """Whether one of the declared waits is over; a declaration that raises needs the tick."""
+    try:
+        return any(needed() for needed in waiting)
+    except Exception:
+        return True

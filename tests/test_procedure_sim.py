@@ -99,9 +99,10 @@ def test_a_dropped_pin_takes_the_regrasp_branch(tmp_path):
 
 
 def test_a_missed_hole_is_retried_once_then_skipped_and_recorded(tmp_path):
-    # the pin slips 1 mm in the grasp after it was measured: every servo puts it 1 mm off
+    # the pin slips 1 mm in the grasp once over the hole's zw: every servo puts it 1 mm off (a slip before
+    # strip 1 is caught there by check_bend, as a bent pin, and the pin rejected)
     seen: dict = {}
-    hook = _inject_once("move_above_reference", {"kind": "pin_slip", "offset": 1.0}, seen)
+    hook = _inject_once("sidestep_to_hole", {"kind": "pin_slip", "offset": 1.0}, seen)
     results = run_job(ROOT / "configs/jobs/demo.yaml", None, 1, tmp_path, progress=False, post_tick=[hook])
     first = results["wires"][0]
     assert not first["inserted"]

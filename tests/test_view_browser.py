@@ -1,6 +1,7 @@
 """pinsert view in a real browser: headless Chromium (Debian's package) driven by Selenium.
 
-Against a recorded job with a fault and against a job followed live. What the page shows is
+Against a recorded job whose front light fails (the first wire's descent to strip 1 then fails:
+the pin is not seen) and against a job followed live. What the page shows is
 checked against what pinsert's other tools say of the same run: ``pinsert show --tick N``
 for the statuses, the run's black box for the first failure, the tick log for the end.
 Without chromium, chromedriver or selenium these tests skip, unless ``PINSERT_BROWSER_TESTS``
@@ -66,12 +67,12 @@ def driver() -> Iterator[Any]:
 
 
 def faulted_cell(tmp: Path) -> Path:
-    """The default simulated cell with black frames while the first wire's pin is brought down to the holes."""
+    """The default simulated cell whose front light fails (reads on, gives no light) before the first wire's servo."""
     text = (REPO / "configs" / "cells" / "sim.yaml").read_text()
     text = text.replace("connectors_dir: ../connectors", f"connectors_dir: {REPO / 'configs' / 'connectors'}")
-    fault = "    faults: [{kind: black_frames, start: 15.2, duration: 0.4}]"
+    fault = "    faults: [{kind: light_failure, light: front, start: 13.0}]"
     lines = [fault if ln.strip().startswith("faults:") else ln for ln in text.splitlines()]
-    cell = tmp / "black_frames.yaml"
+    cell = tmp / "front_light_fails.yaml"
     cell.write_text("\n".join(lines) + "\n")
     return cell
 

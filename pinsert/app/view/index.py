@@ -138,6 +138,9 @@ class RunIndex:
         log_path = find_log(path, since)
         if log_path is None:
             raise ConfigError("no tick log (ticks*.jsonl) in this directory", Location(str(path)))
+        if log_path.suffix == ".gz":
+            raise ConfigError("a compressed tick log is not indexed: gunzip it, then view the .jsonl",
+                              Location(str(log_path)))
         index = cls(log_path=log_path, run_dir=log_path.parent)
         if not index.refresh():
             raise ConfigError("empty file: not a tick log", Location(str(log_path), 1))

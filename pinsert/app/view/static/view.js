@@ -330,7 +330,8 @@ function drawTimeline() {
     if (w > 70) el("svg:text", { x: x(s.t0) + 3, y: y + 14, class: "bar-label" }, g, short(m.nodes[s.node].name, Math.floor(w / 6.2)));
     el("svg:title", {}, r, `${m.nodes[s.node].name}: ${s.outcome}, ${(t1 - s.t0).toFixed(3)} s (ticks ${s.start}-${s.end ?? "…"})`);
   }
-  m.failures.forEach((f, k) => {
+  // drawn last to first: where marks overlap, the earlier failure is on top (and takes the click)
+  [...m.failures.entries()].reverse().forEach(([k, f]) => {
     const i = laneOf(ls, f.t), y = AXIS_H + i * LANE_H, cx = x(f.t);
     const p = el("svg:path", { d: `M${cx - 5},${y} L${cx + 5},${y} L${cx},${y + 8} Z`, class: "fail-mark", "data-index": k, "data-tick": f.tick }, g);
     el("svg:title", {}, p, `failure: ${f.name} at tick ${f.tick}: ${f.message}`);
@@ -577,7 +578,13 @@ function syncPlots() {
 // ------------------------------------------------------------------ transitions
 
 let transTimer = null;
-function scheduleTransitions() { clearTimeout(transTimer); transTimer = setTimeout(loadTransitions, S.playing ? 300 : 60); }
+let lastTransitions = 0;
+function scheduleTransitions() {
+  clearTimeout(transTimer);
+  const following = S.live && !S.meta.end && $("follow").checked;
+  const wait = following ? Math.max(60, LIVE_TRANSITIONS_MS - (performance.now() - lastTransitions)) : S.playing ? 300 : 60;
+  transTimer = setTimeout(() => { lastTransitions = performance.now(); loadTransitions(); }, wait);
+}
 async function loadTransitions() {
   const q = new URLSearchParams({ tick: S.tick, include: $("t-include").value, exclude: $("t-exclude").value,
     idle: $("t-idle").checked ? "1" : "0" });
@@ -644,9 +651,9 @@ function keys(ev) {
 
 // ------------------------------------------------------------------ live
 
-// A live run is shown once a second (the newest tick), its outline fetched again every 2 s and
-// its plots every 5 s: the page must not take the machine from the run it watches.
-const LIVE_SHOW_MS = 1000, LIVE_META_MS = 2000, LIVE_PLOTS_MS = 5000;
+// A live run is shown once a second (the newest tick), its outline and transitions fetched again
+// every 3 s and its plots every 10 s: the page must not take the machine from the run it watches.
+const LIVE_SHOW_MS = 1000, LIVE_META_MS = 3000, LIVE_PLOTS_MS = 10000, LIVE_TRANSITIONS_MS = 3000;
 function followLive() {
   const es = new EventSource("/api/live");
   let latest = null, busy = false, lastPlots = performance.now();

@@ -41,7 +41,6 @@ import enum
 import io
 import json
 import logging
-import math
 import re
 import shutil
 from collections import deque
@@ -120,14 +119,14 @@ class Tape:
     Args:
         clock: The cell's clock (the time of each read).
         seconds: How far back the signals and commands are kept (about: each signal keeps at
-            most ``seconds`` at 2 kHz worth of entries, and is cut to ``seconds`` when written).
+            most ``seconds`` at 4 kHz worth of reads, and is cut to ``seconds`` when written).
         frames: How many distinct frames are kept.
     """
 
     def __init__(self, clock: Any, seconds: float = 2.0, frames: int = 3) -> None:
         self.clock = clock
         self.seconds = float(seconds)
-        self._per_signal = max(16, int(self.seconds * 2000))
+        self._per_signal = max(16, int(self.seconds * 4000))
         self.signals: dict[str, deque[tuple[float, Any]]] = {}
         self.frames: deque[Frame] = deque(maxlen=max(int(frames), 1))
         self.commands: deque[tuple[float, str, str, str]] = deque(maxlen=400)
@@ -136,26 +135,26 @@ class Tape:
         """The cell clock's time."""
         return float(self.clock.now())
 
-    def note(self, signal: str, value: Any, t: float | None = None) -> None:
-        """Record one value of ``signal`` at ``t`` (default now); a second value at the same time replaces the first."""
-        t = self.now() if t is None else t
+    def channel(self, signal: str) -> deque[tuple[float, Any]]:
+        """The ring buffer of ``signal``: ``(t, value)`` in time order (several at one time: the last counts)."""
         q = self.signals.get(signal)
         if q is None:
             q = self.signals[signal] = deque(maxlen=self._per_signal)
-        if q and q[-1][0] == t:
-            q[-1] = (t, value)
-        elif not q or t > q[-1][0]:
-            q.append((t, value))
+        return q
+
+    def note(self, signal: str, value: Any, t: float | None = None) -> None:
+        """Record one value of ``signal`` at ``t`` (default now); a later value at the same time replaces it."""
+        self.channel(signal).append((self.now() if t is None else t, value))
 
     def note_samples(self, signal: str, samples: Any) -> None:
         """Record force samples ``(t, value)`` (an ``(n, 2)`` array, oldest first) not seen before."""
         arr = np.asarray(samples, dtype=float)
         if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] < 2:
             return
-        q = self.signals.get(signal)
-        last = q[-1][0] if q else -math.inf
-        for t, f in arr[arr[:, 0] > last][:, :2].tolist():
-            self.note(signal, f, t)
+        q = self.channel(signal)
+        if q:
+            arr = arr[arr[:, 0] > q[-1][0]]
+        q.extend(zip(arr[:, 0].tolist(), arr[:, 1].tolist(), strict=True))
 
     def note_frame(self, frame: Frame) -> None:
         """Keep a frame a skill received (each frame once)."""
@@ -248,14 +247,28 @@ class _Tap:
 
 
 class _AxisTap(_Tap):
+    def __init__(self, device: Any, role: str, tape: Tape) -> None:
+        super().__init__(device, role, tape)
+        object.__setattr__(self, "_now", tape.clock.now)
+        object.__setattr__(self, "_pos", tape.channel(role))
+        object.__setattr__(self, "_st", tape.channel(f"{role}.state"))
+
     def position(self) -> float:
-        x = self._read(self._device.position, "position")
-        self._tape.note(self._role, float(x))
+        try:
+            x = self._device.position()
+        except Exception as exc:
+            self._tape.note_command(self._role, "position", f"-> {type(exc).__name__}: {exc}")
+            raise
+        self._pos.append((self._now(), x))
         return cast(float, x)
 
     def state(self) -> Any:
-        s = self._read(self._device.state, "state")
-        self._tape.note(f"{self._role}.state", s)
+        try:
+            s = self._device.state()
+        except Exception as exc:
+            self._tape.note_command(self._role, "state", f"-> {type(exc).__name__}: {exc}")
+            raise
+        self._st.append((self._now(), s))
         return s
 
     def move_to(self, target: float, speed: float | None = None) -> None:
@@ -345,13 +358,27 @@ class _GripperTap(_Tap):
 
 
 class _ForceTap(_Tap):
+    def __init__(self, device: Any, role: str, tape: Tape) -> None:
+        super().__init__(device, role, tape)
+        object.__setattr__(self, "_q", tape.channel(role))
+
     def latest(self) -> Any:
-        s = self._read(self._device.latest, "latest")
-        self._tape.note(self._role, float(s.force), float(s.t))
+        try:
+            s = self._device.latest()
+        except Exception as exc:
+            self._tape.note_command(self._role, "latest", f"-> {type(exc).__name__}: {exc}")
+            raise
+        q = self._q
+        if not q or q[-1][0] < s.t:
+            q.append((s.t, s.force))
         return s
 
     def history(self, seconds: float) -> Any:
-        h = self._read(lambda: self._device.history(seconds), "history")
+        try:
+            h = self._device.history(seconds)
+        except Exception as exc:
+            self._tape.note_command(self._role, "history", f"-> {type(exc).__name__}: {exc}")
+            raise
         self._tape.note_samples(self._role, h)
         return h
 
@@ -374,10 +401,21 @@ class _LightTap(_Tap):
 
 
 class _CameraTap(_Tap):
+    def __init__(self, device: Any, role: str, tape: Tape) -> None:
+        super().__init__(device, role, tape)
+        object.__setattr__(self, "_now", tape.clock.now)
+        object.__setattr__(self, "_q", tape.channel("camera.frame"))
+
     def latest(self) -> Frame:
-        frame = self._read(self._device.latest, "latest")
-        self._tape.note_frame(frame)
-        self._tape.note("camera.frame", int(frame.number))
+        try:
+            frame = self._device.latest()
+        except Exception as exc:
+            self._tape.note_command(self._role, "latest", f"-> {type(exc).__name__}: {exc}")
+            raise
+        frames = self._tape.frames
+        if not frames or frames[-1].number != frame.number:
+            self._tape.note_frame(frame)
+        self._q.append((self._now(), frame.number))
         return cast(Frame, frame)
 
     def set_exposure(self, exposure: float) -> None:

@@ -228,3 +228,19 @@ def test_the_live_view_reaches_the_runs_final_state(driver: Any, tmp_path: Path)
         for stream in (proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+def test_play_moves_in_cell_time_and_pauses(driver: Any, served: str, faulted_run: Path) -> None:
+    open_page(driver, served)
+    seek(driver, 1)
+    driver.execute_script("document.getElementById('speed').value = '10'")
+    driver.find_element("id", "play").click()
+    time.sleep(1.0)
+    driver.find_element("id", "play").click()  # pause
+    wait_for(driver, "return !S.inflight && !S.playing")
+    moved = int(driver.execute_script("return S.tick"))
+    time.sleep(0.5)
+    assert int(driver.execute_script("return S.tick")) == moved  # paused: nothing moves
+    # 10x cell time for about a second at 1 kHz: some thousands of ticks (a busy machine draws fewer
+    # frames), not yet the end of the run
+    assert 1_000 < moved < read(faulted_run / "ticks.jsonl").records[-1]["tick"]

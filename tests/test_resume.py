@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import sqlite3
@@ -47,7 +48,7 @@ def _kill_when(out: Path, query: str, job: str = "demo") -> None:
         t0 = time.monotonic()
         while time.monotonic() - t0 < 240.0:
             try:
-                with sqlite3.connect(out / DB_NAME) as c:
+                with contextlib.closing(sqlite3.connect(out / DB_NAME)) as c:
                     if c.execute(query).fetchone()[0] >= 1:
                         break
             except sqlite3.Error:
@@ -169,8 +170,10 @@ def test_the_same_records_resume_to_the_same_run(tmp_path, capsys):
     _kill_when(out, "SELECT count(*) FROM wires WHERE state='done'")
     shutil.copytree(out, tmp_path / "b")
     runs = []
-    for d in ("a", "b"):
-        assert main(["run", "demo", "--resume", str(tmp_path / d), "-q", "--no-log"]) == 0
+    for d in ("a", "b"):  # each in its own process, as a restarted cell's controller
+        done = subprocess.run([sys.executable, "-m", "pinsert.app.cli", "run", "demo", "--resume", str(tmp_path / d),
+                               "-q", "--no-log"], cwd=ROOT, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
         res = json.loads((tmp_path / d / "results.json").read_text())
         runs.append([(w["hole"], w["inserted"], w["lateral_error_mm"], w["peak_force_n"], w["ticks"])
                      for w in res["wires"]] + [res["summary"]["cell_time_s"]])

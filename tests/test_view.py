@@ -189,3 +189,18 @@ def test_cli_prints_its_address_and_refuses_bad_input(failing_log: Path, tmp_pat
         proc.wait(10)
         if proc.stdout is not None:
             proc.stdout.close()
+
+
+def test_a_header_with_malformed_nodes_still_gives_an_outline(tmp_path: Path) -> None:
+    log = tmp_path / "ticks.jsonl"
+    header = {"pinsert_ticklog": 1, "nodes": [{"id": 0, "name": "root", "parent": None},
+                                              {"id": 1, "name": "orphan", "parent": 7}, "junk",
+                                              {"id": 3, "name": 5, "parent": True}]}
+    log.write_text(json.dumps(header) + "\n" + '{"tick":1,"t":0.0,"status":"RUNNING","visited":[0],'
+                   '"nodes":{"0":"RUNNING","9":"SUCCESS"}}\n')
+    view = View(log)
+    view.wait_details()
+    nodes = view.outline()["nodes"]
+    assert [n["parent"] for n in nodes] == [None, 0, 0, 0]  # every node hangs in the tree the page draws
+    assert [n["name"] for n in nodes][:2] == ["root", "orphan"] and isinstance(nodes[3]["name"], str)
+    assert view.index is not None and view.index.state(1)["status"] == ["RUNNING", "INVALID", "INVALID", "INVALID"]

@@ -246,8 +246,13 @@ class View:
             nodes = []
             recovery = ix.recovery_nodes
             for i, n in enumerate(ix.nodes):
-                entry = {"id": i, "name": n.get("name", ""), "kind": n.get("kind", ""), "type": n.get("type", ""),
-                         "parent": n.get("parent"), "recovery": i in recovery}
+                if not isinstance(n, dict):
+                    n = {"name": f"(node {i}: not a mapping in the log)"}
+                parent = n.get("parent")
+                if isinstance(parent, bool) or not isinstance(parent, int) or not 0 <= parent < i:
+                    parent = None if i == 0 else 0  # a malformed parent: hung under the root, not lost
+                entry = {"id": i, "name": str(n.get("name", "")), "kind": str(n.get("kind", "")),
+                         "type": str(n.get("type", "")), "parent": parent, "recovery": i in recovery}
                 if i < len(self.details):
                     entry.update(self.details[i])
                 elif n.get("loc"):

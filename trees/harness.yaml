@@ -8,7 +8,7 @@
 # A resumed job (pinsert run JOB --resume DIR) sets `carried_over` when it has put the stopped
 # run's reference and hole analysis on the blackboard (checked against the camera first): the
 # teach is skipped. `held` names a pin left in the fingers by the crash: it goes back first
-# (the LED pin to its rest, a production pin into the feeder's reject).
+# (the LED pin to its rest, a production pin into the reject bin: it went through a crash).
 pinsert_tree: 1
 description: Teach once, then insert every wire of the job.
 include: [lib/procedure.yaml]
@@ -35,7 +35,7 @@ root:
           sequence:
             - {skill: check_value, ports: {value: "{held}", expected: production}}
             - skill: retract
-            - {skill: return_pin, params: {which: production}}
+            - skill: reject_pin
     - name: Teach unless carried over
       fallback:
         - {skill: check_value, name: Carried over, ports: {value: "{carried_over}", expected: true}}

@@ -15,7 +15,7 @@ recorded inserted; the wire that was in progress is decided from what the cell s
 it recorded (its detent felt, the fingers closed or open, its hole hidden or open); anything
 else stops the job with ``resume refused: ...`` and nothing moves. The tree is told through its
 inputs (``carried_over``, ``held``): ``trees/harness.yaml`` then skips the teach and puts a pin
-left in the fingers into the feeder's reject (``return_pin``) before the first wire.
+left in the fingers into the reject bin (``reject_pin``) before the first wire.
 
 Without a carried analysis (the run stopped before its teach ended), the tree teaches again and
 :class:`ResumeCheck` compares the records with the first hole search (``locate_holes``): a hole
@@ -132,7 +132,7 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     the mark and every hole still to do where it puts them, every hole recorded inserted hidden.
     The wire in progress (its hole, by the records):
 
-    - its hole seen open: nothing went in; a pin still in the fingers is put into the feeder's
+    - its hole seen open: nothing went in; a pin still in the fingers is put into the cell's
       reject by the tree (a pin that was handled through a crash is not inserted), and the wire
       is done again;
     - its hole hidden, the fingers open and its detent recorded felt: the pin went in and was let

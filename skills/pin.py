@@ -520,12 +520,20 @@ class CheckBend(CellSkill):
         col = self._strip1.band_x_px if math.isfinite(self._strip1.band_x_px) else self._strip1.tip[0]
         half = self.params["window_px"]
         body_end = round(tip_row - self.params["body_rows"])
-        body = _column_centroid(frame.image, (max(0, body_end - 10), body_end), col, half)
         tip = _column_centroid(frame.image, (round(tip_row) - 3, round(tip_row)), col, half)
-        if body is None or tip is None:
-            return self.fail(f"the pin is not seen on strip 1 (its tip or its body) near column {col:.1f}, "
-                             f"row {tip_row:.1f}")
-        self._x_px = tip - body
+        if tip is None:
+            return self.fail(f"the pin's tip is not seen on strip 1 near column {col:.1f}, row {tip_row:.1f}")
+        if body_end >= 4:
+            body = _column_centroid(frame.image, (max(0, body_end - 10), body_end), col, half)
+            if body is None:
+                return self.fail(f"the pin's body is not seen above strip 1 near column {col:.1f}")
+            self._x_px = tip - body
+        else:
+            # strip 1 lies too near the top of the image for the body's rows: the bend across the
+            # image is not measured (the servo's sidestep still aims the tip section it sees)
+            self._x_px = 0.0
+            self.log.warning("%s: strip 1 at row %.1f: too near the image's top to see the body above a bent "
+                             "tip; the bend across the image is not measured", self.name, tip_row)
         # the tip's row as the pin finder reads it (its line's end, from the rows' covered fraction): unlike
         # the strip's bar test it does not move with the tilt of a bent tip's rounded end
         h = frame.image.shape[0]

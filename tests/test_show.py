@@ -70,7 +70,7 @@ def test_the_first_failure_leads_with_its_tick_place_message_and_inputs(recovers
     tree = recovers.parent.parent / "t.yaml"
     lines = text.splitlines()
     first = lines.index(next(x for x in lines if x.startswith("what went wrong")))
-    assert lines[first] == "what went wrong, first first (3):"
+    assert lines[first] == "what went wrong, in causal order (3):"
     # the first failure is the first check, after the 20 ms wait at 1000 Hz: not the last one
     assert lines[first + 1] == f"  #1 failed at: Level ok (check_value), {tree}:12:16: 7 is above the maximum 5"
     assert lines[first + 2].startswith("     tick 21, t = 0.020 s")
@@ -102,7 +102,7 @@ def test_filters(recovers: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "none of the 3 failures passes the filters" in out and "warnings and errors logged: 2" in out
     _, out, _ = _show(capsys, str(recovers), "--from", "23", "--to", "0.04s")
     assert "#1 failed" not in out and "#2 (in the recovery of #1)" in out and "#3" not in out
-    assert "what went wrong, first first (1 of 3):" in out
+    assert "what went wrong, in causal order (1 of 3):" in out
     _, out, _ = _show(capsys, str(recovers), "--errors")
     assert "WARNING" not in out and "errors logged: none" in out and "#3" in out
     status, _, err = _show(capsys, str(recovers), "--wire", "2")

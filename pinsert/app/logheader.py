@@ -7,6 +7,8 @@ Tree runs (``pinsert run TREE``) and job runs (:func:`pinsert.app.jobs.run_job`)
 
 from __future__ import annotations
 
+import os
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -31,4 +33,25 @@ def run_meta(tree: Any, cell: str | Path | None, seed: int, **extra: Any) -> dic
         "inputs": tree.inputs,
         "pinsert_version": pinsert.__version__,
         "commit": git_state(),
+        "writer": {"pid": os.getpid(), "host": socket.gethostname()},  # pinsert show --follow: is it alive?
     }
+
+
+def writer_gone(header: dict[str, Any]) -> bool:
+    """Whether the process that writes a log (its header's ``writer``) has ended, seen from this machine.
+
+    False when it cannot be told: no ``writer`` in the header, or another host.
+    """
+    writer = header.get("writer")
+    if not isinstance(writer, dict) or writer.get("host") != socket.gethostname():
+        return False
+    pid = writer.get("pid")
+    if isinstance(pid, bool) or not isinstance(pid, int) or pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    return False

@@ -314,6 +314,12 @@ def follow_lines(events: Iterable[tuple[str, dict[str, Any]]], path: Path,
             continue
         if a is None:
             continue
+        if kind == "gone":  # the writer ended without its end record (kill -9, a crash)
+            writer = header.get("writer") if isinstance(header.get("writer"), dict) else {}
+            yield (f"the run (pid {writer.get('pid', '?')}) has ended without writing its end record: killed or "
+                   "crashed; the summary of what it wrote:")
+            yield summary(TickLogData(path=path, header=header, records=records, end=None, end_log=[]), flt)
+            return
         if kind == "tick":
             records.append(rec)
             new = a.feed(rec)

@@ -36,7 +36,7 @@ import re
 import stat
 import time
 import uuid
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -639,21 +639,26 @@ def _classify(rec: Any, where: Location, header_seen: bool) -> str:
 
 
 def follow(
-    path: str | Path, *, poll: float = 0.2, give_up: float | None = None
+    path: str | Path, *, poll: float = 0.2, give_up: float | None = None,
+    writer_gone: Callable[[dict[str, Any]], bool] | None = None,
 ) -> Iterator[tuple[str, dict[str, Any]]]:
     """The records of a tick log as it is written: ``("header" | "tick" | "end", record)``, in order.
 
     A last line not yet ended (the writer is in the middle of it) is waited for, not an error;
     the records end with the end record. A line that is whole and malformed is a ConfigError
-    naming it, as in :func:`read`.
+    naming it, as in :func:`read`. When ``writer_gone(header)`` says the writing process has
+    ended and nothing new came for a second, the records end with ``("gone", {})`` instead:
+    the run was killed or crashed before its end record.
 
     Args:
         path: The log (it must exist: the run writes its header when it starts).
         poll: How long to sleep when there is nothing new, s.
         give_up: Stop (with a ConfigError) after this many seconds with nothing new; None: never.
+        writer_gone: Whether the log's writer has ended (from its header); None: never asked.
     """
     p = Path(path)
     header_seen = False
+    header: dict[str, Any] = {}
     n = 0
     buf = b""
     quiet_since = time.monotonic()
@@ -661,7 +666,11 @@ def follow(
         while True:
             chunk = fh.readline(MAX_LINE + 1 - len(buf))
             if not chunk:
-                if give_up is not None and time.monotonic() - quiet_since > give_up:
+                quiet = time.monotonic() - quiet_since
+                if writer_gone is not None and header_seen and quiet > 1.0 and writer_gone(header):
+                    yield "gone", {}
+                    return
+                if give_up is not None and quiet > give_up:
                     state = "no end record" if header_seen else "no header"
                     raise ConfigError(f"nothing new for {give_up:g} s and {state} yet: the run is not writing",
                                       Location(str(p), n + 1))
@@ -680,6 +689,8 @@ def follow(
             where = Location(str(p), n, 1)
             rec = _parse(raw, where)
             kind = _classify(rec, where, header_seen)
+            if not header_seen:
+                header = rec
             header_seen = True
             yield kind, rec
             if kind == "end":

@@ -26,6 +26,7 @@ def when(text: str) -> int | float:
 
 def run(args: argparse.Namespace) -> int:
     """Summarise a tick log, print the tree at one tick, or follow a log as it is written (``| head``: cli.main)."""
+    from pinsert.app.logheader import writer_gone
     from pinsert.bt.show import Filters, follow_lines, render_tree, summary
     from pinsert.bt.ticklog import follow, read
 
@@ -34,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
         if args.tick is not None:
             raise UsageError("--follow and --tick: choose one (the tree at a tick is shown of a log that is written)")
         try:
-            for line in follow_lines(follow(args.log), args.log, filters):
+            events = follow(args.log, give_up=args.give_up, writer_gone=writer_gone)
+            for line in follow_lines(events, args.log, filters):
                 print(line, flush=True)
         except LookupError as exc:
             raise UsageError(str(exc)) from None
@@ -55,12 +57,26 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _seconds(text: str) -> float:
+    """``--give-up``: a finite number of seconds > 0 (argparse turns the error into exit status 2)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"a finite number of seconds > 0, got '{text}'")
+    return value
+
+
 def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", metavar="LOG", type=Path, help="a tick log (ticks.jsonl)")
     p.add_argument("--tick", type=int, metavar="N", help="print the tree as it stood after tick N")
     p.add_argument("--follow", action="store_true",
                    help="follow a run in progress: print what goes wrong as the log is written, "
-                   "and the summary when the run ends (Ctrl-C stops)")
+                   "and the summary when the run ends, or when its process is found ended without an end record "
+                   "(same machine; Ctrl-C stops)")
+    p.add_argument("--give-up", type=_seconds, metavar="S",
+                   help="with --follow: stop after S seconds with nothing new (a log of another machine's run)")
     p.add_argument("--wire", metavar="N", help="only wire N: its place in the job's order (1 = the first wire "
                    "worked on) or its name in the job (W3)")
     p.add_argument("--node", metavar="NAME_OR_PATH", help="only failures of (or taken by) this node: a name, "

@@ -220,7 +220,7 @@ class Analysis:
         self.last_tick = 0
         self.last_t = float(header.get("t0", 0.0) or 0.0)
         self.last_visited: list[int] = []
-        self._pending: dict[int, Recovery] = {}  # branch node -> its recovery (not ended yet)
+        self._pending: dict[int, list[Recovery]] = {}  # branch node -> the recoveries it is (not ended yet)
         self._pending_of: dict[int, int] = {}  # branch node -> the failure's number
         self._runs: dict[int, SkillRun] = {}  # skill node -> its open run
         self._entered: dict[int, int] = {}  # node -> the tick its last run started
@@ -379,10 +379,10 @@ class Analysis:
             ended = (branch in vset and st in _TERMINAL) or changed.get(branch) in (*_TERMINAL, INVALID)
             if not ended:
                 continue
-            rec = self._pending.pop(branch)
             self._pending_of.pop(branch, None)
-            rec.outcome = "halted" if st == INVALID else st
-            rec.tick, rec.t = tick, t
+            for rec in self._pending.pop(branch):  # two failures in one tick can share a branch (a retry)
+                rec.outcome = "halted" if st == INVALID else st
+                rec.tick, rec.t = tick, t
 
     def _within(self, i: int, pending: dict[int, int] | None = None) -> int | None:
         """The failure whose recovery branch (still running) holds node ``i``."""
@@ -419,9 +419,9 @@ class Analysis:
         else:
             self.failures.append(f)
         if f.recovery is not None and f.recovery.branch is not None and f.recovery.outcome is None:
-            self._pending[f.recovery.branch] = f.recovery
+            self._pending.setdefault(f.recovery.branch, []).append(f.recovery)
             if not f.choice:
-                self._pending_of[f.recovery.branch] = f.number
+                self._pending_of.setdefault(f.recovery.branch, f.number)
         return f
 
     def _below(self, i: int, top: int) -> bool:

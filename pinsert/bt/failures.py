@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -215,6 +216,8 @@ class Analysis:
         self.end: dict[str, Any] | None = None
         self.choices: list[Failure] = []
         self.runs: list[SkillRun] = []
+        self.part: tuple[int, int] = (0, 0)
+        """This log's part of a resumed job and the run's last part (:func:`run_parts`)."""
         """Every run of every skill, in the order they started (a wire's are also in its ``skills``)."""
         """Branches chosen (see :attr:`Failure.choice`): not failures, kept apart and not numbered."""
         self.last_tick = 0
@@ -529,16 +532,49 @@ def read_blackbox(log_path: Path, max_lines: int = 100_000) -> list[dict[str, An
     return out
 
 
+_PART = re.compile(r"^ticks(?:\.resume(\d+))?\.jsonl$")
+
+
+def run_parts(log_path: Path) -> tuple[int, int]:
+    """Which part of its run a job's log is, and the run's last part.
+
+    ``ticks.jsonl`` is part 0, ``ticks.resumeK.jsonl`` part K (``pinsert run JOB --resume``); a
+    log of another name is (0, 0).
+    """
+    m = _PART.match(log_path.name)
+    if m is None:
+        return 0, 0
+    this = int(m.group(1) or 0)
+    try:
+        parts = [int(g.group(1) or 0) for p in log_path.parent.iterdir() if (g := _PART.match(p.name))]
+    except OSError:
+        parts = []
+    return this, max([this, *parts])
+
+
 def attach_run_files(analysis: Analysis, log_path: Path) -> dict[str, Any] | None:
-    """Name each wire from ``results.json`` and each failure's black box entry; the results (or None)."""
-    results = read_results(log_path)
+    """Name each wire from ``results.json`` and each failure's black box entry; the results (or None).
+
+    ``results.json`` covers a whole job, every part of a resumed one: it is only attached to the
+    last part's log (:attr:`Analysis.part`), and its wires are matched to the log's by hole.
+    """
+    analysis.part = run_parts(log_path)
+    this, last = analysis.part
+    results = read_results(log_path) if this == last else None
     wires = results.get("wires") if results else None
     if isinstance(wires, list):
-        for k, entry in enumerate(e for e in wires if isinstance(e, dict)):
-            if k >= len(analysis.wires):  # never begun (the run ended first): as the job recorded it
-                analysis.wires.append(Wire(len(analysis.wires) + 1, entry.get("hole"), 0, 0.0))
-            wire = analysis.wires[k]
-            wire.name = str(entry.get("wire", ""))
+        logged = {w.hole: w for w in analysis.wires}
+        for entry in (e for e in wires if isinstance(e, dict)):
+            wire = logged.pop(entry.get("hole"), None) if this > 0 else None
+            if this == 0:  # one part: the log's wires are the job's, in order
+                k = sum(1 for w in analysis.wires if w.name)
+                wire = analysis.wires[k] if k < len(analysis.wires) else None
+            if wire is None:  # never begun in this log (the run ended first, or an earlier part did it)
+                wire = Wire(len(analysis.wires) + 1, entry.get("hole"), 0, 0.0)
+                analysis.wires.append(wire)
+                if this > 0:
+                    wire.reason = "in an earlier part of the run (before the resume)"
+            wire.name = str(entry.get("wire", "")) or f"#{len(analysis.wires)}"
             wire.entered = entry.get("entered_hole")
             if entry.get("outcome"):
                 wire.outcome = str(entry["outcome"])

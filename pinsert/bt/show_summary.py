@@ -203,6 +203,10 @@ def outcome_line(a: Analysis, results: dict[str, Any] | None) -> str:
         tree = "unknown (the log has no end record: the run was killed?)"
     else:
         tree = f"{end.get('status')} ({end.get('reason')})"
+    this, last = a.part
+    if this != last:  # results.json is the whole job's: not this part's
+        return (f"outcome: tree {tree}; this log is part {this + 1} of a resumed job: the job's outcome is "
+                f"in results.json and in the last part's log (ticks.resume{last}.jsonl)")
     job = bool(a.header.get("job")) or bool(a.wires) or results is not None
     if not job:
         return f"outcome: {tree}"
@@ -213,11 +217,6 @@ def outcome_line(a: Analysis, results: dict[str, Any] | None) -> str:
         wires = a.header.get("inputs", {}).get("wires") if isinstance(a.header.get("inputs"), dict) else None
         total = len(wires) if isinstance(wires, list) else len(a.wires)
         done = sum(w.outcome == "inserted" for w in a.wires)
-    this, last = a.part
-    if this != last:  # results.json is the whole job's: not this part's
-        later = f"ticks.resume{last}.jsonl"
-        return (f"outcome: tree {tree}; this log is part {this + 1} of a resumed job: the job's outcome is "
-                f"in results.json and in the last part's log ({later})")
     return f"outcome: tree {tree}, {done}/{total} wires inserted" + (
         f" (the whole job, over {last + 1} parts)" if last > 0 else "")
 

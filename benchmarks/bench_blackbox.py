@@ -11,12 +11,13 @@ Three campaigns of the same ``N`` trials (same seed, so the same trials), side b
   log and black box; the others keep nothing).
 
 The three run trial by trial in turn, in this one process (``run_trial``), so all three run
-the same code even while the working tree changes. For each: the wall time per trial (mean of
-the rows' ``wall_time_s``, one ``run_job``; and per trial including a failure's rerun), the
-bytes on disk per trial (everything under ``trials/``, and the black box alone), how many
-trials failed, black box entries and the largest black box. The outcomes of the two ``all``
-campaigns must be identical (the black box must not change a run): the script says whether
-they are. Speeds are measured, never asserted.
+the same code even while the working tree changes; each goes first in turn. The CPU time of
+each trial (with its rerun) is measured too: on a shared machine it varies less than the wall
+time. For each: the wall time per trial (mean of the rows' ``wall_time_s``, one ``run_job``;
+and per trial including a failure's rerun), the bytes on disk per trial (everything under
+``trials/``, and the black box alone), how many trials failed, black box entries and the
+largest black box. The outcomes of the two ``all`` campaigns must be identical (the black box
+must not change a run): the script says whether they are. Speeds are measured, never asserted.
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ def _summary(name: str, keep: str, rows: list[dict[str, Any]], out: Path) -> dic
         "failed": sum(1 for r in rows if r["outcome"] != "inserted"),
         "wall_per_trial_s": sum(walls) / len(walls) if walls else None,
         "run_wall_per_trial_s": sum(float(r["bench_wall_s"]) for r in rows) / n,
+        "cpu_per_trial_s": sum(float(r["bench_cpu_s"]) for r in rows) / n,
         "disk_per_trial_bytes": _du(trials) / n,
         "blackbox_per_trial_bytes": sum(box_bytes) / n,
         "blackbox_entries": entries,
@@ -91,10 +93,12 @@ def _campaigns(n: int, seed: int, base: Path) -> list[dict[str, Any]]:
              for name, keep, cell, out in configs}
     rows: dict[str, list[dict[str, Any]]] = {name: [] for name, *_ in configs}
     for i in range(n):
-        for name, *_ in configs:
-            t0 = time.perf_counter()
+        turn = configs[i % 3:] + configs[:i % 3]  # each goes first in turn (the first run of a trial pays more)
+        for name, *_ in turn:
+            t0, c0 = time.perf_counter(), time.process_time()
             row = run_trial(specs[name][i])
             row["bench_wall_s"] = time.perf_counter() - t0  # with a failure's rerun under --keep failures
+            row["bench_cpu_s"] = time.process_time() - c0
             rows[name].append(row)
             print(f"trial {i} {name}: {row['outcome']} {row['cause'][:80]}", file=sys.stderr)
     return [_summary(name, keep, rows[name], out) for name, keep, _, out in configs]
@@ -122,13 +126,13 @@ def main(argv: list[str] | None = None) -> int:
                           "same_outcomes_on_and_off": same, "campaigns": results}, indent=1))
         return 0
     print(f"{args.n} trials a campaign, seed {args.seed}, in one process; load average {load}")
-    head = ("campaign", "failed", "wall s/trial (run_job)", "wall s/trial (with rerun)", "disk KB/trial",
+    head = ("campaign", "failed", "wall s/trial (run_job)", "wall s/trial (with rerun)", "CPU s/trial", "disk KB/trial",
             "black box KB/trial", "entries", "largest box KB")
     print(" | ".join(head))
     for r in results:
         print(" | ".join([
             r["campaign"], f"{r['failed']}/{r['trials']}", f"{r['wall_per_trial_s']:.2f}",
-            f"{r['run_wall_per_trial_s']:.2f}", f"{r['disk_per_trial_bytes'] / 1e3:.1f}",
+            f"{r['run_wall_per_trial_s']:.2f}", f"{r['cpu_per_trial_s']:.2f}", f"{r['disk_per_trial_bytes'] / 1e3:.1f}",
             f"{r['blackbox_per_trial_bytes'] / 1e3:.1f}", str(r["blackbox_entries"]),
             f"{r['largest_blackbox_bytes'] / 1e3:.1f}",
         ]))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -59,6 +60,17 @@ def test_a_log_colours_nodes_by_status(tmp_path: Path, capsys: pytest.CaptureFix
     last = capsys.readouterr().out
     assert graph.STATUS_COLOURS["SUCCESS"] in last
     assert graph.STATUS_COLOURS["RUNNING"] not in last
+    assert main(["graph", str(out / "ticks.jsonl"), "--tick", "999999999"]) == 2  # as pinsert show --tick
+    assert "--tick 999999999 is outside the log (ticks 1 to " in capsys.readouterr().err
+    edited = tmp_path / "edited.yaml"  # the log's tree file edited after the run: the first node that differs
+    text = (REPO / "trees" / "demo.yaml").read_text()
+    edited.write_text(text.replace("name: Work, params", "name: Work loop, params", 1))
+    header, *rest = (out / "ticks.jsonl").read_text().splitlines(keepends=True)
+    head = json.loads(header)
+    head["tree"] = str(edited)
+    (out / "ticks.jsonl").write_text(json.dumps(head) + "\n" + "".join(rest))
+    assert main(["graph", str(out / "ticks.jsonl")]) == 2
+    assert "is 'Work loop' now, 'Work' in the log: it was edited after the run" in capsys.readouterr().err
 
 
 def test_tick_needs_a_log(capsys: pytest.CaptureFixture[str]) -> None:

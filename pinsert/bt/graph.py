@@ -197,11 +197,13 @@ def statuses_from_log(
         GraphError: when the tree no longer has the log's nodes (the file changed since the run).
     """
     order = preorder(tree.root)
-    if len(order) != len(log_nodes) or any(b.name != e.get("name") for b, e in zip(order, log_nodes, strict=True)):
-        raise GraphError(
-            f"the tree file no longer matches the log ({len(order)} nodes now, {len(log_nodes)} in the log): "
-            "it was edited after the run"
-        )
+    if len(order) != len(log_nodes):
+        raise GraphError(f"the tree file no longer matches the log ({len(order)} nodes now, {len(log_nodes)} in "
+                         "the log): it was edited after the run")
+    for i, (b, e) in enumerate(zip(order, log_nodes, strict=True)):
+        if b.name != e.get("name"):
+            raise GraphError(f"the tree file no longer matches the log: node {i} is '{b.name}' now, "
+                             f"'{e.get('name')}' in the log: it was edited after the run")
     return {b.id: status.get(i, "INVALID") for i, b in enumerate(order)}
 
 

@@ -30,7 +30,10 @@ def run(args: argparse.Namespace) -> int:
         inputs = data.header.get("inputs")
         tree = load_tree(tree_file, inputs=inputs if isinstance(inputs, dict) else None)
         if data.records:
-            tick = data.records[-1]["tick"] if args.tick is None else args.tick
+            first, last = data.records[0]["tick"], data.records[-1]["tick"]
+            if args.tick is not None and not first <= args.tick <= last:
+                raise UsageError(f"--tick {args.tick} is outside the log (ticks {first} to {last})")
+            tick = last if args.tick is None else args.tick
             status = graph.statuses_from_log(tree, data.nodes, data.state_at(tick).status)
     else:
         if args.tick is not None:

@@ -117,3 +117,18 @@ def test_pinsert_run_substitute(tmp_path: Path, capsys: pytest.CaptureFixture[st
     rules.write_text("pinsert_substitutions: 1\nrules:\n  - {match: nothing_here, double: nope}\n")
     assert main(["run", str(HARNESS), "--no-cell", "--substitute", str(rules), "--out", str(tmp_path / "o2")]) == 2
     assert f"{rules}:3:" in capsys.readouterr().err
+
+
+def test_the_rules_example_in_the_docs_runs_as_written(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """docs/testing-skills.md: its rules file and its command line, as a reader would copy them."""
+    doc = (REPO / "docs" / "testing-skills.md").read_text()
+    section = doc[doc.index("# Testing a tree's recovery logic"):]
+    rules_text = section.split("```yaml\n", 1)[1].split("```", 1)[0]
+    rules = tmp_path / "rules.yaml"
+    rules.write_text(rules_text)
+    command = next(line for line in section.splitlines() if line.startswith("pinsert run "))
+    argv = command.split()[1:]
+    assert argv[argv.index("--substitute") + 1] == "rules.yaml"
+    argv[argv.index("--substitute") + 1] = str(rules)
+    argv[1] = str(REPO / argv[1])
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 0, capsys.readouterr().err

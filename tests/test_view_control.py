@@ -218,3 +218,83 @@ def test_control_server_answers_and_refuses_bad_input(tmp_path: Path) -> None:
         code, out = post("/resume", {})
         assert code == 200
         run.join()
+
+
+@pytest.mark.slow
+def test_on_the_simulated_cell_nothing_moves_while_paused_and_a_dropped_pin_is_recovered(tmp_path: Path) -> None:
+    """The demo job, paused as its first wire's pin starts down to strip 1: truth stands still; a pin_drop
+    injected there is met by the tree's recovery ("Pin too dark", then "Regrasp"), as the tick log shows."""
+    from pinsert.app.jobs import run_job
+    from pinsert.base import resources
+    from pinsert.hal.sim.oracle import oracle_for
+
+    control = RunController(tmp_path / "run")
+    seen: dict[str, Any] = {}
+
+    def watch(runner: Any) -> None:  # after the controller's handler: set the breakpoint once, stop after recovery
+        if "runner" not in seen:
+            seen["runner"] = runner
+            target = next(i for i, p in enumerate(control.paths)
+                          if "/Reach strip 1/" in p and p.endswith("/descend_to_strip"))
+            control.add_breakpoint(node=target, on="start")
+        regrasp = [n for n in runner.root.iterate() if n.name == "Regrasp"]
+        if regrasp and regrasp[0].status is Status.RUNNING and "regrasp" not in seen:
+            seen["regrasp"] = runner.ticks
+        if "regrasp" in seen and runner.ticks > seen["regrasp"] + 200:
+            runner.request_stop("the test saw the recovery")
+
+    out: dict[str, Any] = {}
+    thread = threading.Thread(target=lambda: out.update(run_job(
+        resources.find("job", "demo"), None, 0, tmp_path / "run", progress=False,
+        post_tick=[*control.handlers(), watch], max_time=60.0, blackbox=False)), daemon=True)
+    thread.start()
+    try:
+        deadline = time.monotonic() + 120
+        while not control.wait_paused(0.5):
+            assert thread.is_alive() and time.monotonic() < deadline, "the breakpoint was never reached"
+        runner = seen["runner"]
+        truth = oracle_for(runner.cell)
+        assert truth.grasp() is not None  # a pin is held
+        moving = False
+        for _ in range(40):  # on, 50 ms at a time, until the platform has just moved
+            last = truth.platform_centre()
+            control.add_breakpoint(t=control.status()["t"] + 0.05)
+            control.resume()
+            assert control.wait_paused(10)
+            if truth.platform_centre() != last:
+                moving = True
+                break
+        assert moving
+        before = (truth.now(), truth.platform_centre(), truth.tip_position(), runner.ticks)
+        time.sleep(0.5)
+        assert (truth.now(), truth.platform_centre(), truth.tip_position(), runner.ticks) == before
+        paused_at = control.status()["tick"]
+        for _ in range(30):
+            control.step("tick")
+            assert control.wait_paused(10)
+        assert control.status()["tick"] == paused_at + 30 == runner.ticks
+        assert truth.platform_centre() != before[1]  # it was moving: it moves again as the run steps on
+        control.inject({"kind": "pin_drop"})
+        inject_tick = control.status()["tick"]
+        assert truth.grasp() is None and truth.dropped() == 1  # it falls at once (the oracle syncs the world)
+        control.step("tick")
+        assert control.wait_paused(10)
+        assert control.status()["tick"] == inject_tick + 1
+        control.remove_breakpoint("all")
+        control.resume()
+    finally:
+        control.finished()  # nothing pauses from here on
+        thread.join(120)
+    assert not thread.is_alive()
+    log = tmp_path / "run" / "ticks.jsonl"
+    data = read(log)
+    names = {n["id"]: n["name"] for n in data.nodes}
+    injected = [r for r in data.records
+                if any("operator: injected fault pin_drop" in line[2] for line in r.get("log", []))]
+    assert [r["tick"] for r in injected] == [inject_tick + 1]  # recorded in the next tick's record
+    ran = {names[int(k)] for r in data.records if r["tick"] > inject_tick for k, v in r.get("nodes", {}).items()
+           if v == "RUNNING"}
+    assert {"Pin too dark", "Regrasp"} & ran
+    assert "regrasp" in seen
+    ops = [json.loads(line) for line in (tmp_path / "run" / "operator.jsonl").read_text().splitlines()]
+    assert [(o["action"], o["fault"]["kind"], o["tick"]) for o in ops] == [("inject", "pin_drop", inject_tick)]

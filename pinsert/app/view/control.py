@@ -171,7 +171,7 @@ class RunController:
         if self._runner is not runner:
             with self._cond:
                 self._install(runner)
-        if not self.simulated:
+        if not self.simulated or self.over:
             return
         self._tick_t = runner.clock.now()
         if not self._breakpoints and self._step is None:
@@ -229,7 +229,7 @@ class RunController:
         if self._want is None:
             return
         with self._cond:
-            if self._want is None:
+            if self._want is None or self.over:
                 return
             self._paused = True
             self._paused_tick = runner.ticks

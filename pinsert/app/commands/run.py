@@ -98,7 +98,7 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
     with serving(getattr(args, "groot2", None), job.tree, print) as groot2:  # --groot2: watch it live
         results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
                           max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume,
-                          post_tick=groot2, blackbox=False if args.no_blackbox else None)
+                          post_tick=[*groot2, *_view_control(args)], blackbox=False if args.no_blackbox else None)
     from rich.console import Console
 
     Console().print(format_table(results))
@@ -191,13 +191,19 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
             runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
                             max_time=args.time, ticklog=ticklog,
                             pre_tick=[*_guards(cell), *([substitutions.pre_tick] if substitutions is not None else [])],
-                            post_tick=groot2, setup=box is None)
+                            post_tick=[*groot2, *_view_control(args)], setup=box is None)
             if box is not None:
                 box.tick = lambda: runner.ticks
             return runner.run()
     finally:
         if cell is not None:
             cell.close()
+
+
+def _view_control(args: argparse.Namespace) -> list[Any]:
+    """``--view``: the handlers of the page's run controller (pause, step, breakpoints); none without it."""
+    control = getattr(args, "view_control", None)
+    return [] if control is None else control.handlers()
 
 
 def _guards(cell: Any) -> list[Any]:

@@ -17,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.live and not source.exists():
         raise UsageError(f"{source}: no such file or directory (give a run directory or its ticks.jsonl)")
     t0 = time.perf_counter()
-    view = View(source, live=args.live)
+    view = View(source, live=args.live, control=args.control)
     try:
         server = ViewServer(view, args.port)
     except OSError as exc:
@@ -46,6 +46,8 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", type=port_number, default=8765, metavar="N", help="the port on 127.0.0.1 (default 8765; "
                    "0: any free port)")
     p.add_argument("--live", action="store_true", help="follow a run in progress (the log may not exist yet)")
+    p.add_argument("--control", type=port_number, metavar="PORT", help="the run's controller on 127.0.0.1:PORT "
+                   "(pause, step, breakpoints, faults; set by pinsert run --view)")
 
 
 COMMAND = Command(

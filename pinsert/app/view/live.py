@@ -80,18 +80,27 @@ def follow_run(target: Path, args: argparse.Namespace, run: Callable[[], int], s
     if args.no_log:
         raise UsageError("--view follows the run's tick log: leave out --no-log")
     out = run_dir(target, args)
-    cmd = [sys.executable, "-c", _MAIN, "view", str(out), "--live", "--port", str(args.view)]
+    from pinsert.app.view.control import ControlServer, RunController
+
+    control = ControlServer(RunController(out)).start()  # pause, step, breakpoints: the page's requests, forwarded
+    args.view_control = control.controller  # the run's post-tick handlers (pinsert.app.commands.run)
+    cmd = [sys.executable, "-c", _MAIN, "view", str(out), "--live", "--port", str(args.view),
+           "--control", str(control.port)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, start_new_session=True)
     assert proc.stdout is not None
     line = proc.stdout.readline()
     if not line.startswith("pinsert view: "):
         code = proc.wait()
+        control.stop()
         raise UsageError(f"--view {args.view}: the viewer did not start (exit status {code})")
     url = line.split()[2]
-    say(f"view: {url} (follows the run as it ticks)")
+    say(f"view: {url} (follows the run as it ticks; pause, step and breakpoints on a simulated cell)")
     status: int | None = None
     try:
-        status = run()
+        try:
+            status = run()
+        finally:
+            control.stop()  # the run is over: nothing to pause any more
         say(f"view: {url} stays up to look at the run; Ctrl-C to stop it")
         with _stopped_by_signals():
             proc.wait()

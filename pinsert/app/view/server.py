@@ -13,7 +13,10 @@ Routes (all ``GET``):
 * ``/api/state?tick=N``: the tree after tick ``N``; ``/api/tick?t=S``: the tick at cell time ``S``;
 * ``/api/transitions?tick=N&include=&exclude=&idle=0|1``;
 * ``/api/signals?t0=&t1=``; ``/file/PATH``: a frame of the run directory;
-* ``/api/live``: server-sent events, one ``{"tick", "t", "end"}`` each time the log grows.
+* ``/api/live``: server-sent events, one ``{"tick", "t", "end"}`` each time the log grows;
+* ``/api/control`` (``GET``) and ``/api/control/ACTION`` (``POST``, a JSON body): forwarded to the
+  run's controller (:mod:`pinsert.app.view.control`) when ``pinsert run --view`` gave its port;
+  otherwise, or once the run is over, ``{"available": false, "why": ...}``.
 """
 
 from __future__ import annotations
@@ -165,11 +168,13 @@ class View:
     Args:
         source: A tick log or a run directory.
         live: Follow the log as it grows (a run in progress; the directory may hold no log yet).
+        control: The port of the run's controller on 127.0.0.1 (``/api/control`` is forwarded to it).
     """
 
-    def __init__(self, source: str | Path, *, live: bool = False) -> None:
+    def __init__(self, source: str | Path, *, live: bool = False, control: int | None = None) -> None:
         self.source = Path(source)
         self.live = live
+        self.control = control
         self.index: RunIndex | None = None
         self.details: list[dict[str, Any]] = []
         self.details_note = ""
@@ -333,6 +338,8 @@ class _Handler(BaseHTTPRequestHandler):
                 self._json(view.outline())
             elif url.path == "/api/live":
                 self._live()
+            elif url.path == "/api/control":
+                self._control("GET", "/status", None)
             elif view.index is None:
                 self._json({"waiting": str(view.source)})
             elif url.path == "/api/state":
@@ -351,6 +358,45 @@ class _Handler(BaseHTTPRequestHandler):
             self.send_error(HTTPStatus.BAD_REQUEST, str(exc))
         except (BrokenPipeError, ConnectionResetError):
             pass
+
+    def do_POST(self) -> None:
+        url = urllib.parse.urlsplit(self.path)
+        try:
+            if url.path.startswith("/api/control/"):
+                length = min(int(self.headers.get("Content-Length") or 0), 1 << 16)
+                self._control("POST", "/" + url.path[len("/api/control/"):], self.rfile.read(length))
+            else:
+                self.send_error(HTTPStatus.NOT_FOUND)
+        except ValueError as exc:
+            self.send_error(HTTPStatus.BAD_REQUEST, str(exc))
+        except (BrokenPipeError, ConnectionResetError):
+            pass
+
+    def _control(self, method: str, path: str, body: bytes | None) -> None:
+        """Forward a control request to the run's controller; its answer (or why there is none)."""
+        import http.client
+
+        port = self.server.view.control
+        if port is None:
+            self._json({"available": False, "why": "a run on disk: nothing to pause (pinsert run --view pauses, "
+                        "steps and sets breakpoints on a run as it ticks)"})
+            return
+        con = http.client.HTTPConnection(HOST, port, timeout=15)
+        try:
+            con.request(method, path, body=body, headers={"Content-Type": "application/json"})
+            answer = con.getresponse()
+            data, code = answer.read(), answer.status
+        except OSError:
+            self._json({"available": False, "state": "over", "why": "the run is over"})
+            return
+        finally:
+            con.close()
+        self.send_response(code)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.send_header("Cache-Control", "no-store")
+        self.end_headers()
+        self.wfile.write(data)
 
     def _json(self, value: Any) -> None:
         body = json.dumps(value, separators=(",", ":"), default=str).encode()

@@ -244,3 +244,50 @@ def test_play_moves_in_cell_time_and_pauses(driver: Any, served: str, faulted_ru
     # 10x cell time for about a second at 1 kHz: some thousands of ticks (a busy machine draws fewer
     # frames), not yet the end of the run
     assert 1_000 < moved < read(faulted_run / "ticks.jsonl").records[-1]["tick"]
+
+
+def test_a_breakpoint_set_on_the_page_pauses_a_live_run_then_it_steps_and_resumes(driver: Any, tmp_path: Path) -> None:
+    """A live demo job: a cell-time breakpoint typed into the page pauses the run at the log's first tick at
+    that time; the banner says so and the page shows that tick; step tick is one tick; resume runs to the end."""
+    out = tmp_path / "paused"
+    proc = subprocess.Popen([*CLI, "run", "demo", "--out", str(out), "--ticks", "40000", "--view", "0", "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line.startswith("view: http://127.0.0.1:"), line + (proc.stderr.read() if proc.stderr else "")
+        driver.get(line.split()[1])
+        wait_for(driver, "return document.body.dataset.ready === '1'", timeout=120)
+        wait_for(driver, "return C.status && C.status.state === 'running'", timeout=60)
+        at = round(float(driver.execute_script("return C.status.t")) + 6.0, 1)  # well ahead of the run
+        field = driver.find_element("id", "ctl-time")
+        field.clear()
+        field.send_keys(str(at))
+        driver.find_element("id", "ctl-time-add").click()
+        banner = wait_for(driver, "const b = document.getElementById('ctl-banner');"
+                                  "return b.classList.contains('paused') && b.textContent", timeout=120)
+        tick = int(driver.execute_script("return C.status.tick"))
+        assert banner == f"paused at tick {tick} (breakpoint: cell time {at:g} s)"
+        wait_for(driver, f"return document.body.dataset.pausedTick === '{tick}' && !S.inflight", timeout=30)
+        assert driver.find_element("id", "tick").text == str(tick)
+        driver.find_element("id", "ctl-step-tick").click()
+        wait_for(driver, f"return document.getElementById('ctl-banner').textContent === "
+                         f"'paused at tick {tick + 1} (step: one tick)'", timeout=30)
+        driver.find_element("id", "ctl-resume").click()
+        wait_for(driver, "return document.getElementById('outcome').dataset.end", timeout=300)
+        data = read(out / "ticks.jsonl")
+        first_at = next(r["tick"] for r in data.records if r["t"] >= at - 1e-12)
+        assert tick == first_at  # the breakpoint stopped the run at the first tick at that cell time
+        pauses = [r["tick"] for r in data.records for lg in r.get("log", []) if "operator: paused" in lg[2]]
+        assert pauses == [tick + 1, tick + 2]  # each pause noted in the log record of the tick after it
+        assert data.end is not None and data.end["reason"] in ("success", "failure", "tick limit")
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()

@@ -34,6 +34,8 @@ REGRASP = f"{STRIP1}/Regrasp/*"
 OVER = f"{INSERT}/Over the hole and in"
 DETENT_FIRST = f"{OVER}/over_hole_and_in/insert_to_detent"
 RESERVO = f"{OVER}/Re-servo once/*"
+STRAIGHT = f"{INSERT}/Straight enough/Aim the tip or reject the pin"
+REJECT = f"{STRAIGHT}/Reject it, acquire another/*"
 SKIP = "Harness/Every wire/Wire/Insert or skip/Skip/*"
 RECORDED = "Harness/Every wire/Wire/Insert or skip/Insert/record_inserted"
 RETEACH = "Harness/Every wire/Wire/Reference still good/Teach/*"
@@ -49,7 +51,7 @@ def run(rules: list[dict[str, Any]], doubles: dict[str, Any] | None = None, **in
 def test_nothing_fails_no_recovery_branch_runs() -> None:
     r = run([])
     assert r.status == Status.SUCCESS
-    for branch in (LED_AGAIN, PUT_BACK, TOO_DARK, REGRASP, RESERVO, SKIP, RETEACH):
+    for branch in (LED_AGAIN, PUT_BACK, TOO_DARK, REGRASP, REJECT, RESERVO, SKIP, RETEACH):
         assert not r.ran(branch), branch
     assert r.count(RECORDED) == 1
     assert r.count("*/locate_holes") == 1
@@ -151,7 +153,24 @@ def test_a_retry_with_a_running_double_keeps_the_tree_running() -> None:
     assert r.ticks >= 50
 
 
-@pytest.mark.parametrize("branch", [LED_AGAIN, PUT_BACK, TOO_DARK, REGRASP, RESERVO, SKIP, RETEACH])
+def test_a_bent_pin_is_rejected_and_another_acquired() -> None:
+    r = run([{"match": "check_bend", "double": "once"}])
+    assert r.status == Status.SUCCESS
+    reject = [p.rsplit("/", 1)[1] for p in r.order() if fnmatch.fnmatchcase(p, REJECT)]
+    assert reject == ["retract", "reject_pin", "acquire_pin", "measure_orientation", "move_above_reference",
+                      "descend_to_strip"]
+    assert r.count("*/check_bend") == 2  # the new pin is checked too (the branch's `fail` makes the retry fire)
+    assert r.count(RECORDED) == 1
+
+
+def test_three_bent_pins_skip_the_wire() -> None:
+    r = run([{"match": "check_bend", "double": "never"}])
+    assert r.count("*/check_bend") == 3  # retry: 2
+    assert r.count("*/reject_pin") == 3
+    assert r.ran(SKIP) and not r.ran(RECORDED)
+
+
+@pytest.mark.parametrize("branch", [LED_AGAIN, PUT_BACK, TOO_DARK, REGRASP, REJECT, RESERVO, SKIP, RETEACH])
 def test_every_recovery_branch_named_here_exists_in_the_tree(branch: str) -> None:
     """The globs above match nodes of the tree: a renamed branch fails here, not silently."""
     r = run_substituted(HARNESS, {"rules": [{"match": branch, "double": "ok"}], "doubles": {"ok": {}}, "default": "ok"},

@@ -30,7 +30,7 @@ from pinsert.app import runstore
 from pinsert.app.blackbox import open_blackbox
 from pinsert.app.carry import KEYS, ResumeRefused, TaughtRecorder, holes_from, reference_from
 from pinsert.app.journal import Journal, WireEntry
-from pinsert.app.resume import Plan, ResumeCheck, resumed_job, settle
+from pinsert.app.resume import Plan, ResumeCheck, file_digest, resumed_cell, resumed_job, settle
 from pinsert.app.resume import plan as resume_plan
 from pinsert.app.signals import stop_on_signals
 from pinsert.app.witness import FaultWitness
@@ -317,64 +317,70 @@ def run_job(
     full_job, job, plan, seed, out = _prepare(job_path, seed, out_dir, resume)
     # A process may run many jobs (trials): nothing of an earlier run may leak into this one.
     py_trees.blackboard.Blackboard.clear()
-    cell_file = resources.find("cell", cell_path or "sim")
+    given = resources.find("cell", cell_path) if cell_path else None
+    cell_file = (resumed_cell(plan, resume or "", given) if plan is not None
+                 else given or resources.find("cell", "sim"))  # a resume: the cell the run recorded
     tree = load_tree(job.tree, inputs=job.tree_inputs()) if plan is None else None
     wall0 = time.perf_counter()
-    with stop_on_signals() as latch, open_cell(cell_file, seed=seed, overrides=overrides) as cell:
-        check_job_against_cell(job, cell)  # before anything moves
-        journal, bar, oracle, store = _journal(cell, out, len(job.wires), progress, ticks := {"n": 0})
-        store.set_meta(job=job.name, job_file=str(Path(job_path).resolve()), cell=str(cell_file), seed=seed,
-                       state="running")
-        (health, watchdog, guard), witness = _handlers(cell), FaultWitness(cell, journal)
-        taught = TaughtRecorder(store, cell.clock, lambda: ticks["n"])
-        check: list[Any] = []
-        if plan is not None:
+    # every stop signal after the first is noted, not fatal, until results.json is written: the
+    # handlers stay installed over the results, not only over the run
+    with stop_on_signals() as latch:
+        with open_cell(cell_file, seed=seed, overrides=overrides) as cell:
+            check_job_against_cell(job, cell)  # before anything moves
+            journal, bar, oracle, store = _journal(cell, out, len(job.wires), progress, ticks := {"n": 0})
+            store.set_meta(job=job.name, job_file=str(Path(job_path).resolve()), cell=str(Path(cell_file).resolve()),
+                           cell_digest=file_digest(cell_file), seed=seed, state="running")
+            (health, watchdog, guard), witness = _handlers(cell), FaultWitness(cell, journal)
+            taught = TaughtRecorder(store, cell.clock, lambda: ticks["n"])
+            check: list[Any] = []
+            if plan is not None:
+                try:
+                    job, tree, check = _start_resume(plan, journal, oracle, job, cell, store, taught)
+                except ResumeRefused as exc:  # the cell disagrees with the records: nothing moves
+                    log.error("%s", exc)
+                    journal.note_event("run_end", {"reason": str(exc)})
+                    return _save(store, out, _results(full_job, cell_file, seed, _entries(store),
+                                                      time.perf_counter() - wall0, cell.clock.now(), "FAILURE",
+                                                      str(exc)))
+            assert tree is not None
+
+            def count(_: Any) -> None:
+                ticks["n"] += 1
+                if ticks["n"] % 50 == 0:
+                    bar.tick(cell.clock.now(), _current_skill(tree.root))
+
+            log_ctx = TickLog(out / (f"ticks.resume{plan.part}.jsonl" if plan else "ticks.jsonl"), nodes=tree.nodes,
+                              meta=run_meta(tree, cell_file, seed, job=job.name, job_file=str(Path(job_path).resolve()))
+                              ) if ticklog else None
+            box = open_blackbox(cell, out, blackbox, wire=lambda: _wire_name(job, journal))
+            py_trees.trees.setup(tree.root, cell=box.cell_for_skills(cell) if box else cell, clock=cell.clock,
+                                 journal=journal, blackbox=box)
             try:
-                job, tree, check = _start_resume(plan, journal, oracle, job, cell, store, taught)
-            except ResumeRefused as exc:  # the cell disagrees with the records: nothing moves
-                log.error("%s", exc)
-                journal.note_event("run_end", {"reason": str(exc)})
-                return _save(store, out, _results(full_job, cell_file, seed, _entries(store),
-                                                  time.perf_counter() - wall0, cell.clock.now(), "FAILURE",
-                                                  str(exc)))
-        assert tree is not None
-
-        def count(_: Any) -> None:
-            ticks["n"] += 1
-            if ticks["n"] % 50 == 0:
-                bar.tick(cell.clock.now(), _current_skill(tree.root))
-
-        log_ctx = TickLog(out / (f"ticks.resume{plan.part}.jsonl" if plan else "ticks.jsonl"), nodes=tree.nodes,
-                          meta=run_meta(tree, cell_file, seed, job=job.name, job_file=str(Path(job_path).resolve()))
-                          ) if ticklog else None
-        box = open_blackbox(cell, out, blackbox, wire=lambda: _wire_name(job, journal))
-        py_trees.trees.setup(tree.root, cell=box.cell_for_skills(cell) if box else cell, clock=cell.clock,
-                             journal=journal, blackbox=box)
-        try:
-            limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
-            runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
-                            pre_tick=[health, watchdog, guard, witness, *check],
-                            post_tick=[witness, count, store.watch, taught, *(post_tick or [])],
-                            max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False,
-                            skip_idle=skip_idle)
-            if box is not None:
-                box.tick = lambda: runner.ticks
-            result = runner.run()
-            latch.armed = False  # a stop signal from here on is noted: the records are being written
-            reason = _close_journal(journal, result.reason, health.tripped or guard.tripped or witness.tripped,
-                                    witness.first)
-        finally:
-            latch.armed = False
-            bar.close()
-            if log_ctx is not None:
-                log_ctx.close()
-        cell_time, peak_truth = cell.clock.now(), (oracle.max_force() if oracle is not None else None)
-    results = _results(full_job, cell_file, seed, _entries(store), time.perf_counter() - wall0, cell_time,
-                       str(result.status.value), reason)
-    if peak_truth is not None:
-        results["summary"]["true_peak_force_n"] = peak_truth
-        results["summary"]["rejected_pins"] = len(getattr(oracle.world, "rejected", ()))  # in the reject bin (truth)
-    return _save(store, out, results)
+                limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
+                runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
+                                pre_tick=[health, watchdog, guard, witness, *check],
+                                post_tick=[witness, count, store.watch, taught, *(post_tick or [])],
+                                max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False,
+                                skip_idle=skip_idle)
+                if box is not None:
+                    box.tick = lambda: runner.ticks
+                result = runner.run()
+                latch.armed = False  # a stop signal from here on is noted: the records are being written
+                reason = _close_journal(journal, result.reason, health.tripped or guard.tripped or witness.tripped,
+                                        witness.first)
+            finally:
+                latch.armed = False
+                bar.close()
+                if log_ctx is not None:
+                    log_ctx.close()
+            cell_time, peak_truth = cell.clock.now(), (oracle.max_force() if oracle is not None else None)
+        results = _results(full_job, cell_file, seed, _entries(store), time.perf_counter() - wall0, cell_time,
+                           str(result.status.value), reason)
+        if peak_truth is not None:
+            results["summary"]["true_peak_force_n"] = peak_truth
+            # the pins in the reject bin (truth)
+            results["summary"]["rejected_pins"] = len(getattr(oracle.world, "rejected", ()))
+        return _save(store, out, results)
 
 
 def _wire_name(job: Job, journal: Journal) -> str | None:

@@ -26,8 +26,10 @@ a production pin is taken. No hole is ever entered twice.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
+import sqlite3
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +68,10 @@ class Plan:
     """The wire in progress had been aligned over its hole (its last phase): its insertion had begun."""
     pushed_home: float | None = None
     """The peak force (N) of the wire in progress when :func:`settle` pushed its pin home (None: it did not)."""
+    cell: str | None = None
+    """The cell config file the stopped run ran on (None: not recorded)."""
+    cell_digest: str | None = None
+    """The SHA-256 of that file's bytes when the run began (None: not recorded, older records)."""
 
     @property
     def carried(self) -> bool:
@@ -82,9 +88,23 @@ def plan(job: Any, run_dir: str | Path) -> Plan:
     path = Path(run_dir) / DB_NAME
     if not path.is_file():
         raise ConfigError(f"--resume {run_dir}: no run records there ({DB_NAME})")
+    if path.stat().st_size == 0:  # killed before its first record: there is nothing to continue
+        raise ConfigError(f"{path}: the run recorded nothing to resume (an empty file: it was stopped before its "
+                          f"first record); run the job again without --resume")
+    try:
+        return _plan(job, run_dir, path)
+    except sqlite3.DatabaseError as exc:  # garbage, a file cut short: not a run's records
+        raise ConfigError(f"{path}: not a readable run record ({exc}); it cannot be resumed") from None
+
+
+def _plan(job: Any, run_dir: str | Path, path: Path) -> Plan:
+    """:func:`plan` on a file that is there (sqlite3 errors are the caller's)."""
     store = RunStore(run_dir)
     try:
         meta = store.meta()
+        if meta.get("job") is None:
+            raise ConfigError(f"{path}: the run recorded nothing to resume (no job in its records: it was stopped "
+                              f"before it began); run the job again without --resume")
         if meta.get("job") != job.name:
             raise ConfigError(f"--resume {run_dir}: its records are of job '{meta.get('job')}', not '{job.name}'")
         wires = store.wires()
@@ -105,7 +125,8 @@ def plan(job: Any, run_dir: str | Path) -> Plan:
         store.set_meta(resumed=part, state="resuming")
         return Plan(done, in_progress, todo, store.last_world(), int(meta.get("seed", 0)), part,
                     store.last_taught("reference"), store.last_taught("holes"), detent,
-                    aligned=bool(phases) and phases[-1] == "aligned")
+                    aligned=bool(phases) and phases[-1] == "aligned", cell=meta.get("cell"),
+                    cell_digest=meta.get("cell_digest"))
     finally:
         store.close()
 
@@ -291,3 +312,49 @@ class ResumeCheck:
         """Stop the run before the next tick when the records and the cell disagree."""
         if self.problem is not None:
             runner.request_stop(self.problem)
+
+
+def file_digest(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, hex (what a run records of its cell config)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def resumed_cell(p: Plan, run_dir: str | Path, given: Path | None) -> Path:
+    """The cell config a resumed run runs on: the one the stopped run recorded, byte for byte.
+
+    The carried reference and hole analysis were measured through that config's camera and
+    devices, and the records' physical state is of that cell: another config would make them
+    wrong with nothing to notice it. So a ``--cell`` given with ``--resume`` must be the same
+    file by content (its SHA-256; a copy elsewhere is fine), and the recorded file must not have
+    changed since the run began.
+
+    Args:
+        p: The resume plan.
+        run_dir: The run's directory (for the messages).
+        given: The ``--cell`` file (None: not given).
+
+    Raises:
+        ConfigError: the recorded file is gone or changed, or ``given`` is another config.
+    """
+    if p.cell is None:  # records older than the cell's recording: only what the user gives
+        if given is None:
+            raise ConfigError(f"--resume {run_dir}: its records do not say which cell it ran on; give --cell CELL")
+        return given
+    recorded = Path(p.cell)
+    if given is not None:
+        if p.cell_digest is None:
+            if given.resolve() != recorded.resolve():
+                raise ConfigError(f"--resume {run_dir}: the run ran on cell {recorded}, not {given}; leave out --cell")
+            return given
+        if file_digest(given) != p.cell_digest:
+            raise ConfigError(f"--resume {run_dir}: --cell {given} is not the cell config the run ran on ({recorded}, "
+                              f"sha256 {p.cell_digest[:12]}...): a resume continues on the same cell; leave out --cell")
+        return given
+    if not recorded.is_file():
+        raise ConfigError(f"--resume {run_dir}: the cell config the run ran on, {recorded}, is gone; give a copy of it "
+                          f"with --cell")
+    if p.cell_digest is not None and file_digest(recorded) != p.cell_digest:
+        raise ConfigError(f"--resume {run_dir}: the cell config the run ran on, {recorded}, has changed since it began "
+                          f"(sha256 {p.cell_digest[:12]}... then, {file_digest(recorded)[:12]}... now): a resume "
+                          f"continues on the same cell; give the original with --cell")
+    return recorded

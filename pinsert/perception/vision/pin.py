@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -34,6 +35,8 @@ class PinObservation:
     length_px: float
 
 
+_SMOOTH_NOISE = 1.3 / 3.0
+"""Noise of the bar response averaged over 3 x 3 px per sigma of a pixel (``I - max(L, R)`` has 1.3)."""
 _PIN_GAP_ROWS = 4
 """Rows of a pin that may fail the bar test (an edge crossing it) without splitting it in two."""
 
@@ -41,9 +44,11 @@ _PIN_GAP_ROWS = 4
 def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> PinObservation | None:
     """Find the pin (a bright, roughly vertical bar) in a region; its tip, centroid and lean.
 
-    Each row's bar response (``I - max(I(x - side), I(x + side))``) gives the pin's column;
-    rows are kept where the response exceeds an adaptive threshold (noise and local
-    background), the longest run of consistent rows is the pin, a line fitted through the
+    Each row's bar response (``I - max(I(x - side), I(x + side))``, averaged over 3 x 3 px)
+    gives the pin's column; rows are kept where the response exceeds an adaptive threshold
+    (six times its noise, and the local background), the longest run of consistent rows is
+    the pin (runs of one pin joined across a few rows where a bright feature beside it broke
+    the test: :func:`_longest_run`), a line fitted through the
     rows' centroids gives the lean, and the tip is found sub-pixel along that line from the
     covered fraction of the rows at the pin's end.
 
@@ -60,16 +65,22 @@ def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> Pi
     resp = mid - np.maximum(a[:, : -2 * k], a[:, 2 * k :])
     sigma = _noise_sigma(a)
     bg = float(np.median(a[::2, ::2]))
-    thr = max(6.0 * sigma, 0.08 * bg, 3.0)
-    xs = resp.argmax(axis=1)
+    # The response over 3 x 3 px (a pin is wider and long): its noise is 1.3 / 3 of a pixel's,
+    # and the threshold is six times that (a gold pin over the lit face under a noise of 4
+    # grey levels responds with about 20).
+    smooth = cv2.blur(resp.astype(np.float32), (3, 3), borderType=cv2.BORDER_REPLICATE)
+    thr_s = max(6.0 * _SMOOTH_NOISE * sigma, 0.08 * bg, 3.0)
+    xs = smooth.argmax(axis=1)
     ar = np.arange(resp.shape[0])
     peaks = resp[ar, xs]
+    peaks_s = smooth[ar, xs]
     side_hi = np.maximum(a[ar, xs], a[ar, xs + 2 * k])
-    # As in measure_strip: a pin is brighter than its brighter side by as much again.
-    rows = np.nonzero((peaks > thr) & (peaks >= side_hi))[0]
+    # As in measure_strip: a pin is brighter than its brighter side by as much again (within
+    # twice the noise: a dim gold pin over the lit face is about twice as bright as the face).
+    rows = np.nonzero((peaks_s > thr_s) & (peaks_s >= side_hi - 2.0 * sigma))[0]
     if rows.size < 8:
         return None
-    run = _longest_run(rows, xs)
+    run = _longest_run(rows, xs, a, sigma, k)
     if run.size < 8:
         return None
     cx, width, strength = _row_centres(a, run, xs, k)
@@ -92,13 +103,13 @@ def find_pin(image: Image, *, roi: Window | None = None, side_px: int = 8) -> Pi
     )
 
 
-def _longest_run(rows: npt.NDArray[np.intp], xs: npt.NDArray[np.intp]) -> npt.NDArray[np.intp]:
-    """The longest run of rows whose column moves by at most 2 px from row to row.
+def _runs(rows: npt.NDArray[np.intp], xs: npt.NDArray[np.intp]) -> list[tuple[int, int]]:
+    """Runs ``(first, last)`` (indices into ``rows``) whose column moves by at most 2 px from row to row.
 
     A run may bridge a gap of a few rows: where a bright edge (the connector's rim) crosses a
     dim (gold) pin, the bar test fails for a row or two, and the pin goes on below it.
     """
-    best: tuple[int, int] = (0, 0)
+    runs: list[tuple[int, int]] = []
     start = 0
     for i in range(1, rows.size + 1):
         if (
@@ -106,10 +117,70 @@ def _longest_run(rows: npt.NDArray[np.intp], xs: npt.NDArray[np.intp]) -> npt.ND
             or rows[i] > rows[i - 1] + 1 + _PIN_GAP_ROWS
             or abs(int(xs[rows[i]]) - int(xs[rows[i - 1]])) > 2
         ):
-            if i - start > best[1] - best[0]:
-                best = (start, i)
+            runs.append((start, i - 1))
             start = i
-    return rows[best[0] : best[1]]
+    return runs
+
+
+_NEAR = 5
+"""Distance of the near sides of :func:`_bridged`'s narrow bar test, px (about the pin's image width)."""
+_BRIDGE_ROWS = 12
+"""Longest gap between two runs of the same pin that :func:`_longest_run` bridges, rows."""
+
+
+def _bridged(a: npt.NDArray[np.int16], r_top: int, x_top: int, r_bot: int, x_bot: int, k: int,
+             sigma: float) -> bool:
+    """Whether the pin goes on through the rows between two runs: a narrow bar along the line joining them.
+
+    In the gap a bright feature beside a dim pin (a hole's lit chamfer, 4-10 px to one side)
+    fails the wide bar test; a bar :data:`_NEAR` px either side of the pin's line is still
+    there (the mean over the gap of the centre minus its two near sides, above three times
+    the noise of that mean).
+    """
+    n = r_bot - r_top - 1
+    if n <= 0:
+        return True
+    acc = 0.0
+    for j, r in enumerate(range(r_top + 1, r_bot)):
+        x = k + round(x_top + (x_bot - x_top) * (j + 1) / (n + 1))
+        if x - _NEAR < 0 or x + _NEAR >= a.shape[1]:
+            return False
+        acc += float(a[r, x]) - 0.5 * (float(a[r, x - _NEAR]) + float(a[r, x + _NEAR]))
+    return acc / n > max(3.0 * 1.23 * sigma / np.sqrt(n), 2.0)
+
+
+def _longest_run(rows: npt.NDArray[np.intp], xs: npt.NDArray[np.intp], a: npt.NDArray[np.int16] | None = None,
+                 sigma: float = 0.0, k: int = 0) -> npt.NDArray[np.intp]:
+    """The longest run of rows of one pin (:func:`_runs`), runs joined across gaps the pin bridges.
+
+    Two runs one above the other, at most :data:`_BRIDGE_ROWS` apart, whose columns line up
+    (2 px, and 1 px per 4 rows of gap), are one pin when a narrow bar joins them
+    (:func:`_bridged`): a dim pin crossing a lit hole's crescent, or the face's far edge, is
+    not cut in two there (its tip was the crossing's row).
+    """
+    runs = _runs(rows, xs)
+    chains: list[list[int]] = []  # each a list of indices into rows, in order
+    for first, last in runs:
+        joined = False
+        if a is not None:
+            for chain in chains:
+                end = chain[-1]
+                gap = int(rows[first]) - int(rows[end]) - 1
+                if not (0 <= gap <= _BRIDGE_ROWS):
+                    continue
+                # columns compared over up to 5 rows each side (one noisy row moves a single one)
+                x_end = float(np.median(xs[rows[chain[-5:]]]))
+                x_first = float(np.median(xs[rows[first : min(first + 5, last + 1)]]))
+                if abs(x_first - x_end) > 2 + gap // 4:
+                    continue
+                if _bridged(a, int(rows[end]), round(x_end), int(rows[first]), round(x_first), k, sigma):
+                    chain.extend(range(first, last + 1))
+                    joined = True
+                    break
+        if not joined:
+            chains.append(list(range(first, last + 1)))
+    best = max(chains, key=lambda c: int(rows[c[-1]]) - int(rows[c[0]]), default=[])
+    return rows[np.array(best, dtype=np.intp)] if best else rows[:0]
 
 
 def _row_centres(

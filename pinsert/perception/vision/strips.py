@@ -87,6 +87,12 @@ class StripReading:
 
 
 _NO_PIN = StripReading(False)
+_TOP_ROWS = 3
+"""Rows above the band in which the pin must be seen coming from above (at most ``MARGIN_ABOVE``)."""
+_PEAK_NOISE = 1.3 / math.sqrt(3.0 * _TOP_ROWS)
+"""Noise of the top rows' bar response (3 rows x 3 columns of ``I - max(L, R)``) per sigma of a pixel."""
+_CENTRE_NOISE = math.sqrt(1.0 / _TOP_ROWS + 1.0 / (3.0 * _TOP_ROWS))
+"""Noise of the centre (a mean of the top rows) minus a side level (median of 3 such means) per sigma of a pixel."""
 
 
 def measure_strip(image: Image, strip: Strip, *, background: float | None = None) -> StripReading:
@@ -134,29 +140,41 @@ def _bar_at_top(
     mid = a[:, k:-k]
     left = a[:, : -2 * k]
     right = a[:, 2 * k :]
-    top = (mid[:2] - np.maximum(left[:2], right[:2])).sum(axis=0)
-    xp = int(top.argmax())
-    peak = float(top[xp]) * 0.5
+    nt = _TOP_ROWS
+    top = (mid[:nt] - np.maximum(left[:nt], right[:nt])).sum(axis=0)
+    # over three columns (the pin is wider): the noise of the peak falls by sqrt(3), the pin's
+    # response hardly; the threshold below is six times the noise of what is compared with it
+    top3 = top.astype(np.float64)
+    if top3.size >= 3:
+        top3[1:-1] = (top3[:-2] + top3[1:-1] + top3[2:]) / 3.0
+    xp = int(top3.argmax())
+    peak = float(top3[xp]) / nt
     sigma = _noise_sigma(a)
-    # Each side's level: the median of samples k, k + 2 and k + 4 px out (on the two top rows;
-    # those inside the rows read), so that a narrow bright feature beside the pin (a hole's
-    # lit rim) is not taken for its side.
+    # Each side's level: the median of samples k, k + 2 and k + 4 px out (those inside the
+    # rows read), so that a narrow bright feature beside the pin (a hole's lit rim) is not
+    # taken for its side.
     xa = c0 + k + xp
-    r_top = a[:2]
-    side_l = _median_few([0.5 * (int(r_top[0, j]) + int(r_top[1, j])) for j in (xp, xp - 2, xp - 4) if j >= 0])
-    side_r = _median_few([0.5 * (int(r_top[0, j]) + int(r_top[1, j]))
-                          for j in (xp + 2 * k, xp + 2 * k + 2, xp + 2 * k + 4) if j < a.shape[1]])
+    col_mean = a[:nt].mean(axis=0)
+    # each side's column levels: the median over every row read (a hole's lit crescent or its
+    # dark inside beside the pin covers a few of them, not most)
+    cols = [j for j in (xp, xp - 2, xp - 4, xp + 2 * k, xp + 2 * k + 2, xp + 2 * k + 4) if 0 <= j < a.shape[1]]
+    col_med = dict(zip(cols, np.median(a[:, cols], axis=0).tolist(), strict=True))
+    side_l = _median_few([col_med[j] for j in (xp, xp - 2, xp - 4) if j in col_med])
+    side_r = _median_few([col_med[j] for j in (xp + 2 * k, xp + 2 * k + 2, xp + 2 * k + 4) if j in col_med])
     bg = min(side_l, side_r) if background is None else float(background)
     bg_hi = max(side_l, side_r) if background is None else float(background)
     # A pin is a specular bar, much brighter than the diffuse surfaces around it: brighter than
     # its brighter side by as much again. A wire's lit stripe on a dark background, a sliver of
     # face between a wire and the rim, or the gap between two wires are not.
-    thr = max(6.0 * sigma, 0.4 * bg, 3.0)
+    # the peak is a mean of 3 rows x 3 columns of (centre - brighter side): noise about 0.43 sigma
+    thr = max(6.0 * _PEAK_NOISE * sigma, 0.4 * bg, 3.0)
     if peak < thr:
         return StripReading(False, noise=sigma)
-    centre = 0.5 * (int(mid[0, xp]) + int(mid[1, xp]))
+    centre = float(col_mean[xp + k])
     level = centre - bg
-    if centre - bg_hi < max(thr, bg_hi):
+    # (the comparison within twice its own noise: a dim gold pin is about twice as bright as the
+    # lit face, and the noise alone must not decide)
+    if centre - bg_hi < max(thr, bg_hi - 2.0 * _CENTRE_NOISE * sigma):
         return StripReading(False, noise=sigma)
     # A pin's tip hangs from a long body: the bar must continue well above the rows read
     # (a highlight on a chamfer, or a sliver of face between a wire and the rim, does not).

@@ -511,6 +511,8 @@ class BlackBox:
         """Failures not kept (past ``first``, replaced by a later one, or over the byte budget)."""
         self._ids: dict[int, int] = {}
         self._root: Any = None
+        self.stop_reason: str | None = None
+        """While :meth:`run_stopped` writes: the stop that ended the run (the entries' cause)."""
 
     def cell_for_skills(self, cell: Cell) -> Cell:
         """The cell to hand the skills (``setup(cell=...)``): every call they make is recorded."""
@@ -529,6 +531,26 @@ class BlackBox:
             self._record(skill)
         except Exception as exc:  # the black box must never break the run
             log.warning("black box: could not record the failure of %s: %s", getattr(skill, "name", skill), exc)
+
+    def run_stopped(self, runner: Any, reason: str) -> None:
+        """A Runner ``on_stop`` handler: an entry for each skill a safety stop or a device fault stopped.
+
+        The entries are of the skills running when the stop came; their account names the cause.
+        Never raises.
+
+        A skill that is halted by its tree leaves no entry; one stopped with the whole run by a dead
+        sensor, a gone camera, an unexpected contact or an axis fault does: that is when a person
+        most needs to see what the cell saw.
+        """
+        self.stop_reason = reason
+        try:
+            for skill in runner.running_leaves():
+                if getattr(skill, "blackbox", None) is self:  # a cell skill of this run
+                    self.skill_failed(skill)
+        except Exception as exc:  # the black box must never break the run
+            log.warning("black box: could not record the stopped skills: %s", exc)
+        finally:
+            self.stop_reason = None
 
     def _record(self, skill: Any) -> None:
         s = self.settings
@@ -550,7 +572,8 @@ class BlackBox:
             return
         size = sum((folder / f).stat().st_size for f in files)
         line = {"tick": tick, "t": t, "node": path, "node_id": node_id, "wire": self.wire(),
-                "dir": f"{FOLDER}/{name}", "files": files}
+                "dir": f"{FOLDER}/{name}", "files": files,
+                **({"stopped_by": self.stop_reason} if self.stop_reason else {})}
         if replacing is not None:
             self.entries.pop()
             self._remove(replacing)
@@ -614,7 +637,8 @@ class BlackBox:
             "tick": tick,
             "t": t,
             "wire": self.wire(),
-            "reason": getattr(skill, "failure_reason", "") or skill.feedback_message,
+            "reason": self.stop_reason or getattr(skill, "failure_reason", "") or skill.feedback_message,
+            **({"stopped_by": self.stop_reason} if self.stop_reason else {}),
             **{k: summarise(v) for k, v in own.items()},
             "params": params,
             "inputs": _inputs(skill),

@@ -361,7 +361,7 @@ def run_job(
                                 pre_tick=[health, watchdog, guard, witness, *check],
                                 post_tick=[witness, count, store.watch, taught, *(post_tick or [])],
                                 max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False,
-                                skip_idle=skip_idle)
+                                skip_idle=skip_idle, on_stop=[box.run_stopped] if box is not None else [])
                 if box is not None:
                     box.tick = lambda: runner.ticks
                 result = runner.run()

@@ -102,6 +102,10 @@ class Runner:
         setup: Call ``setup(cell=..., clock=...)`` on every behaviour before the first tick.
         skip_idle: Skip the tree's tick while every behaviour it visits only waits (see the
             module docstring); the handlers still run every period.
+        on_stop: Called as ``handler(runner, reason)`` when a stop ends the run (a handler's
+            or a tick's PinsertError: a safety stop, a device fault; or :meth:`request_stop`),
+            before the tree is halted: :meth:`running_leaves` are still the skills it stopped
+            (the black box keeps what they saw).
 
     Raises:
         ConfigError: ``tick_hz`` or ``max_time`` is not a finite number > 0 (a NaN rate would
@@ -123,6 +127,7 @@ class Runner:
         own_cell: bool = True,
         setup: bool = True,
         skip_idle: bool = False,
+        on_stop: Sequence[Callable[[Runner, str], None]] = (),
     ) -> None:
         if isinstance(tick_hz, bool) or not isinstance(tick_hz, int | float) or not 0 < tick_hz < math.inf:
             raise ConfigError(f"tick_hz must be > 0 and finite (ticks a second), got {tick_hz!r}")
@@ -144,6 +149,7 @@ class Runner:
         self._stop_reason: str | None = None
         self._leaves: list[py_trees.behaviour.Behaviour] | None = None
         self.skip_idle = skip_idle
+        self.on_stop = list(on_stop)
         self.skipped = 0
         """Ticks in which the tree was not ticked (``skip_idle``): nothing in it needed one."""
         self._waiting: list[Callable[[], bool]] | None = None
@@ -198,6 +204,7 @@ class Runner:
             while True:
                 if self._stop_reason is not None:
                     result = self._result(Status.FAILURE, self._stop_reason)
+                    self._stopped(self._stop_reason)
                     break
                 if self.max_ticks is not None and self.ticks >= self.max_ticks:
                     result = self._result(status, "tick limit")
@@ -272,6 +279,14 @@ class Runner:
             if self.ticklog is not None and ticked:
                 self.ticklog.record(self.ticks, self.clock.now())
         return True
+
+    def _stopped(self, reason: str) -> None:
+        """Tell the ``on_stop`` handlers (each on its own: one that fails does not keep the next from it)."""
+        for handler in self.on_stop:
+            try:
+                handler(self, reason)
+            except Exception:
+                log.exception("an on_stop handler failed")
 
     def _stop_motion(self) -> None:
         """Stop every motion of the cell at once (``cell.stop_all()``, when the cell has one)."""

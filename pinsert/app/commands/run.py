@@ -191,7 +191,8 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
             runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
                             max_time=args.time, ticklog=ticklog,
                             pre_tick=[*_guards(cell), *([substitutions.pre_tick] if substitutions is not None else [])],
-                            post_tick=[*groot2, *_view_control(args)], setup=box is None)
+                            post_tick=[*groot2, *_view_control(args)], setup=box is None,
+                            on_stop=[box.run_stopped] if box is not None else [])
             if box is not None:
                 box.tick = lambda: runner.ticks
             return runner.run()

@@ -9,6 +9,7 @@ comes after it, and the job's outcome never reads SUCCESS alone.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +61,12 @@ def test_a_silent_force_sensor(tmp_path: Path) -> None:
     assert wire.startswith("    reason: device fault: force1 stale")
     assert "SUCCESS  acquire_pin" in wire  # the skills it went through, with their results
     assert "\n  wire W1: hole 1, entered -: not_attempted\n" in text
+    # the skill the stop halted keeps its black box: what it saw up to the stop, and the stop as its cause
+    assert "\nblack box: blackbox/" in first and "account.json" in first
+    index = [json.loads(line) for line in (tmp_path / "run" / "blackbox" / "index.jsonl").read_text().splitlines()]
+    assert index[-1]["stopped_by"].startswith("device fault: force1 stale") and index[-1]["tick"] == 14011
+    account = json.loads((tmp_path / "run" / index[-1]["dir"] / "account.json").read_text())
+    assert account["reason"].startswith("device fault: force1 stale")
 
 
 def test_black_camera_frames(tmp_path: Path) -> None:
@@ -70,6 +77,7 @@ def test_black_camera_frames(tmp_path: Path) -> None:
     assert first.startswith("#1 the run was stopped: device fault: camera gone (only black frames for 0.50 s)"), first
     assert "wire 1 (W3, hole 12)" in first
     assert "SUCCESS (success)" not in text and ", 0/3 wires inserted" in text
+    assert "\nblack box: blackbox/" in first and "frame-" in first  # the black frames the skill was given
 
 
 def test_a_stalled_wrist_axis_and_pinsert_run_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

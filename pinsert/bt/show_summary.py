@@ -320,7 +320,8 @@ def follow_lines(events: Iterable[tuple[str, dict[str, Any]]], path: Path,
         if a is None:
             continue
         if kind == "gone":  # the writer ended without its end record (kill -9, a crash)
-            writer = header.get("writer") if isinstance(header.get("writer"), dict) else {}
+            named = header.get("writer")
+            writer: dict[str, Any] = named if isinstance(named, dict) else {}
             yield (f"the run (pid {writer.get('pid', '?')}) has ended without writing its end record: killed or "
                    "crashed; the summary of what it wrote:")
             yield summary(TickLogData(path=path, header=header, records=records, end=None, end_log=[]), flt)

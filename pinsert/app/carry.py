@@ -227,3 +227,59 @@ def check_connector(image: npt.NDArray[np.int16], holes: HoleAnalysis, occupied:
         if h in spots and spots[h][0] >= bright / 3.0:
             problems.append(f"hole {h} is recorded holding a wire but is seen open")
     return problems
+
+
+class FingerRecorder:
+    """A post-tick handler: the fingers as the cell reports them, and which pin they took, in the tick they change.
+
+    Each change of the gripper's reported state to open or closed is an event ``fingers`` of
+    the records (``{"closed": bool, "pin": "led" | "production" | None}``); the pin is the
+    ``which`` of the skill that closed the fingers (:class:`pinsert.skills.pin.AcquirePin`: the
+    running leaf in the tick they report closed). A resumed run reads the last one
+    (:func:`pinsert.app.resume.plan`): what the fingers hold comes from the records and the
+    gripper, never from the simulator.
+
+    Args:
+        store: The run's :class:`~pinsert.app.runstore.RunStore`.
+        cell: The cell (its gripper's own state).
+        root: The tree's root (the running skill).
+        tick: A callable returning the runner's tick number.
+        held: The pin the fingers hold as the run begins (a resume's ``held``; ``""``: none).
+    """
+
+    def __init__(self, store: Any, cell: Any, root: Any, tick: Any, held: str = "") -> None:
+        self.store = store
+        self.cell = cell
+        self.root = root
+        self.tick = tick
+        self.pin: str | None = held or None
+        self._state: Any = None
+
+    def __call__(self, runner: Any = None) -> None:
+        """Record the fingers' state when it has changed."""
+        from pinsert.hal.interfaces import GripperState
+
+        try:
+            state = self.cell.gripper.state()
+        except Exception:  # the device-health guard speaks for a dead gripper; a record must not stop the run
+            return
+        if state is GripperState.MOVING or state is self._state:
+            return
+        closed = state is GripperState.CLOSED
+        if closed and self._state is not None:  # closed now: by the skill running in this tick
+            which = getattr(running_leaf(self.root), "params", {}).get("which")
+            if isinstance(which, str):
+                self.pin = which
+        self._state = state
+        self.store.event("fingers", self.cell.clock.now(), self.tick(),
+                         {"closed": closed, "pin": self.pin if closed else None})
+
+
+def running_leaf(root: Any) -> Any:
+    """The deepest running behaviour under ``root`` (``root`` itself when no child runs)."""
+    node = root
+    while True:
+        running = [c for c in getattr(node, "children", None) or [] if c.status.value == "RUNNING"]
+        if not running:
+            return node
+        node = running[0]

@@ -28,9 +28,9 @@ from typing import Any
 
 from pinsert.app import runstore
 from pinsert.app.blackbox import open_blackbox
-from pinsert.app.carry import KEYS, ResumeRefused, TaughtRecorder, holes_from, reference_from
+from pinsert.app.carry import KEYS, FingerRecorder, ResumeRefused, TaughtRecorder, holes_from, reference_from
 from pinsert.app.journal import Journal, WireEntry
-from pinsert.app.resume import Plan, ResumeCheck, file_digest, resumed_cell, resumed_job, settle
+from pinsert.app.resume import Plan, ResumeCheck, file_digest, resumed_cell, resumed_job, settle, stop_where
 from pinsert.app.resume import plan as resume_plan
 from pinsert.app.signals import stop_on_signals
 from pinsert.app.witness import FaultWitness
@@ -333,9 +333,10 @@ def run_job(
             (health, watchdog, guard), witness = _handlers(cell), FaultWitness(cell, journal)
             taught = TaughtRecorder(store, cell.clock, lambda: ticks["n"])
             check: list[Any] = []
+            held = ""
             if plan is not None:
                 try:
-                    job, tree, check = _start_resume(plan, journal, oracle, job, cell, store, taught)
+                    job, tree, check, held = _start_resume(plan, journal, oracle, job, cell, store, taught)
                 except ResumeRefused as exc:  # the cell disagrees with the records: nothing moves
                     log.error("%s", exc)
                     journal.note_event("run_end", {"reason": str(exc)})
@@ -353,13 +354,14 @@ def run_job(
                               meta=run_meta(tree, cell_file, seed, job=job.name, job_file=str(Path(job_path).resolve()))
                               ) if ticklog else None
             box = open_blackbox(cell, out, blackbox, wire=lambda: _wire_name(job, journal))
+            fingers = FingerRecorder(store, cell, tree.root, lambda: ticks["n"], held)
             py_trees.trees.setup(tree.root, cell=box.cell_for_skills(cell) if box else cell, clock=cell.clock,
                                  journal=journal, blackbox=box)
             try:
                 limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
                 runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
                                 pre_tick=[health, watchdog, guard, witness, *check],
-                                post_tick=[witness, count, store.watch, taught, *(post_tick or [])],
+                                post_tick=[witness, count, store.watch, fingers, taught, *(post_tick or [])],
                                 max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False,
                                 skip_idle=skip_idle, on_stop=[box.run_stopped] if box is not None else [])
                 if box is not None:
@@ -367,7 +369,7 @@ def run_job(
                 result = runner.run()
                 latch.armed = False  # a stop signal from here on is noted: the records are being written
                 reason = _close_journal(journal, result.reason, health.tripped or guard.tripped or witness.tripped,
-                                        witness.first)
+                                        witness.first, where=lambda: stop_where(store, cell))
             finally:
                 latch.armed = False
                 bar.close()
@@ -398,13 +400,21 @@ def _save(store: runstore.RunStore, out: Path, results: dict[str, Any]) -> dict[
     return results
 
 
-def _close_journal(journal: Journal, reason: str, tripped: str | None, fault: str | None = None) -> str:
+def _close_journal(journal: Journal, reason: str, tripped: str | None, fault: str | None = None,
+                   where: Any = None) -> str:
     """Close the wire left open when the run ended; the run's reason as the job records it.
 
     A safety handler's trip (a dead device, an unexpected contact) is the open wire's reason;
     a tree that gave up says on what: the run's first device fault (``fault``), else its
-    last failure.
+    last failure. A wire still open is recorded stopped (``truth["stopped_by"]``: what stopped
+    it), with where its pin was as the cell reports it (``where()``, appended to its reason).
     """
+    cur = journal.current
+    if cur is not None:
+        cur.truth["stopped_by"] = tripped or reason
+        said = where() if where is not None else ""
+        if said:
+            cur.truth["stopped_where"] = said
     if tripped is not None:
         journal.note_event("trip", {"reason": tripped})
         if journal.current is not None:
@@ -435,7 +445,7 @@ def _prepare(
 
 def _start_resume(
     plan: Plan, journal: Journal, oracle: Any, job: Job, cell: Any, store: runstore.RunStore, taught: TaughtRecorder
-) -> tuple[Job, Any, list[Any]]:
+) -> tuple[Job, Any, list[Any], str]:
     """A resumed run: the world put back, the records checked against the cell, the tree told; job, tree, check.
 
     The simulated world is restored first (a real cell kept it); the cell's clock then runs a
@@ -480,10 +490,10 @@ def _start_resume(
                             ("holes", holes_from(plan.holes or {}, layout))):
             py_trees.blackboard.Blackboard.set(KEYS[kind], value)
             taught.seen(kind, value)
-        return job, tree, []
+        return job, tree, [], settled.held
     check = ResumeCheck(plan)
     journal.on_event.append(check.on_event)
-    return job, tree, [check]
+    return job, tree, [check], settled.held
 
 
 def _handlers(cell: Any) -> tuple[Any, Any, Any]:
@@ -533,6 +543,11 @@ class _WireTruth:
             entry.truth["entered_hole"] = pins[-1].hole  # the hole the pin is truly in (the world's numbering)
         else:
             entry.truth.setdefault("lateral_error_mm", None)  # no pin went in now: no lateral error at insertion
+            grasp = self.oracle.world.grasp if getattr(self.oracle, "world", None) is not None else None
+            if grasp is not None and grasp.captured_hole is not None:  # the pin in the fingers is partly in a hole
+                entry.truth["entered_hole"] = grasp.captured_hole
+                entry.truth["depth_mm"] = grasp.depth
+                entry.truth["in_fingers"] = True
 
 
 def _oracle(cell: Any) -> Any:
@@ -578,7 +593,12 @@ def _results(
             continue
         lat = e.truth.get("lateral_error_mm")
         entered = e.truth.get("entered_hole")
-        outcome = _wire_outcome(bool(e.inserted), w.hole, entered, e.reason)
+        outcome = _wire_outcome(bool(e.inserted), w.hole, entered, e.reason, e.truth.get("stopped_by"))
+        why = e.reason
+        if outcome == "stopped" and e.truth.get("stopped_where"):
+            why = f"{why}; {e.truth['stopped_where']}"
+        if outcome == "stopped" and entered is not None and e.truth.get("in_fingers"):
+            why = f"{why}; its pin {float(e.truth.get('depth_mm') or 0.0):.2f} mm into hole {entered} (simulator truth)"
         wires.append({
             "wire": w.name,
             "hole": w.hole,
@@ -586,7 +606,7 @@ def _results(
             "outcome": outcome,
             "inserted": outcome == "inserted",
             "reason": (f"wrong_hole: the pin entered hole {entered}, not hole {w.hole}" if outcome == "wrong_hole"
-                       else e.reason if not e.inserted else None),
+                       else why if not e.inserted else None),
             "lateral_error_mm": None if lat is None or not math.isfinite(lat) else float(lat),
             "peak_force_n": float(e.truth.get("peak_force_n", e.peak_force_n)),
             "cycle_time_s": float((e.finished_at or cell_time) - e.started_at),
@@ -609,15 +629,20 @@ def _results(
     }
 
 
-def _wire_outcome(inserted: bool, hole: int, entered: int | None, reason: str | None) -> str:
-    """A wire's outcome: ``inserted``, ``wrong_hole``, ``unexpected_contact`` or ``skipped``.
+def _wire_outcome(inserted: bool, hole: int, entered: int | None, reason: str | None,
+                  stopped_by: str | None = None) -> str:
+    """A wire's outcome: ``inserted``, ``wrong_hole``, ``stopped``, ``unexpected_contact`` or ``skipped``.
 
     ``wrong_hole``: the pin is in any hole but its own (a miswire), whatever the cell believed.
+    ``stopped``: the run ended while the wire was under way (a time limit, a signal, a safety
+    trip, a device fault): its reason says by what and where its pin was.
     """
     if entered is not None and entered != hole:
         return "wrong_hole"
     if inserted:
         return "inserted"
+    if stopped_by is not None:
+        return "stopped"
     if reason and reason.startswith("unexpected contact"):
         return "unexpected_contact"
     return "skipped"

@@ -45,7 +45,8 @@ class Plan:
 
     Attributes:
         done: The holes recorded inserted (left alone).
-        in_progress: The hole whose wire was in progress when the run stopped (None: none).
+        in_progress: The hole of the wire in question (None: none): the last wire begun, if it did not go in --
+            left in progress by a crash, stopped by the run's end, or skipped.
         todo: The holes still to insert, in the job's order.
         world: The simulated world's last recorded physical state (None: none, or a real cell).
         seed: The stopped run's seed.
@@ -68,6 +69,12 @@ class Plan:
     """The wire in progress had been aligned over its hole (its last phase): its insertion had begun."""
     pushed_home: float | None = None
     """The peak force (N) of the wire in progress when :func:`settle` pushed its pin home (None: it did not)."""
+    aligned_robot: tuple[float, float, float] | None = None
+    """The robot's position (as the cell reported it) when the wire in question was aligned over its hole."""
+    fingers: dict[str, Any] | None = None
+    """The last ``fingers`` record (:class:`pinsert.app.carry.FingerRecorder`): closed, and which pin (None: none)."""
+    skipped: bool = False
+    """The wire in question was closed (skipped, or stopped by the run's end), not left in progress by a crash."""
     cell: str | None = None
     """The cell config file the stopped run ran on (None: not recorded)."""
     cell_digest: str | None = None
@@ -109,13 +116,22 @@ def _plan(job: Any, run_dir: str | Path, path: Path) -> Plan:
             raise ConfigError(f"--resume {run_dir}: its records are of job '{meta.get('job')}', not '{job.name}'")
         wires = store.wires()
         done = tuple(w["hole"] for w in wires if w["state"] == "done" and w["inserted"])
-        open_rows = [w for w in wires if w["state"] == "in_progress"]
-        in_progress = open_rows[-1]["hole"] if open_rows else None
-        detent = bool(open_rows) and store.db.execute(
-            "SELECT count(*) FROM events WHERE kind='peak' AND wire=?", (open_rows[-1]["seq"],)).fetchone()[0] > 0
-        phases = [json.loads(d).get("phase") for (d,) in store.db.execute(
-            "SELECT detail FROM events WHERE kind='phase' AND wire=? ORDER BY id", (open_rows[-1]["seq"],))
-        ] if open_rows else []
+        # the wire in question: the last one begun, unless it went in -- left in progress by a crash, or
+        # closed by the run's stop (a time limit, a signal, a trip), or skipped with its pin still in the fingers
+        last = wires[-1] if wires and not (wires[-1]["state"] == "done" and wires[-1]["inserted"]) else None
+        in_progress = last["hole"] if last is not None else None
+        seq = last["seq"] if last is not None else -1
+        detent = last is not None and store.db.execute(
+            "SELECT count(*) FROM events WHERE kind='peak' AND wire=?", (seq,)).fetchone()[0] > 0
+        phases = [(json.loads(d).get("phase"), json.loads(c)) for d, c in store.db.execute(
+            "SELECT detail, cell FROM events WHERE kind='phase' AND wire=? ORDER BY id", (seq,))]
+        aligned_robot = None
+        if phases and phases[-1][0] == "aligned":
+            robot = phases[-1][1].get("robot")
+            if isinstance(robot, list) and len(robot) == 3 and all(isinstance(v, int | float) for v in robot):
+                aligned_robot = (float(robot[0]), float(robot[1]), float(robot[2]))
+        fingers = store.db.execute("SELECT detail FROM events WHERE kind='fingers' ORDER BY id DESC LIMIT 1").fetchone()
+        fingers_record = json.loads(fingers[0]) if fingers else None
         store.db.execute("UPDATE wires SET state='done', inserted=0, reason=? WHERE state='in_progress'",
                          ("run stopped while this wire was in progress (resumed)",))
         todo = tuple(w.hole for w in job.wires if w.hole not in done)
@@ -125,8 +141,9 @@ def _plan(job: Any, run_dir: str | Path, path: Path) -> Plan:
         store.set_meta(resumed=part, state="resuming")
         return Plan(done, in_progress, todo, store.last_world(), int(meta.get("seed", 0)), part,
                     store.last_taught("reference"), store.last_taught("holes"), detent,
-                    aligned=bool(phases) and phases[-1] == "aligned", cell=meta.get("cell"),
-                    cell_digest=meta.get("cell_digest"))
+                    aligned=bool(phases) and phases[-1][0] == "aligned", cell=meta.get("cell"),
+                    cell_digest=meta.get("cell_digest"), aligned_robot=aligned_robot, fingers=fingers_record,
+                    skipped=last is not None and last["state"] == "done")
     finally:
         store.close()
 
@@ -173,7 +190,7 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     from pinsert.hal.interfaces import GripperState
 
     closed = cell.gripper.state() is not GripperState.OPEN
-    held = ("production" if p.in_progress is not None else "led") if closed else ""
+    held = held_pin(p, closed)
     if not p.carried:
         return Settled(p, held, None)
     holes = holes_from(p.holes or {}, layout)
@@ -187,13 +204,19 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     if p.in_progress is not None:
         hole = p.in_progress
         hidden = bool(check_connector(image, holes, set(), {hole}))
-        if closed and (hidden or p.aligned or p.detent_felt):
+        over = over_its_hole(p, cell)
+        if held == "production" and over:
             # the pin is in its hole, or entering it: pushed home, never withdrawn (that would enter it twice)
             held = ""
             peak = push_home(cell, hole, descend=not p.detent_felt)
             finished = hole
             p = dataclasses.replace(p, done=(*p.done, hole),
                                     todo=tuple(h for h in p.todo if h != hole), pushed_home=peak)
+        elif held == "production" and hidden:
+            raise ResumeRefused(
+                f"resume refused: hole {hole} (the wire in question) is hidden, but the production pin in the "
+                f"fingers is not where it was aligned over that hole: what is in the hole is not known; check it "
+                f"by hand (nothing moved)")
         elif hidden and not p.detent_felt:
             raise ResumeRefused(
                 f"resume refused: hole {hole} (the wire in progress) is hidden but no detent was recorded "
@@ -205,6 +228,46 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     log.info("resume: the cell agrees with the records (%d in, %d to do%s)", len(p.done), len(p.todo),
              f", a {held} pin in the fingers to put away" if held else "")
     return Settled(p, held, finished)
+
+
+def held_pin(p: Plan, closed: bool) -> str:
+    """The pin in the fingers (``""``, ``led``, ``production``): the gripper's own state, and the records' last word.
+
+    The records' last ``fingers`` event names the pin the fingers closed on; the gripper says
+    whether they are closed now. Records older than the ``fingers`` events: a production pin
+    when a wire is in question, else the LED pin.
+
+    Raises:
+        ResumeRefused: the fingers are closed, but the records last saw them open.
+    """
+    from pinsert.app.carry import ResumeRefused
+
+    f = p.fingers
+    if not closed:
+        if f is not None and f.get("closed"):
+            log.warning("resume: the fingers are open; the records last saw them closed on the %s pin", f.get("pin"))
+        return ""
+    if f is None:
+        return "production" if p.in_progress is not None else "led"
+    if f.get("closed") and f.get("pin") in ("led", "production"):
+        return str(f["pin"])
+    raise ResumeRefused("resume refused: the fingers are closed, but the records last saw them "
+                        + ("open" if not f.get("closed") else "closed on an unknown pin")
+                        + ": what they hold is not known; take it out by hand (nothing moved)")
+
+
+def over_its_hole(p: Plan, cell: Any, bound_mm: float = 0.5) -> bool:
+    """The robot is where it was when the wire in question was aligned over its hole, or below (the cell's own state).
+
+    The pin's insertion had begun and it has not been lifted out since: the robot within
+    ``bound_mm`` of that position across, and no higher. Records without the robot's position
+    at the ``aligned`` phase: whether that phase was the wire's last.
+    """
+    if p.aligned_robot is None:
+        return p.aligned
+    x, y, z = p.aligned_robot
+    here = cell.robot.position()
+    return abs(here.x - x) <= bound_mm and abs(here.z - z) <= bound_mm and here.y <= y + bound_mm
 
 
 def push_home(cell: Any, hole: int, *, descend: bool = True, speed: float = 2.0, max_depth_mm: float = 16.0,
@@ -358,3 +421,41 @@ def resumed_cell(p: Plan, run_dir: str | Path, given: Path | None) -> Path:
                           f"(sha256 {p.cell_digest[:12]}... then, {file_digest(recorded)[:12]}... now): a resume "
                           f"continues on the same cell; give the original with --cell")
     return recorded
+
+
+def stop_where(store: RunStore, cell: Any, bound_mm: float = 0.5) -> str:
+    """Where the wire under way stood when the run stopped, as the cell reports it (no simulator truth).
+
+    Its hole, the fingers open or closed, its last phase and, after ``aligned``, how far the
+    robot has gone down since it was aligned over its hole (its insertion had begun); ``""``
+    with no wire under way.
+    """
+    from pinsert.hal.interfaces import GripperState
+
+    seq = store.seq
+    if seq is None:
+        return ""
+    try:
+        row = store.db.execute("SELECT hole FROM wires WHERE seq=?", (seq,)).fetchone()
+        last = store.db.execute("SELECT detail, cell FROM events WHERE kind='phase' AND wire=? ORDER BY id DESC "
+                                "LIMIT 1", (seq,)).fetchone()
+        closed = cell.gripper.state() is not GripperState.OPEN
+        here = cell.robot.position()
+    except Exception as exc:  # a record must never stop the run's end: say what is missing
+        return f"where its pin was is not known ({exc})"
+    hole = row[0] if row else "?"
+    parts = [f"the fingers {'closed' if closed else 'open'}"]
+    phase = json.loads(last[0]).get("phase") if last else None
+    robot = json.loads(last[1]).get("robot") if last else None
+    if phase == "aligned" and isinstance(robot, list) and len(robot) == 3:
+        down = float(robot[1]) - here.y
+        across = max(abs(here.x - float(robot[0])), abs(here.z - float(robot[2])))
+        if across <= bound_mm and down >= -bound_mm:
+            parts.append(f"aligned over hole {hole} and {max(down, 0.0):.2f} mm down since: its insertion had begun")
+        else:
+            parts.append(f"aligned over hole {hole}, then moved away ({across:.2f} mm across, {-down:.2f} mm up)")
+    elif phase is not None:
+        parts.append(f"its last phase {phase}")
+    else:
+        parts.append("before its first phase")
+    return "at the stop: " + ", ".join(parts) + " (the cell's own state)"

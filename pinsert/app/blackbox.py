@@ -76,6 +76,9 @@ BLACKBOX = Section(
                              doc="what a run's black box may take on disk (an entry past it loses its frames, then "
                                  "is left out)"),
         "scale": Integer(2, min=1, max=4, doc="enlargement of the saved frames (as the debug frames)"),
+        "trace_hz": Number(100.0, min=0.0, max=1000.0, unit="Hz",
+                           doc="rows a second of the run's whole signal trace, signals.jsonl (pinsert.app.trace: "
+                               "what the skills read, for pinsert view); 0: none"),
     },
     title="options.blackbox",
     doc="the black box of failed skills (pinsert.app.blackbox): bounds of what a run keeps",
@@ -93,6 +96,7 @@ class Settings:
     first: int = 5
     max_bytes: int = 8_000_000
     scale: int = 2
+    trace_hz: float = 100.0
 
     @classmethod
     def from_options(cls, options: Any) -> Settings:
@@ -107,7 +111,7 @@ class Settings:
         where = getattr(raw, "loc", None) or Location("<cell options>")
         v: Values = BLACKBOX.read(yamlio.to_locdict(raw, where), where, "options.blackbox")
         return cls(enabled=v.enabled, seconds=float(v.seconds), frames=int(v.frames), first=int(v.first),
-                   max_bytes=int(v.max_bytes), scale=int(v.scale))
+                   max_bytes=int(v.max_bytes), scale=int(v.scale), trace_hz=float(v.trace_hz))
 
 
 # -- the tape: a bounded ring buffer of what the skills received -----------------------------

@@ -33,6 +33,7 @@ from pinsert.app.journal import Journal, WireEntry
 from pinsert.app.resume import Plan, ResumeCheck, file_digest, resumed_cell, resumed_job, settle, stop_where
 from pinsert.app.resume import plan as resume_plan
 from pinsert.app.signals import stop_on_signals
+from pinsert.app.trace import open_trace
 from pinsert.app.witness import FaultWitness
 from pinsert.base import resources, yamlio
 from pinsert.base.errors import ConfigError, PinsertError
@@ -354,6 +355,7 @@ def run_job(
                               meta=run_meta(tree, cell_file, seed, job=job.name, job_file=str(Path(job_path).resolve()))
                               ) if ticklog else None
             box = open_blackbox(cell, out, blackbox, wire=lambda: _wire_name(job, journal))
+            trace = open_trace(box, out)  # the whole run's signals, for pinsert view
             fingers = FingerRecorder(store, cell, tree.root, lambda: ticks["n"], held)
             py_trees.trees.setup(tree.root, cell=box.cell_for_skills(cell) if box else cell, clock=cell.clock,
                                  journal=journal, blackbox=box)
@@ -361,7 +363,8 @@ def run_job(
                 limit = max_time if max_time is not None else max_time_per_wire * len(job.wires) + 120.0
                 runner = Runner(tree.root, cell.clock, tick_hz or float(cell.options.get("tick_hz", 1000.0)), cell=cell,
                                 pre_tick=[health, watchdog, guard, witness, *check],
-                                post_tick=[witness, count, store.watch, fingers, taught, *(post_tick or [])],
+                                post_tick=[witness, count, store.watch, fingers, taught, *(post_tick or []),
+                                           *([trace] if trace is not None else [])],
                                 max_ticks=max_ticks, max_time=limit, ticklog=log_ctx, own_cell=False, setup=False,
                                 skip_idle=skip_idle, on_stop=[box.run_stopped] if box is not None else [])
                 if box is not None:
@@ -373,6 +376,8 @@ def run_job(
             finally:
                 latch.armed = False
                 bar.close()
+                if trace is not None:
+                    trace.close()
                 if log_ctx is not None:
                     log_ctx.close()
             cell_time, peak_truth = cell.clock.now(), (oracle.max_force() if oracle is not None else None)

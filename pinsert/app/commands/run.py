@@ -184,19 +184,25 @@ def _tick(tree: Any, cell_path: Path | None, args: argparse.Namespace, ticklog: 
         clock = SimClock()
         tick_hz = 1000.0
     from pinsert.app.groot2 import serving
+    from pinsert.app.trace import open_trace
 
+    trace = None
     try:
         box = _blackbox(tree, cell, clock, args, ticklog)
+        trace = open_trace(box, ticklog.path.parent) if box is not None else None  # the run's signals
         with serving(getattr(args, "groot2", None), tree.path, print) as groot2:  # --groot2: watch it live
             runner = Runner(tree.root, clock, args.tick_hz or tick_hz, cell=cell, max_ticks=args.ticks,
                             max_time=args.time, ticklog=ticklog,
                             pre_tick=[*_guards(cell), *([substitutions.pre_tick] if substitutions is not None else [])],
-                            post_tick=[*groot2, *_view_control(args)], setup=box is None,
+                            post_tick=[*groot2, *_view_control(args), *([trace] if trace is not None else [])],
+                            setup=box is None,
                             on_stop=[box.run_stopped] if box is not None else [])
             if box is not None:
                 box.tick = lambda: runner.ticks
             return runner.run()
     finally:
+        if trace is not None:
+            trace.close()
         if cell is not None:
             cell.close()
 

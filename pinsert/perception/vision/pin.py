@@ -124,6 +124,8 @@ def _runs(rows: npt.NDArray[np.intp], xs: npt.NDArray[np.intp]) -> list[tuple[in
 
 _NEAR = 5
 """Distance of the near sides of :func:`_bridged`'s narrow bar test, px (about the pin's image width)."""
+_MIN_JOINED_ROWS = 4
+"""Fewest rows of a run that :func:`_longest_run` joins to the pin above it across a gap."""
 _BRIDGE_ROWS = 12
 """Longest gap between two runs of the same pin that :func:`_longest_run` bridges, rows."""
 
@@ -162,7 +164,9 @@ def _longest_run(rows: npt.NDArray[np.intp], xs: npt.NDArray[np.intp], a: npt.ND
     chains: list[list[int]] = []  # each a list of indices into rows, in order
     for first, last in runs:
         joined = False
-        if a is not None:
+        # a run joined below a gap is the pin going on: several rows long (a hole's lit crescent
+        # below the tip is two or three rows, and joined to the pin it moved the tip 9-10 px down)
+        if a is not None and last - first + 1 >= _MIN_JOINED_ROWS:
             for chain in chains:
                 end = chain[-1]
                 gap = int(rows[first]) - int(rows[end]) - 1

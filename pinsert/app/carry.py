@@ -232,12 +232,13 @@ def check_connector(image: npt.NDArray[np.int16], holes: HoleAnalysis, occupied:
 class FingerRecorder:
     """A post-tick handler: the fingers as the cell reports them, and which pin they took, in the tick they change.
 
-    Each change of the gripper's reported state to open or closed is an event ``fingers`` of
-    the records (``{"closed": bool, "pin": "led" | "production" | None}``); the pin is the
-    ``which`` of the skill that closed the fingers (:class:`pinsert.skills.pin.AcquirePin`: the
-    running leaf in the tick they report closed). A resumed run reads the last one
-    (:func:`pinsert.app.resume.plan`): what the fingers hold comes from the records and the
-    gripper, never from the simulator.
+    Each change of the gripper's reported state is an event ``fingers`` of the records:
+    ``{"state": "open" | "moving" | "closed", "closed": bool, "pin": "led" | "production" | None}``.
+    The pin is the ``which`` of the skill running when the fingers leave ``open``
+    (:class:`pinsert.skills.pin.AcquirePin`): recorded as they start to close, before they hold
+    anything, so that a ``kill -9`` cannot leave closed fingers with no record of their pin. A
+    resumed run reads the last one (:func:`pinsert.app.resume.held_pin`): what the fingers hold
+    comes from the records and the gripper, never from the simulator.
 
     Args:
         store: The run's :class:`~pinsert.app.runstore.RunStore`.
@@ -263,16 +264,17 @@ class FingerRecorder:
             state = self.cell.gripper.state()
         except Exception:  # the device-health guard speaks for a dead gripper; a record must not stop the run
             return
-        if state is GripperState.MOVING or state is self._state:
+        if state is self._state:
             return
-        closed = state is GripperState.CLOSED
-        if closed and self._state is not None:  # closed now: by the skill running in this tick
+        if state is GripperState.OPEN:
+            self.pin = None
+        elif self._state is GripperState.OPEN:  # leaving open: the skill running now closes them on its pin
             which = getattr(running_leaf(self.root), "params", {}).get("which")
             if isinstance(which, str):
                 self.pin = which
         self._state = state
         self.store.event("fingers", self.cell.clock.now(), self.tick(),
-                         {"closed": closed, "pin": self.pin if closed else None})
+                         {"state": state.value, "closed": state is not GripperState.OPEN, "pin": self.pin})
 
 
 def running_leaf(root: Any) -> Any:

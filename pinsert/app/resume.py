@@ -190,9 +190,8 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     from pinsert.hal.interfaces import GripperState
 
     closed = cell.gripper.state() is not GripperState.OPEN
-    held = held_pin(p, closed)
     if not p.carried:
-        return Settled(p, held, None)
+        return Settled(p, held_pin(p, closed), None)
     holes = holes_from(p.holes or {}, layout)
     image = backlit_difference(cell)
     todo = set(p.todo) - ({p.in_progress} if p.in_progress is not None else set())
@@ -200,6 +199,7 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     if problems:
         raise ResumeRefused("resume refused: the connector is not as the records have it: " + "; ".join(problems)
                             + " (nothing moved)")
+    held = held_pin(p, closed)
     finished = None
     if p.in_progress is not None:
         hole = p.in_progress
@@ -233,9 +233,9 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
 def held_pin(p: Plan, closed: bool) -> str:
     """The pin in the fingers (``""``, ``led``, ``production``): the gripper's own state, and the records' last word.
 
-    The records' last ``fingers`` event names the pin the fingers closed on; the gripper says
-    whether they are closed now. Records older than the ``fingers`` events: a production pin
-    when a wire is in question, else the LED pin.
+    The records' last ``fingers`` event names the pin the fingers closed on (recorded as they
+    began to close); the gripper says whether they are closed now. Records older than the
+    ``fingers`` events: a production pin when a wire is in question, else the LED pin.
 
     Raises:
         ResumeRefused: the fingers are closed, but the records last saw them open.
@@ -244,12 +244,12 @@ def held_pin(p: Plan, closed: bool) -> str:
 
     f = p.fingers
     if not closed:
-        if f is not None and f.get("closed"):
-            log.warning("resume: the fingers are open; the records last saw them closed on the %s pin", f.get("pin"))
+        if f is not None and f.get("pin"):
+            log.warning("resume: the fingers are open; the records last saw them on the %s pin", f.get("pin"))
         return ""
     if f is None:
         return "production" if p.in_progress is not None else "led"
-    if f.get("closed") and f.get("pin") in ("led", "production"):
+    if f.get("pin") in ("led", "production"):
         return str(f["pin"])
     raise ResumeRefused("resume refused: the fingers are closed, but the records last saw them "
                         + ("open" if not f.get("closed") else "closed on an unknown pin")

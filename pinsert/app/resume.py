@@ -1,8 +1,12 @@
 """Resuming a stopped job from its records (``pinsert run JOB --resume RUN_DIR``).
 
 :func:`plan` reads the run's ``run.db``: the wires recorded inserted are not inserted again;
-the wire that was in progress when the run stopped (a row ``in_progress``: a crash, ``kill
--9``) is closed as such and done again, unless the cell shows otherwise. On a simulated cell
+the wire in question -- the last one begun, unless it went in: left ``in_progress`` by a crash
+(``kill -9``), or closed by the run's stop (a time limit, a signal, a trip, a device fault) or a
+skip -- is decided from what the cell shows and what it recorded, and done again unless the cell
+shows it in. What the fingers hold comes from the records' last ``fingers`` event and the
+gripper's own state (:func:`held_pin`), never from the simulator. The resume runs on the cell
+config the run recorded (:func:`resumed_cell`). On a simulated cell
 the world is put back as it was last recorded (the connector clamped where it was, the pins
 in their holes): a real cell keeps them across a restart.
 
@@ -170,16 +174,18 @@ def settle(p: Plan, cell: Any, layout: Any) -> Settled:
     the mark and every hole still to do where it puts them, every hole recorded inserted hidden.
     The wire in progress (its hole, by the records):
 
-    - its hole seen open: nothing went in; a pin still in the fingers is put into the cell's
-      reject by the tree (a pin that was handled through a crash is not inserted), and the wire
-      is done again;
+    - a production pin in the fingers (:func:`held_pin`) and the robot where it was when the
+      wire was recorded aligned over its hole, or lower (:func:`over_its_hole`: its insertion had
+      begun; the pin may be a fraction of a millimetre in, too little to hide the hole's light):
+      withdrawing it could enter the hole twice, so it is pushed home (:func:`push_home`: slowly
+      down until the detent is felt, then let go; with the detent already recorded felt, only
+      let go) and the wire recorded inserted;
+    - a production pin in the fingers elsewhere: with its hole open, the pin is put into the
+      cell's reject by the tree (a pin that was handled through a crash is not inserted), and the
+      wire is done again; with its hole hidden, the job stops (what is in it is not known);
     - its hole hidden, the fingers open and its detent recorded felt: the pin went in and was let
       go before the crash; the wire is recorded inserted;
-    - the fingers still closed and its hole hidden, or the wire recorded aligned over its hole
-      (its insertion had begun: the pin may be a fraction of a millimetre in, too little to hide
-      the hole's light): withdrawing it could enter the hole twice, so it is pushed home
-      (:func:`push_home`: slowly down until the detent is felt, then let go; with the detent
-      already recorded felt, only let go) and the wire recorded inserted;
+    - its hole seen open, the fingers open: nothing went in; the wire is done again;
     - its hole hidden, the fingers open and no detent recorded: the job stops (a pin may be in it
       short of its detent: pushing on blind is a guess).
 

@@ -21,6 +21,11 @@ async function control(action, body) {
   return s;
 }
 
+function shortPath(p) {
+  const parts = p.split("/");
+  return parts.length > 3 ? "…/" + parts.slice(-3).join("/") : p;
+}
+
 function showControl(s) {
   C.status = s;
   const bar = $("control-bar");
@@ -54,8 +59,8 @@ function showControl(s) {
   list.replaceChildren();
   for (const b of s.breakpoints) {
     const li = el("li", {}, list);
-    const what = "t" in b ? `at cell time ${b.t} s${b.hit ? " (reached)" : ""}` : `when ${b.path || b.node} ${{ start: "starts", success: "succeeds", failure: "fails" }[b.on]}`;
-    el("span", {}, li, what + " ");
+    const what = "t" in b ? `at cell time ${b.t} s${b.hit ? " (reached)" : ""}` : `when ${shortPath(b.path || String(b.node))} ${{ start: "starts", success: "succeeds", failure: "fails" }[b.on]}`;
+    el("span", { title: b.path || "" }, li, what + " ");
     const x = el("button", { class: "ctl-remove", title: "remove this breakpoint" }, li, "×");
     x.onclick = () => control("breakpoints/remove", { id: b.id });
   }

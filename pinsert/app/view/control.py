@@ -409,6 +409,8 @@ class RunController:
         from pinsert.base.errors import ConfigError
 
         runner = self._runner
+        if runner.cell is None:
+            raise ControlError("inject: this run has no cell (--no-cell): there is nothing to inject a fault into")
         find: Callable[[Any], Any]
         if self._oracle_for is not None:
             find = self._oracle_for

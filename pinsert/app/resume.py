@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from pinsert.app.runstore import DB_NAME, RunStore
-from pinsert.base.errors import ConfigError
+from pinsert.base.errors import ConfigError, PinsertError
 
 log = logging.getLogger(__name__)
 
@@ -301,26 +301,32 @@ def push_home(cell: Any, hole: int, *, descend: bool = True, speed: float = 2.0,
             clock.wait_until(clock.now() + 0.002)
         return True
 
-    for f in cell.forces:
-        f.tare()
+    from pinsert.hal.safety import ForceWatchdog
+
+    stop_force_n = min(stop_force_n, 0.9 * ForceWatchdog(cell).trip)  # never past the cell's own force limit
     y0 = axis.position()
-    if descend:
-        axis.move_to(y0 - max_depth_mm, speed)
     peak, outcome = 0.0, "" if descend else "detent"
-    end = clock.now() + max_depth_mm / speed + 2.0
-    while descend and clock.now() < end:
-        clock.wait_until(clock.now() + 0.002)
-        force = float(sum(f.latest().force for f in cell.forces))
-        peak = max(peak, force)
-        if force >= stop_force_n:
-            outcome = f"the force reached {force:.2f} N before a detent"
-            break
-        if peak >= detent_min_n and force <= (1.0 - drop_fraction) * peak:
-            outcome = "detent"
-            break
-        if clock.now() > end - 2.0 and axis.state() is MotionState.IDLE:
-            outcome = f"no detent within {max_depth_mm:g} mm (peak {peak:.2f} N)"
-            break
+    try:
+        for f in cell.forces:
+            f.tare()
+        if descend:
+            axis.move_to(y0 - max_depth_mm, speed)
+        end = clock.now() + max_depth_mm / speed + 2.0
+        while descend and clock.now() < end:
+            clock.wait_until(clock.now() + 0.002)
+            force = float(sum(f.latest().force for f in cell.forces))
+            peak = max(peak, force)
+            if force >= stop_force_n:
+                outcome = f"the force reached {force:.2f} N before a detent (stop at {stop_force_n:.2f} N)"
+                break
+            if peak >= detent_min_n and force <= (1.0 - drop_fraction) * peak:
+                outcome = "detent"
+                break
+            if clock.now() > end - 2.0 and axis.state() is MotionState.IDLE:
+                outcome = f"no detent within {max_depth_mm:g} mm (peak {peak:.2f} N)"
+                break
+    except PinsertError as exc:  # a dead gauge, a lost port: stop the push, say so
+        outcome = f"a device failed: {exc}"
     axis.stop()
     wait(lambda: axis.state() is MotionState.IDLE, 2.0)
     if outcome != "detent":

@@ -298,3 +298,46 @@ def test_on_the_simulated_cell_nothing_moves_while_paused_and_a_dropped_pin_is_r
     assert "regrasp" in seen
     ops = [json.loads(line) for line in (tmp_path / "run" / "operator.jsonl").read_text().splitlines()]
     assert [(o["action"], o["fault"]["kind"], o["tick"]) for o in ops] == [("inject", "pin_drop", inject_tick)]
+
+
+class Ticks(py_trees.behaviour.Behaviour):
+    """RUNNING for ``n`` ticks after it starts, then SUCCESS."""
+
+    def __init__(self, name: str, n: int) -> None:
+        super().__init__(name=name)
+        self.n = n
+        self.count = 0
+
+    def initialise(self) -> None:
+        self.count = 0
+
+    def update(self) -> Status:
+        self.count += 1
+        return Status.SUCCESS if self.count >= self.n else Status.RUNNING
+
+
+def test_step_wire_runs_to_the_next_items_begin(tmp_path: Path) -> None:
+    from pinsert.bt.nodes import ForEach
+
+    py_trees.blackboard.Blackboard.enable_activity_stream(False)
+    board = py_trees.blackboard.Client(name="test")
+    board.register_key("/wires", access=py_trees.common.Access.WRITE)
+    board.set("/wires", ["W1", "W2", "W3"])
+    root = ForEach("Every wire", Ticks("Wire", 5), source_key="/wires", target_key="/wire")
+    run = _Run(tmp_path, root=root)
+    run.control.add_breakpoint(t=0.0)
+    run.start()
+    assert run.control.wait_paused(10)
+    assert run.control.status()["tick"] == 1  # W1 began in tick 1
+    begins = []
+    for _ in range(2):
+        run.control.step("wire")
+        time.sleep(0.05)
+        assert run.control.wait_paused(10)
+        begins.append(run.control.status()["tick"])
+    # each wire runs 5 ticks (1-5, 6-10, 11-15): the next begins in ticks 6 and 11
+    assert begins == [6, 11]
+    assert "the next wire begins" in run.control.status()["reason"]
+    run.control.resume()
+    assert run.join().status is Status.SUCCESS
+    board.unregister_key("/wires")

@@ -5,6 +5,11 @@ the growing tick log and answering the page never take the run's interpreter loc
 only writes its log, as it always does. The viewer is started in a session of its own (a
 Ctrl-C that stops the run does not stop the page), stays up when the run is over so that the
 person can look at the result, and is stopped by Ctrl-C then.
+
+The run's controller (:mod:`pinsert.app.view.control`: pause, step, breakpoints, faults on a
+simulated cell) is started here, in the run's process, on a loopback port of its own, before
+the viewer, which is told that port (``--control``) and forwards the page's requests to it; its
+handler reaches the runner through ``args.view_control``.
 """
 
 from __future__ import annotations

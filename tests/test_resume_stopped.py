@@ -103,3 +103,38 @@ def test_a_wire_stopped_mid_insertion_is_recorded_and_its_hole_entered_once(tmp_
     holes = [p.get("hole") for p in json.loads(sqlite3.connect(out / DB_NAME).execute(
         "SELECT state FROM world ORDER BY id DESC LIMIT 1").fetchone()[0])["pins"]]
     assert len(holes) == len(set(holes)), holes
+
+
+@pytest.mark.slow
+def test_a_sigterm_while_the_resume_pushes_a_pin_home_stops_it_with_the_records_written(tmp_path, monkeypatch):
+    from pinsert.app import resume
+
+    out = tmp_path / "run"
+    seen: list[int | None] = []
+    run_job(JOB, None, 0, out, progress=False, ticklog=False, blackbox=False, max_time=STOP_S,
+            post_tick=[Entries(seen)])
+    real = resume.push_home
+
+    def push_under_fire(cell: Any, hole: int, **kw: Any) -> float:  # SIGTERM 0.3 s into the push
+        t0, fired = cell.clock.now(), []
+
+        def fire(t: float) -> None:
+            if not fired and t > t0 + 0.3:
+                fired.append(t)
+                os.kill(os.getpid(), signal.SIGTERM)
+
+        cell.clock.on_advance(fire)
+        return real(cell, hole, **kw)
+
+    monkeypatch.setattr(resume, "push_home", push_under_fire)
+    stopped = run_job(JOB, None, 0, None, progress=False, ticklog=False, blackbox=False, resume=out,
+                      post_tick=[Entries(seen)])
+    s = stopped["summary"]  # before: Terminated went up out of run_job, no results, the robot left going down
+    assert s["outcome"] == "FAILURE" and s["reason"].startswith("interrupted by SIGTERM during the resume's check"), s
+    assert json.loads((out / "results.json").read_text())["summary"]["reason"] == s["reason"]
+    monkeypatch.undo()
+    done = run_job(JOB, None, 0, None, progress=False, ticklog=False, blackbox=False, resume=out,
+                   post_tick=[Entries(seen)])
+    assert done["summary"]["inserted"] == 3, done["wires"]
+    counts = _entries(seen)
+    assert all(n == 1 for n in counts.values()) and set(counts) == {12, 1, 9}, (counts, seen)

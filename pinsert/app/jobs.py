@@ -338,12 +338,15 @@ def run_job(
             if plan is not None:
                 try:
                     job, tree, check, held = _start_resume(plan, journal, oracle, job, cell, store, taught)
-                except ResumeRefused as exc:  # the cell disagrees with the records: nothing moves
-                    log.error("%s", exc)
-                    journal.note_event("run_end", {"reason": str(exc)})
+                except (ResumeRefused, KeyboardInterrupt) as exc:  # the cell disagrees with the records, or a stop
+                    latch.armed = False
+                    why = str(exc) if isinstance(exc, ResumeRefused) else (
+                        f"{exc or 'interrupted'} during the resume's check of the cell, before the tree ran")
+                    log.error("%s", why)
+                    # with the world's state as the check left it (a pin pushed part of the way home)
+                    store.event("run_end", cell.clock.now(), ticks["n"], {"reason": why}, world=True)
                     return _save(store, out, _results(full_job, cell_file, seed, _entries(store),
-                                                      time.perf_counter() - wall0, cell.clock.now(), "FAILURE",
-                                                      str(exc)))
+                                                      time.perf_counter() - wall0, cell.clock.now(), "FAILURE", why))
             assert tree is not None
 
             def count(_: Any) -> None:

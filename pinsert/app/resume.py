@@ -327,6 +327,9 @@ def push_home(cell: Any, hole: int, *, descend: bool = True, speed: float = 2.0,
                 break
     except PinsertError as exc:  # a dead gauge, a lost port: stop the push, say so
         outcome = f"a device failed: {exc}"
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM: the push stops before the run does
+        axis.stop()
+        raise
     axis.stop()
     wait(lambda: axis.state() is MotionState.IDLE, 2.0)
     if outcome != "detent":

@@ -259,7 +259,7 @@ def test_a_breakpoint_set_on_the_page_pauses_a_live_run_then_it_steps_and_resume
         driver.get(line.split()[1])
         wait_for(driver, "return document.body.dataset.ready === '1'", timeout=120)
         wait_for(driver, "return C.status && C.status.state === 'running'", timeout=60)
-        at = round(float(driver.execute_script("return C.status.t")) + 6.0, 1)  # well ahead of the run
+        at = round(float(driver.execute_script("return C.status.t")) + 10.0, 1)  # well ahead (the job takes ~50 s)
         field = driver.find_element("id", "ctl-time")
         field.clear()
         field.send_keys(str(at))

@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_job(target: Path, args: argparse.Namespace) -> int:
-    from pinsert.app.jobs import format_table, load_job, run_job
+    from pinsert.app.jobs import load_job, run_job
 
     if args.no_cell:
         raise UsageError("--no-cell: a job runs on a cell (give --cell CELL; the default is sim)")
@@ -94,12 +94,24 @@ def _run_job(target: Path, args: argparse.Namespace) -> int:
     else:
         out = fresh_dir(Path(args.out) if args.out else None, Path("runs") / f"{job.name}-seed{args.seed}")
     from pinsert.app.groot2 import serving
+    from pinsert.app.signals import stop_on_signals
 
-    with serving(getattr(args, "groot2", None), job.tree, print) as groot2:  # --groot2: watch it live
-        results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
-                          max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume,
-                          post_tick=[*groot2, *_view_control(args)], blackbox=False if args.no_blackbox else None)
+    # a stop signal after the run's own (run_job's) handlers are gone is noted, not fatal: the table is printed
+    # and the exit status is the run's (before, a third SIGTERM 100 ms after the first ended it with 143)
+    with stop_on_signals() as after:
+        with serving(getattr(args, "groot2", None), job.tree, print) as groot2:  # --groot2: watch it live
+            results = run_job(target, cell, args.seed, out, progress=not args.quiet, ticklog=not args.no_log,
+                              max_ticks=args.ticks, max_time=args.time, tick_hz=args.tick_hz, resume=args.resume,
+                              post_tick=[*groot2, *_view_control(args)], blackbox=False if args.no_blackbox else None)
+            after.armed = False
+        return _report(results, out, args)
+
+
+def _report(results: dict[str, Any], out: Path, args: argparse.Namespace) -> int:
+    """Print a job's table and where its files are; its exit status."""
     from rich.console import Console
+
+    from pinsert.app.jobs import format_table
 
     Console().print(format_table(results))
     summary = results["summary"]

@@ -51,7 +51,8 @@ def wiring(path: Path) -> dict[str, Any]:
             entry["for_each"] = [n.source_key, n.target_key]
         nodes.append(entry)
     storage = py_trees.blackboard.Blackboard.storage
-    constants = {_anonymise(k, ids): repr(v) for k, v in sorted(storage.items())}
+    # a list, sorted once anonymised: two unnamed nodes of one skill give the same key (their ids hidden)
+    constants = sorted([_anonymise(k, ids), repr(v)] for k, v in storage.items())
     py_trees.blackboard.Blackboard.clear()
     return {"nodes": nodes, "constants": constants}
 

@@ -70,10 +70,12 @@ def test_trace_trial_splits_a_trial_with_the_truth(tmp_path: Path) -> None:
     spec = trials.make_specs(2, 2026, (), tmp_path, only=[1])[0]
     r = trace(spec)
     assert r["inserted"] and r["lateral_error_mm"] is not None
-    assert [s["skill"] for s in r["servos"]] == ["DescendToStrip", "AdvanceToStrip", "SidestepToHole"]
+    # strip 1 twice: check_bend measures the pin there, then strip 1 is servoed again with the tip aimed
+    assert [s["skill"] for s in r["servos"]] == ["DescendToStrip", "DescendToStrip", "AdvanceToStrip",
+                                                 "SidestepToHole"]
     side = r["servos"][-1]
     assert abs(side["dx_mm"]) < 0.1 and abs(side["dz_mm"]) < 0.1
     assert r["reference"]["true_down_gain"] > 0
     # both strips read the same point of the pin (within a fraction of a pixel)
-    d1, d2 = (s["reading"] - s["true_row"] for s in r["servos"][:2])
+    d1, d2 = (s["reading"] - s["true_row"] for s in r["servos"][1:3])
     assert abs(d1 - d2) < 0.3

@@ -204,3 +204,19 @@ def test_a_header_with_malformed_nodes_still_gives_an_outline(tmp_path: Path) ->
     assert [n["parent"] for n in nodes] == [None, 0, 0, 0]  # every node hangs in the tree the page draws
     assert [n["name"] for n in nodes][:2] == ["root", "orphan"] and isinstance(nodes[3]["name"], str)
     assert view.index is not None and view.index.state(1)["status"] == ["RUNNING", "INVALID", "INVALID", "INVALID"]
+
+
+def test_the_signal_trace_is_plotted_from_signals_jsonl(tmp_path: Path) -> None:
+    """pinsert.app.trace's file: numbers and booleans become points, beams one signal each, junk is skipped."""
+    from pinsert.app.view.index import trace_signals
+
+    lines = [{"pinsert_signals": 1, "hz": 100.0},
+             {"t": 0.0, "tick": 1, "v": {"force1": 0.1, "robot.y": 40.0, "robot.y.state": "MOVING",
+                                        "platform.beams": [False, True], "back_light": True}},
+             "not json", {"t": "soon", "v": {"force1": 1.0}}, {"t": 0.01, "tick": 11, "v": {"force1": 2.5}}]
+    (tmp_path / "signals.jsonl").write_text("\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines))
+    got = trace_signals(tmp_path)
+    assert got["trace: force1"] == [(0.0, 0.1), (0.01, 2.5)]
+    assert got["trace: robot.y"] == [(0.0, 40.0)] and "trace: robot.y.state" not in got
+    assert got["trace: platform.beams[1]"] == [(0.0, 1.0)] and got["trace: back_light"] == [(0.0, 1.0)]
+    assert trace_signals(tmp_path / "nowhere") == {}

@@ -19,6 +19,7 @@ import bisect
 import csv
 import json
 import logging
+import math
 import sqlite3
 import threading
 from array import array
@@ -620,3 +621,48 @@ def blackbox_signals(run_dir: Path) -> dict[str, list[tuple[float, float | None]
                 for key in touched:
                     out[key].append((last_t + 1e-6, None))
     return out
+
+
+_TRACE_CACHE: dict[Path, tuple[int, float, dict[str, list[tuple[float, float]]]]] = {}
+
+
+def trace_signals(run_dir: Path) -> dict[str, list[tuple[float, float]]]:
+    """The run's signal trace (``signals.jsonl`` of :mod:`pinsert.app.trace`), numbers and booleans only.
+
+    Each signal as ``trace: NAME`` with its points ``(t, value)`` (a boolean as 0/1; a row names
+    only the signals that changed, so a step is drawn from the point where each changed). Read
+    again only when the file has grown; a malformed line is skipped, never an error.
+    """
+    path = run_dir / "signals.jsonl"
+    try:
+        st = path.stat()
+    except OSError:
+        return {}
+    if not path.is_file():
+        return {}
+    cached = _TRACE_CACHE.get(path)
+    if cached is not None and cached[0] == st.st_size and cached[1] == st.st_mtime:
+        return cached[2]
+    out: dict[str, list[tuple[float, float]]] = {}
+    with path.open(encoding="utf-8", errors="replace") as fh:
+        for line in fh:
+            try:
+                row = json.loads(line)
+            except ValueError:
+                continue
+            if not isinstance(row, dict) or not isinstance(row.get("v"), dict):
+                continue
+            t = row.get("t")
+            if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+                continue
+            for name, value in row["v"].items():
+                if isinstance(value, bool):
+                    value = float(value)
+                if isinstance(value, int | float) and math.isfinite(value):
+                    out.setdefault(f"trace: {name}", []).append((float(t), float(value)))
+                elif isinstance(value, list) and all(isinstance(v, bool) for v in value):  # beams: each on its own
+                    for i, v in enumerate(value):
+                        out.setdefault(f"trace: {name}[{i}]", []).append((float(t), float(v)))
+    _TRACE_CACHE[path] = (st.st_size, st.st_mtime, out)
+    return out
+

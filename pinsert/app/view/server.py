@@ -34,7 +34,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
-from pinsert.app.view.index import RunIndex, blackbox_signals, events, frames, wires
+from pinsert.app.view.index import RunIndex, blackbox_signals, events, frames, trace_signals, wires
 from pinsert.base import yamlio
 from pinsert.base.errors import PinsertError
 
@@ -246,7 +246,7 @@ class View:
             run_wires = wires(ix.run_dir)
             run_events = events(ix.run_dir)
             signals = sorted(ix.signals)
-            extra = {**_event_signals(run_events), **blackbox_signals(ix.run_dir)}
+            extra = {**_event_signals(run_events), **blackbox_signals(ix.run_dir), **trace_signals(ix.run_dir)}
             marks = [{"t": t, "label": f"detent at {v:.2f} mm"} for t, v in ix.signals.get("/wire/detent_depth", [])]
             nodes = []
             recovery = ix.recovery_nodes
@@ -290,12 +290,13 @@ class View:
             return self._outline
 
     def signal_window(self, t0: float, t1: float) -> dict[str, Any]:
-        """The signals in ``[t0, t1]``: the blackboard's numbers and the records' events."""
+        """The signals in ``[t0, t1]``: the blackboard's numbers, the records' events, the black box, the trace."""
         ix = self.index
         if ix is None:
             return {}
         out: dict[str, Any] = ix.signal_window(t0, t1)
-        extra: dict[str, Any] = {**_event_signals(events(ix.run_dir)), **blackbox_signals(ix.run_dir)}
+        extra: dict[str, Any] = {**_event_signals(events(ix.run_dir)), **blackbox_signals(ix.run_dir),
+                                 **trace_signals(ix.run_dir)}
         for name, points in extra.items():
             out[name] = [[t, v] for t, v in points if t0 <= t <= t1]
         return _finite(out)

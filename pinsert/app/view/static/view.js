@@ -467,8 +467,9 @@ function renderCamera(k) {
 // ------------------------------------------------------------------ signals
 
 const GROUPS = [
-  { title: "force (N)", test: (n) => /force/i.test(n) && !/limit/.test(n), limits: true },
-  { title: "axes (mm)", test: (n) => /robot[._]|wrist_|\.robot_y|contact_y/.test(n) },
+  { title: "force (N)", test: (n) => /force/i.test(n) && !/limit/.test(n) && !/\.state/.test(n), limits: true },
+  { title: "axes (mm)", test: (n) => /robot[._]|wrist[._]|\.robot_y|contact_y/.test(n) && !/\.state/.test(n) },
+  { title: "beams, gripper and lights", test: (n) => /^trace: (platform.*beam|platform\[|.*light|gripper)/.test(n) },
 ];
 function buildSignalChoices() {
   const box = $("signal-choices");
@@ -481,8 +482,11 @@ function buildSignalChoices() {
     c.addEventListener("change", () => { if (c.checked) S.chosen.add(n); else S.chosen.delete(n); buildPlots(); });
   }
   const box_ = S.meta.signals.some((n) => n.startsWith("black box:"));
-  $("signals-note").textContent = "The tick log records no continuous force, axis, beam or light trace: plotted are the values the skills wrote to the blackboard, the records' events" +
-    (box_ ? " and the black box's last seconds before each failure." : "; this run has no black box (no skill failed).");
+  const trace = S.meta.signals.some((n) => n.startsWith("trace:"));
+  $("signals-note").textContent = (trace
+    ? "trace: what the skills read from the cell over the whole run (signals.jsonl; a force at its peak per period)"
+    : "This run has no signal trace (signals.jsonl): plotted are the values the skills wrote to the blackboard and the records' events") +
+    (box_ ? "; black box: the last seconds before each failure." : ".");
   buildPlots();
 }
 async function buildPlots() {

@@ -1,10 +1,13 @@
 """kill -9 in the middle of the 13-wire job, then ``--resume``: what the records kept, and the end.
 
-    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR] [--no-resume] [--by-wire]
+    python -m benchmarks.kill_resume [--runs 5] [--seed 0] [--out DIR] [--no-resume] [--by-wire] [--signal TERM]
 
 Each run starts ``pinsert run full13`` in a subprocess, waits a random time (5-40 s of wall
 time, drawn from ``--seed``; with ``--by-wire``, 0-8 s after a random wire, 1-13, began: on a
 loaded machine 40 s of wall time may cover only the first wires), sends SIGKILL, and then
+reads what is on disk. With ``--signal TERM`` (or ``HUP``, ``INT``) it sends that signal instead:
+the run stops itself, recording the wire under way ``stopped``, and the resume meets a wire that is
+closed in the records with its pin perhaps in its hole. It
 reads what is on disk:
 
 - ``said ended``: the wires the progress lines on stderr reported ended before the kill
@@ -70,7 +73,8 @@ def _wait_for_wire(proc: subprocess.Popen[bytes], db: Path, wire: int) -> None:
         time.sleep(0.01)
 
 
-def kill_once(out: Path, after_s: float, wire: int | None = None) -> dict[str, Any]:
+def kill_once(out: Path, after_s: float, wire: int | None = None,
+              sig: signal.Signals = signal.SIGKILL) -> dict[str, Any]:
     """Run full13 into ``out``, SIGKILL it after ``after_s`` s of wall time; what the records kept.
 
     With ``wire``, the ``after_s`` count from the moment the ``wire``-th wire began (a kill moment
@@ -84,7 +88,7 @@ def kill_once(out: Path, after_s: float, wire: int | None = None) -> dict[str, A
         time.sleep(after_s)
         finished = proc.poll() is not None
         if not finished:
-            proc.send_signal(signal.SIGKILL)
+            proc.send_signal(sig)
         proc.wait()
         err.seek(0)
         said = len(re.findall(r"^wire \d+/\d+: hole \d+", err.read(), flags=re.M))
@@ -102,7 +106,9 @@ def resume_once(out: Path) -> dict[str, Any]:
     res = json.loads((out / "results.json").read_text()) if (out / "results.json").exists() else None
     with sqlite3.connect(out / "run.db") as c:
         world = c.execute("SELECT state FROM world ORDER BY id DESC LIMIT 1").fetchone()
-        entered = [json.loads(t).get("entered_hole") for (t,) in c.execute("SELECT truth FROM wires")]
+        # the holes the wires' pins went into (truth); a stopped wire's pin partly in its hole is counted by its
+        # resumed record (pushed home), not twice
+        entered = [json.loads(t).get("entered_hole") for (t,) in c.execute("SELECT truth FROM wires WHERE inserted")]
         # each time a pin was captured by a hole, the world's record of it (truth), over every part of the run
         captures = [json.loads(d).get("in_hole") for (d,) in c.execute("SELECT detail FROM events WHERE kind='world'")]
         open_rows = c.execute("SELECT count(*) FROM wires WHERE state='in_progress'").fetchone()[0]
@@ -127,10 +133,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-resume", action="store_true", help="only kill and read the records")
+    ap.add_argument("--signal", default="KILL", choices=("KILL", "TERM", "HUP", "INT"),
+                    help="the signal that stops the run (default KILL; TERM, HUP, INT: the run stops itself)")
     ap.add_argument("--by-wire", action="store_true",
                     help="kill 0-8 s of wall time after a random wire (1-13) began, not 5-40 s after the start")
     args = ap.parse_args(argv)
     rng = random.Random(args.seed)
+    sig = signal.Signals[f"SIG{args.signal}"]
     base = args.out or Path(tempfile.mkdtemp(prefix="kill_resume-"))
     base.mkdir(parents=True, exist_ok=True)
     print(f"{'wire':>4}  {'kill at s':>9}  "
@@ -141,9 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     for i in range(args.runs):
         if args.by_wire:
             wire = rng.randint(1, 13)
-            r = kill_once(base / f"run{i}", round(rng.uniform(0.0, 8.0), 1), wire)
+            r = kill_once(base / f"run{i}", round(rng.uniform(0.0, 8.0), 1), wire, sig)
         else:
-            r = kill_once(base / f"run{i}", round(rng.uniform(5.0, 40.0), 1))
+            r = kill_once(base / f"run{i}", round(rng.uniform(5.0, 40.0), 1), sig=sig)
         bad += not r["ok"]
         note = " (ended before the kill)" if r["finished"] else ""
         line = (f"{r['wire'] or '-'!s:>4}  {r['after_s']:>9.1f}  "

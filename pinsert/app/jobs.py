@@ -552,7 +552,9 @@ class _WireTruth:
         else:
             entry.truth.setdefault("lateral_error_mm", None)  # no pin went in now: no lateral error at insertion
             grasp = self.oracle.world.grasp if getattr(self.oracle, "world", None) is not None else None
-            if grasp is not None and grasp.captured_hole is not None:  # the pin in the fingers is partly in a hole
+            # a wire the run's end stopped with the pin in the fingers partly in a hole (a skipped wire's pin is
+            # withdrawn by the tree after its record: not in a hole)
+            if "stopped_by" in entry.truth and grasp is not None and grasp.captured_hole is not None:
                 entry.truth["entered_hole"] = grasp.captured_hole
                 entry.truth["depth_mm"] = grasp.depth
                 entry.truth["in_fingers"] = True

@@ -7,8 +7,11 @@
 #
 # A resumed job (pinsert run JOB --resume DIR) sets `carried_over` when it has put the stopped
 # run's reference and hole analysis on the blackboard (checked against the camera first): the
-# teach is skipped. `held` names a pin left in the fingers by the crash: it goes back first
-# (the LED pin to its rest, a production pin into the reject bin: it went through a crash).
+# teach is skipped. `held` names a pin left in the fingers by the stop (a crash, a signal, a time
+# limit, a fault), as the records' `fingers` event names it and the gripper shows it: it goes
+# back first (the LED pin to its rest, a production pin into the reject bin: it went through a
+# stop). A production pin still entering its hole is pushed home before the tree runs, never
+# handed to the tree (pinsert.app.resume.settle).
 pinsert_tree: 1
 description: Teach once, then insert every wire of the job.
 include: [lib/procedure.yaml]

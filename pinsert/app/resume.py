@@ -473,4 +473,8 @@ def stop_where(store: RunStore, cell: Any, bound_mm: float = 0.5) -> str:
         parts.append(f"its last phase {phase}")
     else:
         parts.append("before its first phase")
+    try:
+        parts.append(f"the fingertips reading {float(sum(f.latest().force for f in cell.forces)):.2f} N")
+    except Exception as exc:  # a dead gauge (perhaps what stopped the run)
+        parts.append(f"the fingertip force not readable ({exc})")
     return "at the stop: " + ", ".join(parts) + " (the cell's own state)"

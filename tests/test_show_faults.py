@@ -57,7 +57,7 @@ def test_a_silent_force_sensor(tmp_path: Path) -> None:
     assert "\nwhile running: " in first and "procedure.yaml:" in first  # the node, with FILE:LINE
     assert "\nlogged: ERROR pinsert.hal.health: device-health guard: device fault: force1 stale" in first
     assert "outcome: tree FAILURE (device fault: force1 stale" in text and ", 0/3 wires inserted" in text
-    wire = text.split("\n  wire W3: hole 12, entered -: skipped\n", 1)[1]
+    wire = text.split("\n  wire W3: hole 12, entered -: stopped\n", 1)[1]  # the stop ended it mid-wire
     assert wire.startswith("    reason: device fault: force1 stale")
     assert "SUCCESS  acquire_pin" in wire  # the skills it went through, with their results
     assert "\n  wire W1: hole 1, entered -: not_attempted\n" in text

@@ -128,10 +128,15 @@ def _report(results: dict[str, Any], out: Path, args: argparse.Namespace) -> int
 
 
 def _run_tree(target: Path, args: argparse.Namespace) -> int:
+    import py_trees
+
     from pinsert.bt.loader import load_tree
     from pinsert.bt.show import summary
     from pinsert.bt.ticklog import TickLog, read
 
+    # A process may run many trees (tests, a notebook): nothing of an earlier run may leak into this one
+    # (a skill's input still holding the last run's value, e.g. locate_holes' previous analysis).
+    py_trees.blackboard.Blackboard.clear()
     tree = load_tree(target, inputs=parse_set(args.set))
     substitutions = _substitute(tree, args.substitute) if args.substitute else None
     if args.no_cell:

@@ -188,3 +188,19 @@ def test_kill_9_loses_at_most_the_wire_in_progress(tmp_path):
     assert {w["hole"] for w in done} <= in_holes and len(in_holes) <= len(done) + 1
     assert store.meta()["state"] == "running"  # never ended: the records say so
     store.close()
+
+
+def test_a_stop_signal_waits_while_a_wire_record_is_written():
+    """journal.begin_wire/finish_wire hold SIGTERM back (pinsert.app.signals.deferred): it raises after, never inside."""
+    import os
+
+    from pinsert.app.signals import Terminated, deferred, stop_on_signals
+
+    order = []
+    with stop_on_signals(), pytest.raises(Terminated):
+        with deferred():
+            os.kill(os.getpid(), signal.SIGTERM)  # arrives in the middle of the record
+            time.sleep(0.05)
+            order.append("record written")
+        order.append("not reached: the signal raises as the block ends")
+    assert order == ["record written"]

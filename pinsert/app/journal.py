@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from pinsert.app.signals import deferred
 from pinsert.base.clock import Clock
 
 log = logging.getLogger(__name__)
@@ -68,7 +69,11 @@ class Journal:
         return None
 
     def begin_wire(self, hole: int) -> None:
-        """Open a record for the wire going into ``hole``."""
+        """Open a record for the wire going into ``hole`` (stop signals wait until it is written)."""
+        with deferred():
+            self._begin_wire(hole)
+
+    def _begin_wire(self, hole: int) -> None:
         cur = self.current
         if cur is not None:
             # a wire left open (its branch failed without a record): close it honestly
@@ -79,7 +84,11 @@ class Journal:
             cb(entry)
 
     def finish_wire(self, inserted: bool, reason: str | None, peak_force: float | None) -> None:
-        """Close the current wire's record."""
+        """Close the current wire's record (stop signals wait until it is written: :func:`deferred`)."""
+        with deferred():
+            self._finish_wire(inserted, reason, peak_force)
+
+    def _finish_wire(self, inserted: bool, reason: str | None, peak_force: float | None) -> None:
         cur = self.current
         if cur is None:
             log.warning("finish_wire with no wire open")

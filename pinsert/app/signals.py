@@ -26,6 +26,10 @@ STOP_SIGNALS: tuple[signal.Signals, ...] = tuple(
 """The signals that stop a run as Ctrl-C does (those this platform has)."""
 
 
+_LATCHES: list[StopLatch] = []
+"""The latches of the :func:`stop_on_signals` blocks now open (innermost last)."""
+
+
 class Terminated(KeyboardInterrupt):
     """A stop asked for by a signal other than SIGINT.
 
@@ -50,10 +54,21 @@ class StopLatch:
     def __init__(self) -> None:
         self.signum: int | None = None
         self.armed = True
+        self.pending: int | None = None
+
+    def deliver(self) -> None:
+        """Raise the signal that came while a record was written (:func:`deferred`), if one did."""
+        signum, self.pending = self.pending, None
+        if signum is not None:
+            self(signum, None)
 
     def __call__(self, signum: int, frame: FrameType | None) -> None:
         """The signal handler: raise :class:`Terminated` once while armed, else note the signal."""
         name = signal.Signals(signum).name
+        if getattr(_DEFERRING, "depth", 0) and self.signum is None and self.armed:
+            log.warning("%s while a record is written: it stops the run once the record is complete", name)
+            self.pending = signum
+            return
         if self.signum is not None or not self.armed:
             log.warning("%s while the run stops or writes its records: noted, not raised", name)
             self.signum = self.signum or signum
@@ -76,6 +91,7 @@ def stop_on_signals(signals: tuple[signal.Signals, ...] = STOP_SIGNALS) -> Itera
         yield latch
         return
     previous: dict[signal.Signals, Any] = {}
+    _LATCHES.append(latch)
     try:
         for s in signals:
             previous[s] = signal.signal(s, latch)
@@ -83,3 +99,26 @@ def stop_on_signals(signals: tuple[signal.Signals, ...] = STOP_SIGNALS) -> Itera
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+        _LATCHES.remove(latch)
+
+
+_DEFERRING = threading.local()
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """While inside, a stop signal (SIGTERM, SIGHUP) waits: a record being written is never cut in half.
+
+    A stop signal raises asynchronously, between any two bytecodes; one that landed while a
+    wire's record was being written to run.db left that wire with no reason. Inside, the
+    latch of :func:`stop_on_signals` only notes it; it raises as the outermost block ends.
+    """
+    depth = getattr(_DEFERRING, "depth", 0)
+    _DEFERRING.depth = depth + 1
+    try:
+        yield
+    finally:
+        _DEFERRING.depth = depth
+    if depth == 0:
+        for latch in list(_LATCHES):
+            latch.deliver()

@@ -191,7 +191,7 @@ def test_kill_9_loses_at_most_the_wire_in_progress(tmp_path):
 
 
 def test_a_stop_signal_waits_while_a_wire_record_is_written():
-    """journal.begin_wire/finish_wire hold SIGTERM back (pinsert.app.signals.deferred): it raises after, never inside."""
+    """Journal.begin_wire/finish_wire hold SIGTERM back (signals.deferred): it raises after, never inside."""
     import os
 
     from pinsert.app.signals import Terminated, deferred, stop_on_signals

@@ -23,9 +23,10 @@ import pytest
 from py_trees.common import Status
 from sim_util import open_sim
 
-from pinsert.app.blackbox import INDEX, BlackBox, Settings, Tape, open_blackbox, read_index, tap_cell
+from pinsert.app.blackbox import INDEX, BlackBox, Settings, open_blackbox, read_index
 from pinsert.app.cli import main
 from pinsert.app.jobs import run_job
+from pinsert.app.tape import Tape, tap_cell
 from pinsert.base.errors import ConfigError, DeviceTimeout
 from pinsert.bt.ticklog import read
 from pinsert.hal.interfaces import Frame

@@ -208,7 +208,7 @@ def test_a_header_with_malformed_nodes_still_gives_an_outline(tmp_path: Path) ->
 
 def test_the_signal_trace_is_plotted_from_signals_jsonl(tmp_path: Path) -> None:
     """pinsert.app.trace's file: numbers and booleans become points, beams one signal each, junk is skipped."""
-    from pinsert.app.view.index import trace_signals
+    from pinsert.app.view.runfiles import trace_signals
 
     lines = [{"pinsert_signals": 1, "hz": 100.0},
              {"t": 0.0, "tick": 1, "v": {"force1": 0.1, "robot.y": 40.0, "robot.y.state": "MOVING",

@@ -34,7 +34,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
-from pinsert.app.view.index import RunIndex, blackbox_signals, events, frames, trace_signals, wires
+from pinsert.app.view.index import RunIndex
+from pinsert.app.view.runfiles import blackbox_signals, events, frames, trace_signals, wires
 from pinsert.base import yamlio
 from pinsert.base.errors import PinsertError
 

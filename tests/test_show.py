@@ -283,3 +283,10 @@ root:
     assert "  wire W2: hole 2, entered -: skipped\n    reason: bent pin\n" in out
     status, out, _ = _show(capsys, str(log), "--wire", "W3")
     assert "wire W3" in out and "wire W2" not in out
+
+
+def test_a_window_that_ends_before_it_starts_is_refused(recovers: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    status, _, err = _show(capsys, str(recovers), "--from", "100", "--to", "5")
+    assert status == 2 and "--from 100 is after --to 5" in err
+    status, _, err = _show(capsys, str(recovers), "--from", "0.5s", "--to", "0.1s")
+    assert status == 2 and "is after --to" in err

@@ -218,12 +218,12 @@ class BlackBox:
         line = {"tick": tick, "t": t, "node": path, "node_id": node_id, "wire": self.wire(),
                 "dir": f"{FOLDER}/{name}", "files": files,
                 **({"stopped_by": self.stop_reason} if self.stop_reason else {})}
-        if replacing is not None:
-            self.entries.pop()
-            self._remove(replacing)
-            self.dropped += 1
+        if replacing is not None:  # the index first (written whole, then renamed), the old folder after:
+            self.entries.pop()     # a kill in between leaves a folder too many, never an index naming none
             self.entries.append(Entry(line, size))
             self._write_index()
+            self._remove(replacing)
+            self.dropped += 1
         else:
             self.entries.append(Entry(line, size))
             with (self.folder / INDEX).open("a", encoding="utf-8") as fh:

@@ -30,6 +30,9 @@ def run(args: argparse.Namespace) -> int:
     from pinsert.bt.show import Filters, follow_lines, render_tree, summary
     from pinsert.bt.ticklog import follow, read
 
+    if args.start is not None and args.stop is not None and type(args.start) is type(args.stop) \
+            and args.start > args.stop:
+        raise UsageError(f"--from {args.start} is after --to {args.stop}: nothing could be shown")
     filters = Filters(wire=args.wire, node=args.node, start=args.start, stop=args.stop, errors=args.errors)
     if args.follow:
         if args.tick is not None:

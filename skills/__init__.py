@@ -17,7 +17,8 @@ _MODULES: dict[str, tuple[str, ...]] = {
     "base": ("CellSkill", "SkillPhase", "port"),
     "common": ("CheckValue", "Count", "Fail", "LogMessage", "SetValue", "Succeed", "Wait"),
     "connector": ("LocateHoles", "PlaceConnector"),
-    "pin": ("AcquirePin", "CheckBend", "MeasureOrientation", "RejectPin", "ReleasePin", "ReturnPin"),
+    "pin": ("AcquirePin", "MeasureOrientation", "RejectPin", "ReleasePin", "ReturnPin"),
+    "bend": ("CheckBend",),
     "reference": ("LedTouch", "MoveAboveReference"),
     "servo": ("AdvanceToStrip", "DescendToStrip", "SidestepToHole"),
     "insert": ("InsertToDetent",),
@@ -70,10 +71,11 @@ __all__ = [
 
 if TYPE_CHECKING:  # what the names are, for type checkers (at run time they load lazily)
     from pinsert.skills.base import CellSkill, SkillPhase, port
+    from pinsert.skills.bend import CheckBend
     from pinsert.skills.common import CheckValue, Count, Fail, LogMessage, SetValue, Succeed, Wait
     from pinsert.skills.connector import LocateHoles, PlaceConnector
     from pinsert.skills.insert import InsertToDetent
-    from pinsert.skills.pin import AcquirePin, CheckBend, MeasureOrientation, RejectPin, ReleasePin, ReturnPin
+    from pinsert.skills.pin import AcquirePin, MeasureOrientation, RejectPin, ReleasePin, ReturnPin
     from pinsert.skills.recovery import (
         AdjustLighting,
         BeginWire,

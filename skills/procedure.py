@@ -2,7 +2,8 @@
 
 The skills live in one module per step of the procedure (BRIEF.md, "The procedure"):
 :mod:`~pinsert.skills.connector` (place the connector, locate the holes),
-:mod:`~pinsert.skills.pin` (acquire, measure, return and release a pin),
+:mod:`~pinsert.skills.pin` (acquire, measure, return, reject and release a pin),
+:mod:`~pinsert.skills.bend` (a bent pin),
 :mod:`~pinsert.skills.reference` (the LED touch, the move above the reference),
 :mod:`~pinsert.skills.servo` (the three image servos) and :mod:`~pinsert.skills.insert`.
 New code imports them from there, or from :mod:`pinsert.skills`.

@@ -15,7 +15,7 @@ from pinsert.hal.sim.oracle import oracle_for
 from pinsert.hal.sim.render import Lights, PinState, Renderer, Scene
 from pinsert.perception import vision
 from pinsert.perception.connector import find_connector
-from pinsert.skills.pin import bend_tolerance
+from pinsert.skills.bend import bend_tolerance
 
 CAM = CameraModel()
 FROM_BELOW = Lights(front_elevation_deg=-60.0)

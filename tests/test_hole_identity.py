@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pinsert.app.jobs import _wire_outcome, run_job
+from pinsert.app.jobs import run_job
+from pinsert.app.results import _wire_outcome
 from pinsert.perception import geometry
 from pinsert.perception.connector import find_connector
 from pinsert.perception.vision import HoleAnalysis

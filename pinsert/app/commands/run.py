@@ -111,7 +111,7 @@ def _report(results: dict[str, Any], out: Path, args: argparse.Namespace) -> int
     """Print a job's table and where its files are; its exit status."""
     from rich.console import Console
 
-    from pinsert.app.jobs import format_table
+    from pinsert.app.results import format_table
 
     Console().print(format_table(results))
     summary = results["summary"]
